@@ -1,0 +1,110 @@
+"""Error-controlled time stepping for :class:`chem.solver.ReactionDiffusion`.
+
+The local error of a backward-Euler step is estimated for free from the
+distance between the new solution and the linear extrapolation of the two
+previous ones (the predictor):
+
+    LTE ≈ dt / (dt + dt_prev) · max |u_new - u_pred|,
+    u_pred = u_n + dt (u_n - u_prev) / dt_prev,
+
+maximum over cells and species (all species are dimensionless in [0, 1], so
+the tolerance is absolute).  A step whose estimate exceeds the tolerance is
+redone with a smaller step; the next step is scaled by sqrt(tol / LTE) (the
+local error of a first-order method is O(dt²)).  A step after which any
+species lies outside [0, 1] by more than ``bound_tolerance`` is redone with
+half the step; what remains (linear-solver rounding) is clipped and its
+size reported.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from chem.solver import ReactionDiffusion
+
+
+@dataclass(frozen=True)
+class StepControl:
+    """Step-size control; times in seconds."""
+
+    dt_initial: float = 1.0
+    dt_max: float = 600.0
+    dt_min: float = 1e-6
+    tolerance: float = 1e-4
+    safety: float = 0.9
+    bound_tolerance: float = 1e-8
+
+    def __post_init__(self) -> None:
+        for name in ("dt_initial", "dt_max", "dt_min", "tolerance", "safety", "bound_tolerance"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
+                raise ValueError(f"step control {name} must be a positive number, got {v!r}")
+        if self.dt_min > self.dt_initial or self.dt_initial > self.dt_max:
+            raise ValueError("step control needs dt_min <= dt_initial <= dt_max")
+
+
+@dataclass
+class StepStats:
+    accepted: int = 0
+    rejected: int = 0
+    max_error: float = 0.0
+    dt_smallest: float = np.inf
+    dt_largest: float = 0.0
+    bound_rejections: int = 0
+    max_excursion: float = 0.0
+
+
+def integrate(system: ReactionDiffusion, t_start: float, t_end: float,
+              control: StepControl, stops: Iterable[float] = (),
+              on_step: Callable[[float, ReactionDiffusion], None] | None = None) -> StepStats:
+    """Advance ``system`` from ``t_start`` to ``t_end`` (s), landing exactly on each stop.
+
+    ``on_step(t, system)`` is called after every accepted step.
+    """
+    stats = StepStats()
+    targets = sorted({float(s) for s in stops if t_start < s < t_end} | {float(t_end)})
+    t = float(t_start)
+    dt = control.dt_initial
+    previous: dict[str, np.ndarray] | None = None
+    dt_previous = 0.0
+    current = system.state()
+    for target in targets:
+        while t < target - 1e-9 * max(1.0, abs(target)):
+            step = min(dt, control.dt_max, target - t)
+            excursion = system.step(step)
+            if excursion > control.bound_tolerance and step > control.dt_min:
+                stats.bound_rejections += 1
+                system.set_state(current)
+                dt = max(control.dt_min, 0.5 * step)
+                continue
+            if excursion > 0.0:
+                stats.max_excursion = max(stats.max_excursion, excursion)
+                system.set_state({k: np.clip(v, 0.0, 1.0) for k, v in system.state().items()})
+            new = system.state()
+            if previous is None:
+                error = 0.0
+            else:
+                slope = step / dt_previous
+                error = step / (step + dt_previous) * max(
+                    float(np.abs(new[k] - current[k] - slope * (current[k] - previous[k])).max())
+                    for k in new)
+            if error > control.tolerance and step > control.dt_min:
+                stats.rejected += 1
+                system.set_state(current)
+                dt = max(control.dt_min, step * max(0.2, control.safety * np.sqrt(control.tolerance / error)))
+                continue
+            t += step
+            stats.accepted += 1
+            stats.max_error = max(stats.max_error, error)
+            stats.dt_smallest = min(stats.dt_smallest, step)
+            stats.dt_largest = max(stats.dt_largest, step)
+            previous, current, dt_previous = current, new, step
+            growth = 2.0 if error == 0.0 else min(2.0, control.safety * np.sqrt(control.tolerance / error))
+            # A step cut short to land on a stop must not shrink the next one.
+            dt = max(dt, step) * growth if step < dt else step * growth
+            if on_step is not None:
+                on_step(t, system)
+    return stats

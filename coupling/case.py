@@ -1,0 +1,250 @@
+"""Case files: one TOML file per experiment, validated and converted on load.
+
+Every number with a dimension is written with its unit ("1e-11 m^2/s",
+"24 h"); it is converted once, here, to µm and s.  Unknown sections or keys,
+wrong types, negative or non-finite values and unknown names are rejected
+with a :class:`CaseError` naming the file, the key and the value.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import asdict, dataclass, fields, replace
+from pathlib import Path
+from typing import Any
+
+from chem.model import SPECIES, VARIANTS, Coefficients
+from chem.stepping import StepControl
+from coupling.polarity import READINGS, PolarityConfig
+from coupling.units import parse_quantity
+
+
+class CaseError(ValueError):
+    """A case file that cannot be used; the message is one line for the user."""
+
+
+@dataclass(frozen=True)
+class GeometryConfig:
+    """Table 1 lengths in µm; ``mesh_size`` is the target triangle size."""
+
+    L: float
+    l: float
+    rc: float
+    lf: float
+    lr: float
+    front_rows: int
+    mesh_size: float
+
+
+@dataclass(frozen=True)
+class Initial:
+    """Initial value of each species in the front and in the rear (dimensionless)."""
+
+    front: dict[str, float]
+    rear: dict[str, float]
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Run length and output interval in seconds."""
+
+    duration: float
+    output_interval: float
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    embryo: str
+    description: str
+    source: str
+    geometry: GeometryConfig
+    coefficients: Coefficients
+    initial: Initial
+    polarity: PolarityConfig
+    run: RunConfig
+    steps: StepControl
+    linear_tolerance: float
+
+    def with_overrides(self, mesh_size: float | None = None, hours: float | None = None) -> Case:
+        """The same case with the command line's mesh size (µm) or run length (h)."""
+        case = self
+        if mesh_size is not None:
+            if not (math.isfinite(mesh_size) and mesh_size > 0):
+                raise CaseError(f"--mesh-size: {mesh_size!r}: must be a positive number of µm")
+            case = replace(case, geometry=replace(case.geometry, mesh_size=float(mesh_size)))
+        if hours is not None:
+            if not (math.isfinite(hours) and hours > 0):
+                raise CaseError(f"--hours: {hours!r}: must be a positive number of hours")
+            case = replace(case, run=replace(case.run, duration=float(hours) * 3600.0))
+        return case
+
+    def resolved(self) -> dict[str, Any]:
+        """The configuration as run, in internal units (named in each section)."""
+        out = asdict(self)
+        out["units"] = {"length": "um", "diffusivity": "um^2/s", "rate": "1/s", "time": "s"}
+        return out
+
+
+# --- schema --------------------------------------------------------------------------
+
+_GEOMETRY_LENGTHS = ("L", "l", "rc", "lf", "lr", "mesh_size")
+_DIFFUSIVITIES = ("Da", "Db")
+_RATES = ("Sa", "Ra", "Pb", "Rb", "Pc", "Rc", "Pd", "Rd")
+_SECTIONS = {
+    "case": {"embryo", "description"},
+    "geometry": set(_GEOMETRY_LENGTHS) | {"front_rows"},
+    "chemistry": set(_DIFFUSIVITIES) | set(_RATES),
+    "initial": set(SPECIES),
+    "polarity": {f.name for f in fields(PolarityConfig)},
+    "run": {"duration", "output_interval"},
+    "solver": {"tolerance", "dt_initial", "dt_max", "linear_tolerance"},
+}
+_OPTIONAL_SECTIONS = {"solver"}
+
+
+class _Reader:
+    """Pulls typed values out of one parsed file, failing with file/key/value."""
+
+    def __init__(self, path: Path, data: dict[str, Any]) -> None:
+        self.path = path
+        self.data = data
+
+    def fail(self, key: str, value: Any, reason: str) -> CaseError:
+        return CaseError(f"{self.path}: {key} = {value!r}: {reason}")
+
+    def section(self, name: str) -> dict[str, Any]:
+        value = self.data.get(name, {} if name in _OPTIONAL_SECTIONS else None)
+        if value is None:
+            raise CaseError(f"{self.path}: [{name}]: missing section")
+        if not isinstance(value, dict):
+            raise self.fail(name, value, "must be a table")
+        return value
+
+    def get(self, section: str, key: str, default: Any = ...) -> Any:
+        table = self.section(section)
+        if key not in table:
+            if default is ...:
+                raise CaseError(f"{self.path}: {section}.{key}: missing key")
+            return default
+        return table[key]
+
+    def quantity(self, section: str, key: str, dimension: str, default: str | None = None,
+                 positive: bool = False) -> float:
+        raw = self.get(section, key, ... if default is None else default)
+        try:
+            value = parse_quantity(raw, dimension)
+        except ValueError as err:
+            raise self.fail(f"{section}.{key}", raw, str(err)) from None
+        if value < 0 or (positive and value == 0):
+            raise self.fail(f"{section}.{key}", raw, "must be positive" if positive else "must be >= 0")
+        return value
+
+    def number(self, section: str, key: str, default: float | None = None, low: float = 0.0,
+               high: float = math.inf, positive: bool = False) -> float:
+        raw = self.get(section, key, ... if default is None else default)
+        if isinstance(raw, bool) or not isinstance(raw, (int, float)):
+            raise self.fail(f"{section}.{key}", raw, "must be a number")
+        if not math.isfinite(raw) or raw < low or raw > high or (positive and raw == 0):
+            bound = f"in [{low:g}, {high:g}]" if math.isfinite(high) else f">= {low:g}"
+            raise self.fail(f"{section}.{key}", raw, f"must be a finite number {bound}"
+                            + (" and not 0" if positive else ""))
+        return float(raw)
+
+    def name(self, section: str, key: str, choices: Any, default: str | None = None) -> str:
+        raw = self.get(section, key, ... if default is None else default)
+        if not isinstance(raw, str) or raw not in choices:
+            raise self.fail(f"{section}.{key}", raw, f"must be one of {', '.join(choices)}")
+        return raw
+
+
+def load_case(path: str | Path) -> Case:
+    """Read and validate one case file."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise CaseError(f"{path}: no such case file") from None
+    except IsADirectoryError:
+        raise CaseError(f"{path}: is a folder, not a case file") from None
+    except OSError as err:
+        raise CaseError(f"{path}: cannot read: {err.strerror}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise CaseError(f"{path}: not valid TOML: {err}") from None
+    r = _Reader(path, data)
+    for section, value in data.items():
+        if section not in _SECTIONS:
+            raise r.fail(section, value, f"unknown section; expected {', '.join(_SECTIONS)}")
+        if isinstance(value, dict):
+            for key in value:
+                if key not in _SECTIONS[section]:
+                    raise r.fail(f"{section}.{key}", value[key],
+                                 f"unknown key; expected one of {', '.join(sorted(_SECTIONS[section]))}")
+    for section in _SECTIONS:
+        if section not in _OPTIONAL_SECTIONS:
+            r.section(section)
+
+    description = r.get("case", "description", "")
+    if not isinstance(description, str):
+        raise r.fail("case.description", description, "must be a string")
+    geometry = GeometryConfig(
+        **{k: r.quantity("geometry", k, "length", positive=k not in ("lf", "lr"))
+           for k in _GEOMETRY_LENGTHS},
+        front_rows=_integer(r, "geometry", "front_rows"),
+    )
+    coefficients = Coefficients(
+        **{k: r.quantity("chemistry", k, "diffusivity") for k in _DIFFUSIVITIES},
+        **{k: r.quantity("chemistry", k, "rate") for k in _RATES},
+    )
+    steps = StepControl(
+        dt_initial=r.quantity("solver", "dt_initial", "time", default="1 s", positive=True),
+        dt_max=r.quantity("solver", "dt_max", "time", default="10 min", positive=True),
+        tolerance=r.number("solver", "tolerance", default=1e-3, positive=True, high=1.0),
+    )
+    if steps.dt_initial > steps.dt_max:
+        raise r.fail("solver.dt_initial", r.get("solver", "dt_initial", "1 s"), "must not exceed solver.dt_max")
+    return Case(
+        name=path.stem,
+        embryo=r.name("case", "embryo", VARIANTS),
+        description=description,
+        source=str(path),
+        geometry=geometry,
+        coefficients=coefficients,
+        initial=_initial(r),
+        polarity=PolarityConfig(
+            reading=r.name("polarity", "reading", READINGS),
+            **{k: r.number("polarity", k, default=getattr(PolarityConfig, k), high=1.0)
+               for k in ("cmax", "cmin", "middle", "contrast", "fraction")},
+        ),
+        run=RunConfig(duration=r.quantity("run", "duration", "time", positive=True),
+                      output_interval=r.quantity("run", "output_interval", "time", positive=True)),
+        steps=steps,
+        linear_tolerance=r.number("solver", "linear_tolerance", default=1e-10, positive=True, high=1e-6),
+    )
+
+
+def _integer(r: _Reader, section: str, key: str) -> int:
+    raw = r.get(section, key)
+    if isinstance(raw, bool) or not isinstance(raw, int) or raw < 1:
+        raise r.fail(f"{section}.{key}", raw, "must be a whole number >= 1")
+    return raw
+
+
+def _initial(r: _Reader) -> Initial:
+    front, rear = {}, {}
+    for species in SPECIES:
+        raw = r.get("initial", species)
+        if isinstance(raw, dict):
+            extra = set(raw) - {"front", "rear"}
+            if extra or len(raw) != 2:
+                raise r.fail(f"initial.{species}", raw, "give a number, or a table {front = .., rear = ..}")
+            values = (raw["front"], raw["rear"])
+        else:
+            values = (raw, raw)
+        for where, v in zip(("front", "rear"), values):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0.0 <= v <= 1.0):
+                raise r.fail(f"initial.{species}", raw, "values must be numbers in [0, 1]")
+        front[species], rear[species] = float(values[0]), float(values[1])
+    return Initial(front=front, rear=rear)

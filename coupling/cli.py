@@ -1,0 +1,109 @@
+"""The ``llp`` command.
+
+    llp chem [CASE ...] [--out DIR] [--mesh-size H] [--hours T] [--no-progress]
+
+CASE is a case file, a folder of case files, or the name of a case in the
+project's ``cases/`` folder (``wt``, ``apc``, ``su5402``, ``dkk1``); with no
+CASE the wild type runs.  Bad input ends with one line on stderr and exit
+status 2, leaving no output folder behind.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+from coupling.case import Case, CaseError, load_case
+
+CASES_DIR = Path(os.environ.get("LLP_CASES_DIR", Path(__file__).resolve().parent.parent / "cases"))
+
+
+def resolve_cases(names: list[str]) -> list[Path]:
+    """Case files for the command-line arguments (files, folders or case names)."""
+    paths: list[Path] = []
+    for name in names or ["wt"]:
+        p = Path(name)
+        if p.is_dir():
+            found = sorted(p.glob("*.toml"))
+            if not found:
+                raise CaseError(f"{p}: folder holds no case files (*.toml)")
+            paths.extend(found)
+        elif p.suffix == ".toml" or p.exists() or os.sep in name:
+            paths.append(p)
+        elif (CASES_DIR / f"{name}.toml").exists():
+            paths.append(CASES_DIR / f"{name}.toml")
+        else:
+            known = ", ".join(sorted(q.stem for q in CASES_DIR.glob("*.toml")))
+            raise CaseError(f"{name}: no such case file, and no case of that name in {CASES_DIR} "
+                            f"(known: {known})")
+    return paths
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (value > 0 and value != float("inf")):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a positive finite number")
+    return value
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit status 2
+        sys.stderr.write(f"llp: error: {message}\n")
+        raise SystemExit(2)
+
+
+def parser() -> argparse.ArgumentParser:
+    top = _Parser(prog="llp", description="Allena & Maini (2014) LLP model.")
+    sub = top.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    chem = sub.add_parser("chem", help="run the chemistry (Eqs 1-4, 15-26) of one or more cases")
+    chem.add_argument("cases", nargs="*", metavar="CASE",
+                      help="case file, folder of case files, or case name (default: wt)")
+    chem.add_argument("--out", type=Path, default=Path("runs"),
+                      help="parent folder of the run folders (default: runs)")
+    chem.add_argument("--mesh-size", type=_positive_float, metavar="H",
+                      help="target triangle size in µm (overrides the case)")
+    chem.add_argument("--hours", type=_positive_float, metavar="T",
+                      help="simulated time in hours (overrides the case)")
+    chem.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return top
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        cases: list[Case] = [load_case(p).with_overrides(args.mesh_size, args.hours)
+                             for p in resolve_cases(args.cases)]
+    except CaseError as err:
+        sys.stderr.write(f"llp: error: {err}\n")
+        return 2
+    names = [c.name for c in cases]
+    if len(set(names)) != len(names):
+        sys.stderr.write(f"llp: error: two cases share a name ({', '.join(names)}); "
+                         "each run folder is named after its case file\n")
+        return 2
+    from coupling.chemrun import run_chem, write_comparison
+
+    results = []
+    for case in cases:
+        result = run_chem(case, args.out, progress=not args.no_progress)
+        results.append(result)
+        s = result.summary
+        when = s["polarity"]["time_h"]
+        print(f"{case.name}: polarity ({s['polarity']['reading']}) "
+              f"{'never' if when is None else f'{when:.2f} h'}; "
+              f"{json.dumps({k: round(v, 3) for k, v in s['final_region_means'].items()})}; "
+              f"{s['wall_s']:.1f} s -> {result.folder}")
+    if len(results) > 1:
+        path = write_comparison(results, args.out)
+        print(f"comparison: {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
