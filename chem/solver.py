@@ -43,6 +43,10 @@ class ReactionDiffusion:
     h_front : front indicator per FiPy cell (Eq. 14); h_rear = 1 - h_front.
     coefficients, gates : Table 2 column and equation variant.
     initial : initial value per species, scalar or per cell, in [0, 1].
+    source : optional extra production rate (1/s) per cell added to the W and
+        F equations, e.g. a manufactured-solution forcing or an external
+        signal.  c4 and c7 take none.  A negative source voids the positivity
+        guarantee (the step controller still rejects steps leaving [0, 1]).
     linear_tolerance : residual tolerance of each linear solve, relative to
         the right-hand side.  FiPy skips the solve when the old value already
         meets the tolerance; with FiPy's default (1e-5) the slow c4/c7
@@ -51,7 +55,8 @@ class ReactionDiffusion:
 
     def __init__(self, mesh: Mesh2D, h_front: np.ndarray, coefficients: Coefficients,
                  gates: Gates, initial: Mapping[str, float | np.ndarray],
-                 linear_tolerance: float = 1e-12) -> None:
+                 linear_tolerance: float = 1e-12,
+                 source: Mapping[str, np.ndarray] | None = None) -> None:
         self.mesh = mesh
         self.coefficients = coefficients
         self.gates = gates
@@ -63,6 +68,10 @@ class ReactionDiffusion:
         self._check_initial()
         self.solver = LinearPCGSolver(tolerance=linear_tolerance, criterion="RHS", iterations=2000)
         self.linear_tolerance = linear_tolerance
+        unknown = set(source or {}) - {"W", "F"}
+        if unknown:
+            raise ValueError(f"a source may act on W and F only, not on {sorted(unknown)}")
+        self._source = {k: np.asarray(v, dtype=float) for k, v in (source or {}).items()}
         self._gate = {k: gate_value[getattr(gates, k)] for k in ("Sa", "Ra", "Pb", "Rb")}
         # Source split P - L u per species; P and L are refreshed with numpy before
         # each solve, which keeps FiPy's expression trees (and their cost) small.
@@ -86,7 +95,7 @@ class ReactionDiffusion:
         """Advance all species by ``dt`` seconds; return :meth:`excursion` afterwards."""
         for name in ("W", "F"):
             P, L = self._rates(name)
-            self._P[name].setValue(P)
+            self._P[name].setValue(P + self._source[name] if name in self._source else P)
             self._L[name].setValue(L)
             self._equations[name].solve(var=self.fields[name], dt=dt, solver=self.solver)
         c, W, F = self.coefficients, self.fields["W"].value, self.fields["F"].value

@@ -70,27 +70,33 @@ def cache_dir() -> Path:
     return Path(env) if env else Path.home() / ".cache" / "llp" / "meshes"
 
 
-def mesh_key(layout: LLPLayout, mesh_size: float) -> str:
+def mesh_key(layout: LLPLayout, mesh_size: float, resolve_cells: bool = True) -> str:
     import gmsh
 
     params = {
         "L": layout.L, "l": layout.l, "rc": layout.rc, "lf": layout.lf, "lr": layout.lr,
         "n_front_rows": layout.n_front_rows, "h": float(mesh_size),
-        "recipe": MESH_RECIPE, "gmsh": gmsh.__version__,
+        "recipe": MESH_RECIPE, "gmsh": gmsh.__version__, "cells": bool(resolve_cells),
     }
     return hashlib.sha256(json.dumps(params, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def llp_mesh(layout: LLPLayout, mesh_size: float, cache: Path | None = None) -> LLPMesh:
-    """The mesh for ``layout`` at target element size ``mesh_size`` (µm), cached by parameters."""
+def llp_mesh(layout: LLPLayout, mesh_size: float, cache: Path | None = None,
+             resolve_cells: bool = True) -> LLPMesh:
+    """The mesh for ``layout`` at target element size ``mesh_size`` (µm), cached by parameters.
+
+    With ``resolve_cells=False`` only the ellipse and the front/rear line are
+    resolved (cell labels then follow the triangle centroids): a quasi-uniform
+    mesh for convergence studies of the chemistry.
+    """
     if not (np.isfinite(mesh_size) and mesh_size > 0):
         raise ValueError(f"mesh size must be a positive number of µm, got {mesh_size!r}")
     folder = cache_dir() if cache is None else cache
-    path = folder / f"llp-{mesh_key(layout, mesh_size)}.npz"
+    path = folder / f"llp-{mesh_key(layout, mesh_size, resolve_cells)}.npz"
     if path.exists():
         with np.load(path) as data:
             return LLPMesh(mesh_size=float(mesh_size), **{k: data[k] for k in data.files})
-    mesh = build_mesh(layout, mesh_size)
+    mesh = build_mesh(layout, mesh_size, resolve_cells)
     folder.mkdir(parents=True, exist_ok=True)
     # Written under a temporary name and renamed, so a crash never leaves a torn cache entry.
     fd, tmp = tempfile.mkstemp(dir=folder, suffix=".npz")
@@ -101,7 +107,7 @@ def llp_mesh(layout: LLPLayout, mesh_size: float, cache: Path | None = None) -> 
     return mesh
 
 
-def build_mesh(layout: LLPLayout, mesh_size: float) -> LLPMesh:
+def build_mesh(layout: LLPLayout, mesh_size: float, resolve_cells: bool = True) -> LLPMesh:
     """Mesh the upper half with gmsh (OpenCASCADE kernel), label it, reflect it."""
     import gmsh
 
@@ -110,7 +116,7 @@ def build_mesh(layout: LLPLayout, mesh_size: float) -> LLPMesh:
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.option.setNumber("General.NumThreads", 1)
         gmsh.model.add("llp")
-        _upper_half_geometry(layout)
+        _upper_half_geometry(layout, resolve_cells)
         gmsh.option.setNumber("Mesh.MeshSizeMax", float(mesh_size))
         gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
         gmsh.option.setNumber("Mesh.RandomSeed", 1)
@@ -122,14 +128,14 @@ def build_mesh(layout: LLPLayout, mesh_size: float) -> LLPMesh:
     return _reflect(layout, points, triangles, cell_id, cap, front, float(mesh_size))
 
 
-def _upper_half_geometry(layout: LLPLayout) -> None:
+def _upper_half_geometry(layout: LLPLayout, resolve_cells: bool) -> None:
     import gmsh
 
     occ = gmsh.model.occ
     ellipse = occ.addDisk(0, 0, 0, layout.L, layout.l)
     box = occ.addRectangle(-layout.L - 1, 0, 0, 2 * layout.L + 2, layout.l + 1)
     half, _ = occ.intersect([(2, ellipse)], [(2, box)])
-    upper = [(cx, cy) for cx, cy in layout.centres if cy >= 0]
+    upper = [(cx, cy) for cx, cy in layout.centres if cy >= 0] if resolve_cells else []
     discs = [(2, occ.addDisk(cx, cy, 0, layout.rc, layout.rc)) for cx, cy in upper]
 
     def segment(x: float, y0: float, y1: float) -> tuple[int, int]:

@@ -1,0 +1,62 @@
+"""Cost and mesh convergence of one simulated day of chemistry, per embryo.
+
+    python benchmarks/chem_mesh.py [--refine 2] [--hours 24]
+
+For each case in cases/ (wt, apc, su5402, dkk1): the wall time of the run at
+the case's mesh size h and at h / refine (refine 2 gives about 4x as many
+triangles), and the largest change of any region mean (8 of them) between the
+two meshes at 2 h and at the end.  Prints a Markdown table (docs/benchmarks.md).
+Do not run it beside other heavy work: the times are wall-clock.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from coupling.case import load_case
+from coupling.chemrun import layout_of, simulate
+from coupling.mesh import llp_mesh
+
+CASES = Path(__file__).resolve().parent.parent / "cases"
+
+
+def means_at(series: dict[str, list[float]], hours: float) -> np.ndarray:
+    t = np.asarray(series["t_h"])
+    k = int(np.argmin(np.abs(t - hours)))
+    if abs(t[k] - hours) > 1e-9:
+        raise RuntimeError(f"no step landed on {hours} h")
+    return np.array([v[k] for name, v in series.items() if name != "t_h"])
+
+
+def run(path: Path, mesh_size: float, hours: float) -> tuple[float, int, np.ndarray, np.ndarray]:
+    case = load_case(path).with_overrides(mesh_size=mesh_size, hours=hours)
+    mesh = llp_mesh(layout_of(case), case.geometry.mesh_size)   # cached: not timed
+    start = time.perf_counter()
+    _, _, means, _ = simulate(case, mesh)
+    wall = time.perf_counter() - start
+    return wall, mesh.n_triangles, means_at(means.series, 2.0), means_at(means.series, hours)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--refine", type=float, default=2.0)
+    ap.add_argument("--hours", type=float, default=24.0)
+    args = ap.parse_args()
+    print(f"| embryo | h (µm) | triangles | wall (s) | h/{args.refine:g} triangles | wall (s) | ratio "
+          f"| max Δ region mean at 2 h | at {args.hours:g} h |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for name in ("wt", "apc", "su5402", "dkk1"):
+        path = CASES / f"{name}.toml"
+        h = load_case(path).geometry.mesh_size
+        w0, n0, a0, b0 = run(path, h, args.hours)
+        w1, n1, a1, b1 = run(path, h / args.refine, args.hours)
+        print(f"| {name} | {h:g} | {n0} | {w0:.1f} | {n1} | {w1:.1f} | {w1 / w0:.1f} "
+              f"| {np.abs(a1 - a0).max():.2e} | {np.abs(b1 - b0).max():.2e} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()

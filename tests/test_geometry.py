@@ -1,0 +1,60 @@
+"""LLP layout (Eqs 8-14): counts, rows, front/rear split, caps, symmetry."""
+
+import numpy as np
+
+from coupling.geometry import LLPLayout
+
+
+def test_cell_rule_gives_106_cells_in_18_rows(layout: LLPLayout) -> None:
+    assert layout.n_cells == 106
+    assert layout.n_rows == 18
+    per_row = np.bincount(layout.rows)[1:]
+    assert per_row.tolist() == [3, 5, 5, 5] + [7] * 10 + [5, 5, 5, 3]
+    # 68 discs strictly inside, 2 more touching the ellipse at the bow and stern tips
+    assert int(layout.wholly_inside.sum()) == 70
+    tips = layout.centres[layout.wholly_inside & (np.abs(layout.centres[:, 0]) == 85.0)]
+    assert sorted(map(tuple, tips)) == [(-85.0, 0.0), (85.0, 0.0)]
+
+
+def test_rows_run_stern_to_bow_and_front_is_last_five(layout: LLPLayout) -> None:
+    assert np.allclose(layout.row_x, np.arange(-85.0, 86.0, 10.0))
+    assert list(layout.front_rows) == [14, 15, 16, 17, 18]
+    assert layout.px0 == 40.0
+    front_cells = layout.h_front(layout.centres) == 1.0
+    assert np.array_equal(front_cells, layout.rows >= 14)
+    assert np.array_equal(layout.h_rear(layout.centres) == 1.0, layout.rows <= 13)
+
+
+def test_every_disc_overlaps_the_ellipse_and_no_other_lattice_disc_does(layout: LLPLayout) -> None:
+    t = np.linspace(0, 2 * np.pi, 20000)
+    boundary = np.column_stack([90 * np.cos(t), 30 * np.sin(t)])
+    for c in layout.centres:
+        inside = (c[0] / 90) ** 2 + (c[1] / 30) ** 2 <= 1
+        assert inside or np.min(np.hypot(*(boundary - c).T)) < 5.0
+    # the next lattice sites outward do not overlap
+    for c in [(-95.0, 0.0), (45.0, 40.0), (85.0, 20.0), (5.0, 40.0)]:
+        assert np.min(np.hypot(*(boundary - np.array(c)).T)) >= 5.0
+
+
+def test_layout_is_mirror_symmetric(layout: LLPLayout) -> None:
+    mirrored = {(x, -y + 0.0) for x, y in layout.centres}
+    assert mirrored == {(x, y) for x, y in layout.centres}
+
+
+def test_caps_follow_eq12(layout: LLPLayout) -> None:
+    c = layout.centres[50]
+    right = int(np.flatnonzero(np.all(layout.centres == c + [10.0, 0.0], axis=1))[0])
+    pts = c + np.array([[2.5, 0.0], [-2.5, 0.0], [1.9, 0.0], [0.0, 4.0], [6.0, 0.0], [5.0, 4.9]])
+    assert layout.cell_of(pts).tolist() == [50, 50, 50, 50, right, -1]
+    assert layout.cap_of(pts).tolist() == [1, -1, 0, 0, -1, 0]
+
+
+def test_layout_is_immutable(layout: LLPLayout) -> None:
+    import dataclasses
+
+    import pytest
+
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        layout.rc = 4.0  # type: ignore[misc]
+    with pytest.raises(ValueError):
+        layout.centres[0, 0] = 1.0
