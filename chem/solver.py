@@ -29,9 +29,14 @@ from collections.abc import Mapping
 import numpy as np
 from fipy import CellVariable, DiffusionTerm, ImplicitSourceTerm, TransientTerm
 from fipy.meshes.mesh2D import Mesh2D
-from fipy.solvers.scipy import LinearLUSolver, LinearPCGSolver
+from fipy.solvers.convergence import Divergence
+from fipy.solvers.scipy import LinearPCGSolver
 
 from chem.model import SPECIES, Coefficients, Gates
+
+
+class LinearSolveFailed(RuntimeError):
+    """A linear solve did not reach its tolerance; the step must not be used."""
 
 
 class ReactionDiffusion:
@@ -98,6 +103,10 @@ class ReactionDiffusion:
             self._P[name].setValue(P + self._source[name] if name in self._source else P)
             self._L[name].setValue(L)
             self._equations[name].solve(var=self.fields[name], dt=dt, solver=self.solver)
+            if isinstance(self.solver.convergence, Divergence):
+                conv = self.solver.convergence
+                raise LinearSolveFailed(f"{name}: {type(conv).__name__} after {conv.iterations} "
+                                        f"iterations, residual {conv.residual:.3g}")
         c, W, F = self.coefficients, self.fields["W"].value, self.fields["F"].value
         for name, rate, decay, driver in (("c4", c.Pc, c.Rc, F), ("c7", c.Pd, c.Rd, W)):
             var = self.fields[name]

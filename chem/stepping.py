@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from chem.solver import ReactionDiffusion
+from chem.solver import LinearSolveFailed, ReactionDiffusion
 
 
 @dataclass(frozen=True)
@@ -74,7 +74,12 @@ def integrate(system: ReactionDiffusion, t_start: float, t_end: float,
     for target in targets:
         while t < target - 1e-9 * max(1.0, abs(target)):
             step = min(dt, control.dt_max, target - t)
-            excursion = system.step(step)
+            try:
+                excursion = system.step(step)
+            except LinearSolveFailed:
+                if step <= control.dt_min:
+                    raise
+                excursion = np.inf
             if excursion > control.bound_tolerance and step > control.dt_min:
                 stats.bound_rejections += 1
                 system.set_state(current)
