@@ -62,10 +62,14 @@ class Gates:
 
 
 #: The paper's embryos.  wt: Eqs 1-4; apc: 15-18, no indicator functions;
-#: SU5402: 19-22, no FGF production; dkk1: 23-26, Wnt degradation everywhere.
+#: SU5402: 19-22, no FGF production; dkk1: 23-26 as printed, Wnt degradation
+#: everywhere.  ``dkk1_rear``: not the printed Eq. 23 but the wild-type
+#: equations with only the dkk1 column of Table 2 (Sa = 1e-3), the reading
+#: under which dkk1 polarises (docs/interpretation.md, C3).
 VARIANTS: dict[str, Gates] = {
     "wt": Gates(Sa="front", Ra="rear", Pb="all", Rb="front"),
     "apc": Gates(Sa="all", Ra="all", Pb="all", Rb="all"),
     "su5402": Gates(Sa="front", Ra="rear", Pb="none", Rb="front"),
     "dkk1": Gates(Sa="front", Ra="all", Pb="all", Rb="front"),
+    "dkk1_rear": Gates(Sa="front", Ra="rear", Pb="all", Rb="front"),
 }

@@ -153,3 +153,27 @@ def test_default_fipy_tolerance_freezes_slow_dynamics_and_ours_does_not(coarse_m
     # the pitfall this test guards against: the default tolerance gets < 10 % of the way
     assert np.abs(runs[1e-5] - W0).max() < 0.1 * change
     assert np.abs(runs[1e-5] - ref).max() > 0.5 * change
+
+
+def test_step_control_halving_the_tolerance_check(coarse_mesh: LLPMesh) -> None:
+    """The default local tolerance (1e-3) against a 10x tighter one, wild type, first 3 h.
+
+    Region means at 2 h (the polarity window) must agree to 1e-3; measured
+    9e-5 at the default mesh against a 100x tighter tolerance (docs/numerics.md).
+    """
+    from dataclasses import replace
+
+    from coupling.case import load_case
+    from coupling.chemrun import simulate
+
+    from .conftest import CASES
+
+    case = load_case(CASES / "wt.toml").with_overrides(mesh_size=4.0, hours=3.0)
+    at_2h = []
+    for tol in (1e-3, 1e-4):
+        run = replace(case, steps=replace(case.steps, tolerance=tol))
+        _, stats, means, _ = simulate(run, coarse_mesh)
+        t = np.asarray(means.series["t_h"])
+        k = int(np.flatnonzero(np.isclose(t, 2.0))[0])
+        at_2h.append(np.array([v[k] for key, v in means.series.items() if key != "t_h"]))
+    assert np.abs(at_2h[0] - at_2h[1]).max() < 1e-3
