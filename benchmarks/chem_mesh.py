@@ -1,11 +1,12 @@
 """Cost and mesh convergence of one simulated day of chemistry, per embryo.
 
-    python benchmarks/chem_mesh.py [--refine 2] [--hours 24]
+    python benchmarks/chem_mesh.py [--factor 4] [--hours 24]
 
 For each case in cases/ (wt, apc, su5402, dkk1): the wall time of the run at
-the case's mesh size h and at h / refine (refine 2 gives about 4x as many
-triangles), and the largest change of any region mean (8 of them) between the
-two meshes at 2 h and at the end.  Prints a Markdown table (docs/benchmarks.md).
+the case's mesh size h and on the coarsest mesh with at least ``factor`` times
+as many triangles (h / 2 gives only 3x: resolving the cells sets a floor), and
+the largest change of any region mean (8 of them) between the two at 2 h and
+at the end.  Prints a Markdown table (docs/benchmarks.md).
 Do not run it beside other heavy work: the times are wall-clock.
 """
 
@@ -43,18 +44,23 @@ def run(path: Path, mesh_size: float, hours: float) -> tuple[float, int, np.ndar
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--refine", type=float, default=2.0)
+    ap.add_argument("--factor", type=float, default=4.0)
     ap.add_argument("--hours", type=float, default=24.0)
     args = ap.parse_args()
-    print(f"| embryo | h (µm) | triangles | wall (s) | h/{args.refine:g} triangles | wall (s) | ratio "
+    print("| embryo | h (µm) | triangles | wall (s) | fine h (µm) | triangles | wall (s) | ratio "
           f"| max Δ region mean at 2 h | at {args.hours:g} h |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for name in ("wt", "apc", "su5402", "dkk1"):
         path = CASES / f"{name}.toml"
-        h = load_case(path).geometry.mesh_size
+        case = load_case(path)
+        h = case.geometry.mesh_size
+        n_default = llp_mesh(layout_of(case), h).n_triangles
+        fine = h / 2
+        while llp_mesh(layout_of(case), fine).n_triangles < args.factor * n_default:
+            fine *= 0.9
         w0, n0, a0, b0 = run(path, h, args.hours)
-        w1, n1, a1, b1 = run(path, h / args.refine, args.hours)
-        print(f"| {name} | {h:g} | {n0} | {w0:.1f} | {n1} | {w1:.1f} | {w1 / w0:.1f} "
+        w1, n1, a1, b1 = run(path, fine, args.hours)
+        print(f"| {name} | {h:g} | {n0} | {w0:.1f} | {fine:.3g} | {n1} | {w1:.1f} | {w1 / w0:.1f} "
               f"| {np.abs(a1 - a0).max():.2e} | {np.abs(b1 - b0).max():.2e} |", flush=True)
 
 
