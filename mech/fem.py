@@ -1,0 +1,65 @@
+"""P1 total-Lagrangian kinematics and assembly on a fixed sparsity pattern.
+
+Linear triangles have one constant deformation gradient per element, so the
+constitutive law is evaluated once per triangle for all triangles at once
+(mech/material.py) and assembled by ``np.bincount`` into a CSR pattern built
+once.  DOF numbering: 2 * node + component.  Lengths in µm, stresses in kPa.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+
+class P1Body:
+    """Reference geometry of a triangle mesh and its assembly maps."""
+
+    def __init__(self, points: np.ndarray, triangles: np.ndarray) -> None:
+        self.X = np.asarray(points, dtype=float)
+        self.triangles = np.asarray(triangles, dtype=np.int64)
+        p = self.X[self.triangles]                       # (ne, 3, 2)
+        D = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]], axis=2)   # columns: edges
+        det = D[:, 0, 0] * D[:, 1, 1] - D[:, 0, 1] * D[:, 1, 0]
+        if np.any(det <= 0):
+            raise ValueError("triangles must be counter-clockwise and non-degenerate")
+        self.area = 0.5 * det
+        Dinv = np.linalg.inv(D)                          # rows: d(xi_k)/dX
+        ref = np.array([[-1.0, -1.0], [1.0, 0.0], [0.0, 1.0]])
+        #: shape-function gradients dN_a/dX_J, (ne, 3, 2)
+        self.dN = np.einsum("ak,ekJ->eaJ", ref, Dinv)
+        self.n_dofs = 2 * self.X.shape[0]
+        self.element_dofs = (2 * self.triangles[:, :, None] + np.arange(2)).reshape(-1, 6)
+        rows = np.repeat(self.element_dofs, 6, axis=1).ravel()
+        cols = np.tile(self.element_dofs, (1, 6)).ravel()
+        keys = rows * self.n_dofs + cols
+        unique, self._slot = np.unique(keys, return_inverse=True)
+        self._indices = (unique % self.n_dofs).astype(np.int32)
+        indptr = np.searchsorted(unique // self.n_dofs, np.arange(self.n_dofs + 1))
+        self._indptr = indptr.astype(np.int32)
+
+    def deformation_gradient(self, u: np.ndarray) -> np.ndarray:
+        """F = I + Grad u per element, (ne, 2, 2), for nodal displacements u (n_dofs,)."""
+        ue = u.reshape(-1, 2)[self.triangles]            # (ne, 3, 2)
+        return np.eye(2) + np.einsum("eai,eaJ->eiJ", ue, self.dN)
+
+    def internal_force(self, P: np.ndarray) -> np.ndarray:
+        """f_(a i) = sum_e area P_iJ dN_aJ."""
+        fe = np.einsum("e,eiJ,eaJ->eai", self.area, P, self.dN).reshape(-1, 6)
+        return np.bincount(self.element_dofs.ravel(), weights=fe.ravel(), minlength=self.n_dofs)
+
+    def stiffness(self, A: np.ndarray) -> sp.csr_matrix:
+        """K_(a i)(b k) = sum_e area A_iJkL dN_aJ dN_bL, on the fixed pattern."""
+        ke = np.einsum("e,eiJkL,eaJ,ebL->eaibk", self.area, A, self.dN, self.dN).reshape(-1, 36)
+        return self.matrix(ke)
+
+    def matrix(self, element_blocks: np.ndarray) -> sp.csr_matrix:
+        """Assemble (ne, 36) element blocks (row-major 6x6) into the CSR pattern."""
+        data = np.bincount(self._slot, weights=element_blocks.ravel(), minlength=self._indices.size)
+        return sp.csr_matrix((data, self._indices, self._indptr), shape=(self.n_dofs, self.n_dofs))
+
+    def lumped_area(self, weight: np.ndarray) -> np.ndarray:
+        """Nodal share (area / 3 per vertex) of ``weight`` per element, per DOF."""
+        node = np.bincount(self.triangles.ravel(), weights=np.repeat(weight * self.area / 3.0, 3),
+                           minlength=self.X.shape[0])
+        return np.repeat(node, 2)

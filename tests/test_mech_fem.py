@@ -1,0 +1,63 @@
+"""P1 assembly (mech/fem.py) against scikit-fem's own forms, and rigid motions."""
+
+import numpy as np
+from skfem import Basis, BilinearForm, ElementTriP1, ElementVector, MeshTri
+from skfem.helpers import ddot, sym_grad, trace
+
+from mech.fem import P1Body
+from mech.material import Elastic, neo_hookean
+
+
+def test_small_strain_stiffness_equals_scikit_fem_linear_elasticity(coarse_mesh) -> None:
+    m = coarse_mesh
+    body = P1Body(m.points, m.triangles)
+    mat = Elastic(E=10.0, nu=0.3)
+    F = np.broadcast_to(np.eye(2), (m.n_triangles, 2, 2)).copy()
+    K = body.stiffness(neo_hookean(F, mat)[1])
+
+    mesh = MeshTri(m.points.T.copy(), m.triangles.T.copy())
+    basis = Basis(mesh, ElementVector(ElementTriP1()), intorder=1)
+
+    @BilinearForm
+    def elasticity(u, v, w):
+        eu, ev = sym_grad(u), sym_grad(v)
+        return mat.lam * trace(eu) * trace(ev) + 2 * mat.mu * ddot(eu, ev)
+
+    Ks = elasticity.assemble(basis)
+    # map scikit-fem's DOF numbering onto ours (2 * node + component)
+    perm = np.empty(body.n_dofs, dtype=np.int64)
+    perm[basis.nodal_dofs[0]] = 2 * np.arange(m.points.shape[0])
+    perm[basis.nodal_dofs[1]] = 2 * np.arange(m.points.shape[0]) + 1
+    Ks = Ks.tocoo()
+    ours = K.tocoo()
+    ref = {(perm[i], perm[j]): v for i, j, v in zip(Ks.row, Ks.col, Ks.data)}
+    diff = max(abs(v - ref.get((i, j), 0.0)) for i, j, v in zip(ours.row, ours.col, ours.data))
+    assert diff < 1e-10 * abs(ours.data).max()
+    assert ours.nnz == Ks.nnz
+
+
+def test_rigid_motion_gives_no_force(coarse_mesh) -> None:
+    m = coarse_mesh
+    body = P1Body(m.points, m.triangles)
+    th = 0.4
+    R = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    u = (m.points @ R.T - m.points + [3.0, -2.0]).ravel()
+    F = body.deformation_gradient(u)
+    assert np.allclose(F, R, atol=1e-12)
+    P, _, _ = neo_hookean(F, Elastic(E=10.0, nu=0.3))
+    # a 1 % strain would give nodal forces of order 0.01 E h² / h ~ 0.4 nN here
+    assert np.abs(body.internal_force(P)).max() < 1e-9
+
+
+def test_tangent_is_the_derivative_of_the_internal_force(coarse_mesh) -> None:
+    m = coarse_mesh
+    body = P1Body(m.points, m.triangles)
+    mat = Elastic(E=10.0, nu=0.3)
+    rng = np.random.default_rng(0)
+    u = 1e-3 * rng.standard_normal(body.n_dofs)   # slivers invert beyond ~1e-2
+    du = rng.standard_normal(body.n_dofs)
+    P, A, _ = neo_hookean(body.deformation_gradient(u), mat)
+    h = 1e-6
+    fp = body.internal_force(neo_hookean(body.deformation_gradient(u + h * du), mat)[0])
+    fm = body.internal_force(neo_hookean(body.deformation_gradient(u - h * du), mat)[0])
+    assert np.allclose((fp - fm) / (2 * h), body.stiffness(A) @ du, rtol=1e-6, atol=1e-8)
