@@ -246,3 +246,37 @@ def _mirror_index(centres: np.ndarray) -> np.ndarray:
     """Index of the cell whose centre is the reflection (x, -y) of each cell's."""
     key = {(round(x, 9), round(y, 9)): k for k, (x, y) in enumerate(centres)}
     return np.array([key[(round(x, 9), round(-y, 9) + 0.0)] for x, y in centres])
+
+
+def single_cell_mesh(rc: float, lf: float, lr: float, mesh_size: float) -> LLPMesh:
+    """One disc cell (radius rc, centre 0) with its cap chords resolved; no ECM.
+
+    For single-cell experiments (the inchworm of Eq. 6 in isolation).
+    """
+    import gmsh
+
+    gmsh.initialize(interruptible=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.option.setNumber("General.NumThreads", 1)
+        gmsh.model.add("cell")
+        occ = gmsh.model.occ
+        disc = occ.addDisk(0, 0, 0, rc, rc)
+        chords = []
+        for x in (lf, -lr):
+            w = np.sqrt(rc**2 - x**2)
+            chords.append((1, occ.addLine(occ.addPoint(x, -w, 0), occ.addPoint(x, w, 0))))
+        occ.fragment([(2, disc)], chords)
+        occ.synchronize()
+        gmsh.option.setNumber("Mesh.MeshSizeMax", float(mesh_size))
+        gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
+        gmsh.model.mesh.generate(2)
+        points, triangles, _ = _collect(gmsh)
+    finally:
+        gmsh.finalize()
+    triangles = _counter_clockwise(points, triangles)
+    cx = points[triangles].mean(axis=1)[:, 0]
+    cap = np.where(cx > lf, 1, np.where(cx < -lr, -1, 0))
+    n = triangles.shape[0]
+    return LLPMesh(points=points, triangles=triangles, cell_id=np.zeros(n, dtype=np.int64),
+                   cap=cap, front=np.zeros(n, dtype=bool), mesh_size=float(mesh_size))

@@ -1,0 +1,100 @@
+"""Quasi-static steps (mech/quasistatic.py): stress-free active patch, the
+single-cell inchworm, and no drift under mirror-symmetric activation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from coupling.mesh import LLPMesh, single_cell_mesh
+from mech.material import Elastic, cauchy, solid_stress
+from mech.quasistatic import MechParams, QuasiStatic
+
+PARAMS = MechParams(solid=Elastic(10.0, 0.3), fluid=Elastic(0.1, 0.4), mu_fv=300.0,
+                    ecm=Elastic(1.0, 0.3), mu_ecm=300.0, mu_front=0.1, mu_rear=0.1)
+
+
+@pytest.fixture(scope="module")
+def cell() -> LLPMesh:
+    return single_cell_mesh(5.0, 2.0, 2.0, 1.0)
+
+
+def cap_centroid_distance(m: LLPMesh) -> float:
+    a, c = m.areas, m.centroids[:, 0]
+    return float(np.dot(a[m.cap == 1], c[m.cap == 1]) / a[m.cap == 1].sum()
+                 - np.dot(a[m.cap == -1], c[m.cap == -1]) / a[m.cap == -1].sum())
+
+
+def cycle(qs: QuasiStatic, amplitude: float, steps: int, period: float = 60.0, cells: int = 1) -> None:
+    for k in range(steps):
+        e0 = amplitude * np.sin(2 * np.pi * k / steps)
+        e1 = amplitude * np.sin(2 * np.pi * (k + 1) / steps)
+        grow = np.full(cells, e1 > e0)
+        qs.step(period / steps, np.full(cells, e1), ~grow, grow)
+
+
+def test_uniform_active_strain_in_a_free_cell_is_stress_free(cell: LLPMesh) -> None:
+    """Solid branch alone: the cell takes F = R Fsa and carries no stress.
+
+    (The fluid branch relaxes only its deviator, Eq. 29, so its bulk part keeps
+    resisting the volume change of Fsa; see the next test.)
+    """
+    from dataclasses import replace
+
+    solid_only = replace(PARAMS, fluid=Elastic(1e-12, 0.4))
+    qs = QuasiStatic(cell.points, cell.triangles, cell.cell_id, cell.cap, solid_only)
+    info = qs.step(1.0, np.array([0.15]), np.array([False]), np.array([False]))
+    F = qs.body.deformation_gradient(qs.u)
+    C = np.swapaxes(F, 1, 2) @ F                 # rotation-free: the pins may turn the cell
+    assert np.allclose(C, np.diag([1.15**2, 1.0]), atol=1e-9)
+    P, _, _ = solid_stress(F, np.full(len(F), 0.15), PARAMS.solid)
+    assert np.abs(cauchy(F, P)).max() < 1e-8 * PARAMS.solid.E
+    assert info.residual < 1e-10
+
+
+def test_with_the_fluid_branch_unrelaxed_the_cell_falls_short_of_fsa(cell: LLPMesh) -> None:
+    """Solid (10 kPa) and fluid (0.1 kPa) in parallel: the stretch falls short by about E_f/E_s."""
+    qs = QuasiStatic(cell.points, cell.triangles, cell.cell_id, cell.cap, PARAMS)
+    qs.step(1.0, np.array([0.15]), np.array([False]), np.array([False]))
+    F = qs.body.deformation_gradient(qs.u)
+    stretch = np.sqrt((np.swapaxes(F, 1, 2) @ F)[:, 0, 0])
+    assert np.ptp(stretch) < 1e-9
+    shortfall = (1.15 - stretch[0]) / 0.15
+    assert 0.005 < shortfall < 0.02
+
+
+@pytest.mark.parametrize("steps", [20, 40])
+def test_single_cell_moves_two_amplitudes_times_cap_distance_per_cycle(cell: LLPMesh, steps: int) -> None:
+    qs = QuasiStatic(cell.points, cell.triangles, cell.cell_id, cell.cap, PARAMS)
+    x0 = qs.x.mean(axis=0)
+    cycle(qs, 0.1, steps)
+    moved = qs.x.mean(axis=0) - x0
+    expected = 2 * 0.1 * cap_centroid_distance(cell)
+    # exact only for small amplitude: each phase scales lengths by (1 + a)/(1 - a), not 1 + 2a
+    assert moved[0] == pytest.approx(expected, rel=0.02)
+    assert abs(moved[1]) < 1e-4
+
+
+def test_motion_is_converged_in_time_steps(cell: LLPMesh) -> None:
+    runs = []
+    for steps in (20, 80):
+        qs = QuasiStatic(cell.points, cell.triangles, cell.cell_id, cell.cap, PARAMS)
+        x0 = qs.x.mean(axis=0)
+        cycle(qs, 0.1, steps)
+        runs.append(qs.x.mean(axis=0)[0] - x0[0])
+    assert abs(runs[0] - runs[1]) < 1e-3 * abs(runs[1])
+
+
+def test_mirror_symmetric_activation_gives_no_rotation_or_drift(coarse_mesh: LLPMesh) -> None:
+    m = coarse_mesh
+    qs = QuasiStatic(m.points, m.triangles, m.cell_id, m.cap, PARAMS)
+    x0 = qs.x.copy()
+    rotation = 0.0
+    for k in range(10):
+        e0, e1 = 0.1 * np.sin(2 * np.pi * k / 10), 0.1 * np.sin(2 * np.pi * (k + 1) / 10)
+        grow = np.full(106, e1 > e0)
+        rotation += qs.step(6.0, np.full(106, e1), ~grow, grow).rotation
+    moved = qs.x.mean(axis=0) - x0.mean(axis=0)
+    assert moved[0] > 0.05                       # it crawls toward +x
+    assert abs(moved[1]) < 1e-9 * abs(moved[0]) + 1e-12
+    assert abs(rotation) < 1e-12
