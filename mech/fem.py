@@ -28,6 +28,13 @@ class P1Body:
         ref = np.array([[-1.0, -1.0], [1.0, 0.0], [0.0, 1.0]])
         #: shape-function gradients dN_a/dX_J, (ne, 3, 2)
         self.dN = np.einsum("ak,ekJ->eaJ", ref, Dinv)
+        #: Grad u as a matrix on the element DOFs: (Grad u)_(2i+J) = G[(2i+J), (2a+k)] u_(2a+k)
+        ne = self.dN.shape[0]
+        self.G = np.zeros((ne, 4, 6))
+        for i in range(2):
+            for J in range(2):
+                self.G[:, 2 * i + J, i::2] = self.dN[:, :, J]
+        self._Gt_area = np.swapaxes(self.G, 1, 2) * self.area[:, None, None]
         self.n_dofs = 2 * self.X.shape[0]
         self.element_dofs = (2 * self.triangles[:, :, None] + np.arange(2)).reshape(-1, 6)
         rows = np.repeat(self.element_dofs, 6, axis=1).ravel()
@@ -40,18 +47,18 @@ class P1Body:
 
     def deformation_gradient(self, u: np.ndarray) -> np.ndarray:
         """F = I + Grad u per element, (ne, 2, 2), for nodal displacements u (n_dofs,)."""
-        ue = u.reshape(-1, 2)[self.triangles]            # (ne, 3, 2)
-        return np.eye(2) + np.einsum("eai,eaJ->eiJ", ue, self.dN)
+        ue = u[self.element_dofs]                        # (ne, 6)
+        return np.eye(2) + (self.G @ ue[:, :, None]).reshape(-1, 2, 2)
 
     def internal_force(self, P: np.ndarray) -> np.ndarray:
         """f_(a i) = sum_e area P_iJ dN_aJ."""
-        fe = np.einsum("e,eiJ,eaJ->eai", self.area, P, self.dN).reshape(-1, 6)
+        fe = (self._Gt_area @ P.reshape(-1, 4, 1)).reshape(-1, 6)
         return np.bincount(self.element_dofs.ravel(), weights=fe.ravel(), minlength=self.n_dofs)
 
     def stiffness(self, A: np.ndarray) -> sp.csr_matrix:
         """K_(a i)(b k) = sum_e area A_iJkL dN_aJ dN_bL, on the fixed pattern."""
-        ke = np.einsum("e,eiJkL,eaJ,ebL->eaibk", self.area, A, self.dN, self.dN).reshape(-1, 36)
-        return self.matrix(ke)
+        ke = self._Gt_area @ A.reshape(-1, 4, 4) @ self.G
+        return self.matrix(ke.reshape(-1, 36))
 
     def matrix(self, element_blocks: np.ndarray) -> sp.csr_matrix:
         """Assemble (ne, 36) element blocks (row-major 6x6) into the CSR pattern."""

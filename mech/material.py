@@ -66,6 +66,9 @@ def inv_t(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return out / J[..., None, None], J
 
 
+_IDENTITY4 = np.einsum("ik,JL->iJkL", np.eye(2), np.eye(2))
+
+
 def active(ea: np.ndarray) -> np.ndarray:
     """Fsa = I + ea ix⊗ix (Eq. 7), shape (..., 2, 2)."""
     ea = np.asarray(ea, dtype=float)
@@ -75,35 +78,48 @@ def active(ea: np.ndarray) -> np.ndarray:
     return Fa
 
 
-def neo_hookean(F: np.ndarray, m: Elastic) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """First Piola-Kirchhoff stress P, tangent A = dP/dF (..., 2, 2, 2, 2) and energy density."""
+def neo_hookean(F: np.ndarray, m: Elastic, tangent: bool = True
+                ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    """First Piola-Kirchhoff stress P, tangent A = dP/dF (..., 2, 2, 2, 2) and energy density.
+
+    With ``tangent=False`` A is None (a Newton iteration that reuses an
+    earlier factorisation needs only P).
+    """
     Finv_t, J = inv_t(F)
     if np.any(J <= 0):
         raise FloatingPointError(f"det F = {J.min():.3g} <= 0: the element is inverted")
     lnJ = np.log(J)
     P = m.mu * (F - Finv_t) + (m.lam * lnJ)[..., None, None] * Finv_t
-    eye = np.eye(2)
-    Finv = np.swapaxes(Finv_t, -1, -2)
-    # A_iJkL = mu d_ik d_JL + (mu - lam lnJ) Finv_Li Finv_Jk + lam Finv_Ji Finv_Lk
-    A = (m.mu * np.einsum("ik,JL->iJkL", eye, eye)
-         + (m.mu - m.lam * lnJ)[..., None, None, None, None] * np.einsum("...Li,...Jk->...iJkL", Finv, Finv)
-         + m.lam * np.einsum("...Ji,...Lk->...iJkL", Finv, Finv))
     I1 = np.einsum("...iJ,...iJ->...", F, F) + 1.0
     psi = 0.5 * m.mu * (I1 - 3.0) - m.mu * lnJ + 0.5 * m.lam * lnJ**2
+    if not tangent:
+        return P, None, psi
+    Finv = np.swapaxes(Finv_t, -1, -2)
+    # A_iJkL = mu d_ik d_JL + (mu - lam lnJ) Finv_Li Finv_Jk + lam Finv_Ji Finv_Lk
+    A = ((m.mu - m.lam * lnJ)[..., None, None, None, None]
+         * Finv_t[..., :, None, None, :] * Finv[..., None, :, :, None]
+         + m.lam * Finv_t[..., :, :, None, None] * Finv_t[..., None, None, :, :])
+    A += m.mu * _IDENTITY4
     return P, A, psi
 
 
-def solid_stress(F: np.ndarray, ea: np.ndarray, m: Elastic) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """P, dP/dF and energy per reference volume of the active solid branch (Eq. 27)."""
+def solid_stress(F: np.ndarray, ea: np.ndarray, m: Elastic, tangent: bool = True
+                 ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    """P, dP/dF (None without ``tangent``) and energy per reference volume of the active solid (Eq. 27)."""
     Fa = active(ea)
     Fa_inv = np.linalg.inv(Fa)
     Ja = np.linalg.det(Fa)
     if np.any(Ja <= 0):
         raise ValueError(f"active strain gives det Fsa = {Ja.min():.3g} <= 0 (ea <= -1)")
     Fe = F @ Fa_inv
-    Pe, Ae, psi = neo_hookean(Fe, m)
-    P = Ja[..., None, None] * Pe @ np.swapaxes(Fa_inv, -1, -2)
-    A = Ja[..., None, None, None, None] * np.einsum("...iMkN,...JM,...LN->...iJkL", Ae, Fa_inv, Fa_inv)
+    Pe, Ae, psi = neo_hookean(Fe, m, tangent)
+    # Fsa is diagonal: P_iJ = Ja Pe_iJ a_J and A_iJkL = Ja Ae_iJkL a_J a_L, a = diag(Fsa^-1)
+    a = np.stack([Fa_inv[..., 0, 0], Fa_inv[..., 1, 1]], axis=-1)
+    P = (Ja[..., None] * a)[..., None, :] * Pe
+    if Ae is None:
+        return P, None, Ja * psi
+    aa = Ja[..., None, None] * a[..., :, None] * a[..., None, :]
+    A = Ae * aa[..., None, :, None, :]
     return P, A, Ja * psi
 
 
@@ -113,11 +129,15 @@ def cauchy(F: np.ndarray, P: np.ndarray) -> np.ndarray:
     return P @ np.swapaxes(F, -1, -2) / J[..., None, None]
 
 
-def _embed(F: np.ndarray) -> np.ndarray:
-    F3 = np.zeros(F.shape[:-2] + (3, 3))
-    F3[..., :2, :2] = F
-    F3[..., 2, 2] = 1.0
-    return F3
+def _sym_eig2(b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues (..., 2) and unit eigenvectors (columns, ..., 2, 2) of symmetric 2x2 matrices."""
+    a, c, d = b[..., 0, 0], b[..., 0, 1], b[..., 1, 1]
+    mean = 0.5 * (a + d)
+    radius = np.hypot(0.5 * (a - d), c)
+    angle = 0.5 * np.arctan2(2.0 * c, a - d)
+    cos, sin = np.cos(angle), np.sin(angle)
+    vectors = np.stack([np.stack([cos, -sin], -1), np.stack([sin, cos], -1)], -2)
+    return np.stack([mean + radius, mean - radius], -1), vectors
 
 
 def maxwell_update(F: np.ndarray, Cv_inv: np.ndarray, dt: float, m: Elastic, mu_v: float
@@ -125,19 +145,21 @@ def maxwell_update(F: np.ndarray, Cv_inv: np.ndarray, dt: float, m: Elastic, mu_
     """One exponential-map step of the fluid branch (Eqs 28-29).
 
     Returns the first Piola-Kirchhoff stress P (..., 2, 2) at the end of the
-    step and the updated Cv^-1 (..., 3, 3).  ``mu_v`` in kPa·s.
+    step and the updated Cv^-1 (..., 3, 3).  ``mu_v`` in kPa·s.  In plane
+    strain every tensor is block-diagonal (in-plane 2x2, out-of-plane 33).
     """
-    F3 = _embed(F)
-    be_trial = F3 @ Cv_inv @ np.swapaxes(F3, -1, -2)
-    lam2, n = np.linalg.eigh(be_trial)
-    eps = 0.5 * np.log(lam2)
+    Finv_t, _ = inv_t(F)
+    Finv = np.swapaxes(Finv_t, -1, -2)
+    be_trial = F @ Cv_inv[..., :2, :2] @ np.swapaxes(F, -1, -2)
+    lam2, n = _sym_eig2(be_trial)
+    eps = np.concatenate([0.5 * np.log(lam2), 0.5 * np.log(Cv_inv[..., 2:, 2])], axis=-1)
     vol = eps.sum(axis=-1, keepdims=True) / 3.0
     dev = (eps - vol) / (1.0 + 2.0 * m.mu * dt / mu_v)
     eps = dev + vol
     tau_principal = 2.0 * m.mu * dev + 3.0 * m.bulk * vol
-    tau = np.einsum("...k,...ik,...jk->...ij", tau_principal, n, n)
-    be = np.einsum("...k,...ik,...jk->...ij", np.exp(2.0 * eps), n, n)
-    F3_inv = np.linalg.inv(F3)
-    Cv_inv_new = F3_inv @ be @ np.swapaxes(F3_inv, -1, -2)
-    P = (tau @ np.swapaxes(F3_inv, -1, -2))[..., :2, :2]
-    return P, Cv_inv_new
+    tau = (n * tau_principal[..., None, :2]) @ np.swapaxes(n, -1, -2)
+    be = (n * np.exp(2.0 * eps[..., None, :2])) @ np.swapaxes(n, -1, -2)
+    Cv_inv_new = np.zeros_like(Cv_inv)
+    Cv_inv_new[..., :2, :2] = Finv @ be @ Finv_t
+    Cv_inv_new[..., 2, 2] = np.exp(2.0 * eps[..., 2])
+    return tau @ Finv_t, Cv_inv_new

@@ -53,17 +53,23 @@ class QuasiStatic:
     """
 
     def __init__(self, points: np.ndarray, triangles: np.ndarray, cell_id: np.ndarray,
-                 cap: np.ndarray, params: MechParams, newton_tol: float = 1e-10,
-                 max_iterations: int = 8) -> None:
+                 cap: np.ndarray, params: MechParams, du_tol: float = 1e-6,
+                 max_iterations: int = 25, refresh_ratio: float = 0.2) -> None:
         self.body = P1Body(points, triangles)
         self.cell_id = np.asarray(cell_id)
         self.cap = np.asarray(cap)
         self.params = params
         self.is_cell = self.cell_id >= 0
-        self.newton_tol = newton_tol
+        self.du_tol = du_tol
         self.max_iterations = max_iterations
+        self.refresh_ratio = refresh_ratio
         ne = self.body.triangles.shape[0]
         self.u = np.zeros(self.body.n_dofs)
+        self.u_prev = self.u.copy()
+        self.u_prev2 = self.u.copy()
+        self.steps = 0
+        self.factorisations = 0
+        self._lu: spla.SuperLU | None = None
         self.Cv_inv = np.broadcast_to(np.eye(3), (ne, 3, 3)).copy()
         self.E_prev = np.zeros((ne, 2, 2))
         # Pin the stern-most node (x, y) and the bow-most node (y): on the LLP mesh both
@@ -71,61 +77,106 @@ class QuasiStatic:
         X = self.body.X
         stern = int(np.lexsort((np.abs(X[:, 1]), X[:, 0]))[0])
         bow = int(np.lexsort((np.abs(X[:, 1]), -X[:, 0]))[0])
-        pinned = np.array([2 * stern, 2 * stern + 1, 2 * bow + 1])
-        self.free = np.setdiff1d(np.arange(self.body.n_dofs), pinned)
+        self.pinned = np.array([2 * stern, 2 * stern + 1, 2 * bow + 1])
+        pattern = self.body.matrix(np.zeros((self.body.triangles.shape[0], 36))).tocoo()
+        on_pin = np.isin(pattern.row, self.pinned) | np.isin(pattern.col, self.pinned)
+        self._pin_entries = np.flatnonzero(on_pin)
+        self._pin_diagonal = np.flatnonzero(on_pin & (pattern.row == pattern.col))
 
     @property
     def x(self) -> np.ndarray:
         """Current node positions (n, 2)."""
         return self.body.X + self.u.reshape(-1, 2)
 
-    def stresses(self, u: np.ndarray, ea_element: np.ndarray, dt: float
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """P, tangent, the fluid branch's new Cv^-1 and Green strain, per element."""
+    def stresses(self, u: np.ndarray, ea_element: np.ndarray, dt: float, tangent: bool = True
+                 ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]:
+        """P, tangent (None without ``tangent``), new fluid Cv^-1 and Green strain, per element."""
         p = self.params
         F = self.body.deformation_gradient(u)
         P = np.empty_like(F)
-        A = np.empty(F.shape + (2, 2))
         c, e = self.is_cell, ~self.is_cell
-        Ps, As, _ = solid_stress(F[c], ea_element[c], p.solid)
+        Ps, As, _ = solid_stress(F[c], ea_element[c], p.solid, tangent)
         Pf, Cv_new = maxwell_update(F[c], self.Cv_inv[c], dt, p.fluid, p.mu_fv)
-        # the fluid branch is 1 % of the solid's stiffness: its elastic tangent suffices
-        _, Af, _ = neo_hookean(F[c], p.fluid)
-        P[c], A[c] = Ps + Pf, As + Af
+        P[c] = Ps + Pf
         E = 0.5 * (np.swapaxes(F, -1, -2) @ F - np.eye(2))
-        Pe, Ae, _ = neo_hookean(F[e], p.ecm)
+        Pe, Ae, _ = neo_hookean(F[e], p.ecm, tangent)
         # Kelvin-Voigt ECM: S_visc = 2 mu_ecm dE/dt, objective (E ignores rigid motion)
         S = 2.0 * p.mu_ecm / dt * (E[e] - self.E_prev[e])
         P[e] = Pe + F[e] @ S
-        eye = np.eye(2)
-        Fe = F[e]
-        visc = np.einsum("ik,eJL->eiJkL", eye, S) + (p.mu_ecm / dt) * (
-            np.einsum("eiL,ekJ->eiJkL", Fe, Fe) + np.einsum("eiM,ekM,JL->eiJkL", Fe, Fe, eye))
-        A[e] = Ae + visc
         Cv_all = self.Cv_inv.copy()
         Cv_all[c] = Cv_new
+        if not tangent:
+            return P, None, Cv_all, E
+        A = np.empty(F.shape + (2, 2))
+        # the fluid branch is 1 % of the solid's stiffness: its elastic tangent suffices
+        A[c] = As + neo_hookean(F[c], p.fluid)[1]
+        Fe = F[e]
+        eye = np.eye(2)
+        # d(F S)/dF with S = 2 mu_ecm (E - E_prev)/dt: delta_ik S_JL + (mu_ecm/dt) (F_iL F_kJ + (F F^T)_ik delta_JL)
+        visc = (eye[:, None, :, None] * S[:, None, :, None, :]
+                + (p.mu_ecm / dt) * (Fe[:, :, None, None, :] * np.swapaxes(Fe, 1, 2)[:, None, :, :, None]
+                                     + (Fe @ np.swapaxes(Fe, 1, 2))[:, :, None, :, None] * eye[None, None, :, None, :]))
+        A[e] = Ae + visc
         return P, A, Cv_all, E
 
-    def step(self, dt: float, ea_cell: np.ndarray, grip_front: np.ndarray,
-             grip_rear: np.ndarray) -> StepInfo:
-        """Advance by ``dt`` (s) with per-cell active strain and grip flags (Eqs 6-7, 31)."""
+    def step(self, dt: float, ea_cell: np.ndarray, ea_rate: np.ndarray) -> StepInfo:
+        """Advance by ``dt`` (s) to the per-cell active strain ``ea_cell`` (Eq. 7).
+
+        ``ea_rate`` is d(ea)/dt of each cell over the step: the frontal cap grips
+        while it is negative, the rear cap while it is positive (Eq. 6).
+
+        Newton starts from the quadratic extrapolation of the last three states and
+        reuses the LU factorisation of an earlier tangent while it converges
+        fast (contraction < ``refresh_ratio`` per iteration); otherwise the
+        tangent is refactorised.  Converged when the largest displacement
+        correction is below ``du_tol`` µm.
+        """
+        ea_rate = np.asarray(ea_rate, dtype=float)
+        grip_front, grip_rear = ea_rate < 0.0, ea_rate > 0.0
         ea_element = np.where(self.is_cell, np.asarray(ea_cell)[np.maximum(self.cell_id, 0)], 0.0)
-        u = self.u.copy()
-        scale = self.params.solid.E * np.sqrt(self.body.area.sum())
-        for iteration in range(1, self.max_iterations + 1):
-            P, A, Cv_new, E = self.stresses(u, ea_element, dt)
-            r = self.body.internal_force(P)[self.free]
-            residual = float(np.abs(r).max()) / scale
-            if residual < self.newton_tol:
-                break
-            K = self.body.stiffness(A)[self.free][:, self.free]
-            u[self.free] -= spla.spsolve(K.tocsc(), r)
+        if self.steps >= 2:       # quadratic extrapolation of the last three states
+            u = 3.0 * (self.u - self.u_prev) + self.u_prev2
+        elif self.steps == 1:
+            u = 2.0 * self.u - self.u_prev
         else:
-            P, A, Cv_new, E = self.stresses(u, ea_element, dt)
-            residual = float(np.abs(self.body.internal_force(P)[self.free]).max()) / scale
+            u = self.u.copy()
+        previous = np.inf
+        for iteration in range(1, self.max_iterations + 1):
+            P, _, Cv_new, E = self.stresses(u, ea_element, dt, tangent=False)
+            r = self.body.internal_force(P)
+            r[self.pinned] = 0.0
+            if self._lu is None:
+                self._factorise(self.stresses(u, ea_element, dt)[1])
+            du = self._lu.solve(r)
+            size = float(np.abs(du).max())
+            if size > self.refresh_ratio * previous and iteration < self.max_iterations:
+                self._factorise(self.stresses(u, ea_element, dt)[1])
+                du = self._lu.solve(r)
+                size = float(np.abs(du).max())
+            u -= du
+            previous = size
+            if size < self.du_tol:
+                break
+        else:
+            raise RuntimeError(f"Newton did not converge in {self.max_iterations} iterations "
+                               f"(last correction {size:.3g} µm)")
+        P, _, Cv_new, E = self.stresses(u, ea_element, dt, tangent=False)
+        scale = self.params.solid.E * np.sqrt(self.body.area.sum())
+        r = self.body.internal_force(P)
+        r[self.pinned] = 0.0
+        residual = float(np.abs(r).max()) / scale
         translation, rotation, u = self._rigid_step(u, grip_front, grip_rear)
-        self.u, self.Cv_inv, self.E_prev = u, Cv_new, E
+        self.u_prev2, self.u_prev, self.u = self.u_prev, self.u, u
+        self.Cv_inv, self.E_prev = Cv_new, E
+        self.steps += 1
         return StepInfo(iteration, residual, translation, rotation)
+
+    def _factorise(self, A: np.ndarray) -> None:
+        K = self.body.stiffness(A)
+        K.data[self._pin_entries] = 0.0
+        K.data[self._pin_diagonal] = 1.0
+        self._lu = spla.splu(K.tocsc(), permc_spec="COLAMD")
+        self.factorisations += 1
 
     def _rigid_step(self, u: np.ndarray, grip_front: np.ndarray, grip_rear: np.ndarray
                     ) -> tuple[np.ndarray, float, np.ndarray]:

@@ -29,8 +29,7 @@ def cycle(qs: QuasiStatic, amplitude: float, steps: int, period: float = 60.0, c
     for k in range(steps):
         e0 = amplitude * np.sin(2 * np.pi * k / steps)
         e1 = amplitude * np.sin(2 * np.pi * (k + 1) / steps)
-        grow = np.full(cells, e1 > e0)
-        qs.step(period / steps, np.full(cells, e1), ~grow, grow)
+        qs.step(period / steps, np.full(cells, e1), np.full(cells, (e1 - e0) * steps / period))
 
 
 def test_uniform_active_strain_in_a_free_cell_is_stress_free(cell: LLPMesh) -> None:
@@ -43,7 +42,7 @@ def test_uniform_active_strain_in_a_free_cell_is_stress_free(cell: LLPMesh) -> N
 
     solid_only = replace(PARAMS, fluid=Elastic(1e-12, 0.4))
     qs = QuasiStatic(cell.points, cell.triangles, cell.cell_id, cell.cap, solid_only)
-    info = qs.step(1.0, np.array([0.15]), np.array([False]), np.array([False]))
+    info = qs.step(1.0, np.array([0.15]), np.array([0.0]))
     F = qs.body.deformation_gradient(qs.u)
     C = np.swapaxes(F, 1, 2) @ F                 # rotation-free: the pins may turn the cell
     assert np.allclose(C, np.diag([1.15**2, 1.0]), atol=1e-9)
@@ -55,7 +54,7 @@ def test_uniform_active_strain_in_a_free_cell_is_stress_free(cell: LLPMesh) -> N
 def test_with_the_fluid_branch_unrelaxed_the_cell_falls_short_of_fsa(cell: LLPMesh) -> None:
     """Solid (10 kPa) and fluid (0.1 kPa) in parallel: the stretch falls short by about E_f/E_s."""
     qs = QuasiStatic(cell.points, cell.triangles, cell.cell_id, cell.cap, PARAMS)
-    qs.step(1.0, np.array([0.15]), np.array([False]), np.array([False]))
+    qs.step(1.0, np.array([0.15]), np.array([0.0]))
     F = qs.body.deformation_gradient(qs.u)
     stretch = np.sqrt((np.swapaxes(F, 1, 2) @ F)[:, 0, 0])
     assert np.ptp(stretch) < 1e-9
@@ -92,8 +91,7 @@ def test_mirror_symmetric_activation_gives_no_rotation_or_drift(coarse_mesh: LLP
     rotation = 0.0
     for k in range(10):
         e0, e1 = 0.1 * np.sin(2 * np.pi * k / 10), 0.1 * np.sin(2 * np.pi * (k + 1) / 10)
-        grow = np.full(106, e1 > e0)
-        rotation += qs.step(6.0, np.full(106, e1), ~grow, grow).rotation
+        rotation += qs.step(6.0, np.full(106, e1), np.full(106, (e1 - e0) / 6.0)).rotation
     moved = qs.x.mean(axis=0) - x0.mean(axis=0)
     assert moved[0] > 0.05                       # it crawls toward +x
     assert abs(moved[1]) < 1e-9 * abs(moved[0]) + 1e-12

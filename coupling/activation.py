@@ -1,0 +1,84 @@
+"""Active strain of each cell: the coordinated wave and the uncoordinated law (Eq. 31).
+
+Eq. 31 as extracted reads
+
+    ea_c  = c4 alpha_c sin(2 pi t/T - 2 (imax - i) / T) h_ri h_wave(p, t),
+    ea_uc = c4 alpha_uc_ij sin(2 pi t / T_uc_ij),
+
+with alpha_c = 2, T = 60 s, alpha_uc_ij in [0, 1], T_uc_ij in [60, 120] s and a
+wave that switches rows on from the bow at "2 rc / T" (one row per period).
+Our reading (docs/interpretation.md, A1-A4):
+
+- amplitudes are lengths in µm over the 2 rc = 10 µm cell, so the strain
+  amplitudes are alpha_c / (2 rc) = 0.2 and alpha_uc / (2 rc) in [0, 0.1];
+- row i, once reached by the wave, follows sin(2 pi (t - t0)/T - phi (n - i))
+  with n the leading row and phi the phase lag per row (case parameter,
+  default 2 pi / 18: one wavelength over the primordium);
+- a row not (yet) coordinated moves uncoordinated (huc = 1 there);
+- reversed polarity puts the leaders at the stern: the wave starts at row 1
+  and the lag counts from it; the adhesion rule (Eq. 6) still moves cells
+  toward +x.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from coupling.geometry import LLPLayout
+
+
+@dataclass(frozen=True)
+class ActivationConfig:
+    """Eq. 31 parameters in internal units (strains, s, rad)."""
+
+    strain_c: float = 0.2
+    strain_uc_max: float = 0.1
+    period: float = 60.0
+    period_uc: tuple[float, float] = (60.0, 120.0)
+    phase_lag: float = 2.0 * np.pi / 18.0
+    rows_per_period: float = 1.0
+    coordinated_rows: tuple[int, ...] = field(default_factory=tuple)
+    reversed: bool = False
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        lo, hi = self.period_uc
+        if not (0 < lo <= hi):
+            raise ValueError(f"period_uc must satisfy 0 < low <= high, got {self.period_uc}")
+        for name in ("strain_c", "strain_uc_max", "period", "rows_per_period"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be >= 0")
+
+
+class ActiveStrain:
+    """ea per cell at time t, for a layout, given the coordination switch hc and c4 per cell."""
+
+    def __init__(self, layout: LLPLayout, config: ActivationConfig) -> None:
+        self.layout = layout
+        self.config = config
+        rng = np.random.default_rng(config.seed)
+        n = layout.n_cells
+        self.alpha_uc = rng.uniform(0.0, config.strain_uc_max, n)
+        self.period_uc = rng.uniform(*config.period_uc, n)
+        rows = layout.rows
+        lead = 1 if config.reversed else layout.n_rows
+        #: rows behind the leading row, 0 for the leading row
+        self.rank = np.abs(rows - lead)
+        chosen = set(config.coordinated_rows) if config.coordinated_rows else set(range(1, layout.n_rows + 1))
+        unknown = chosen - set(range(1, layout.n_rows + 1))
+        if unknown:
+            raise ValueError(f"coordinated rows {sorted(unknown)} do not exist (1..{layout.n_rows})")
+        self.coordinated = np.isin(rows, sorted(chosen))
+
+    def strain(self, t: float, c4: np.ndarray, t0: float | None) -> np.ndarray:
+        """ea per cell at time t (s); ``t0`` is when polarity was reached (None: never)."""
+        cfg = self.config
+        uc = c4 * self.alpha_uc * np.sin(2.0 * np.pi * t / self.period_uc)
+        if t0 is None:
+            return uc
+        reached = (t - t0) >= self.rank * cfg.period / max(cfg.rows_per_period, 1e-300)
+        on = self.coordinated & reached & (cfg.rows_per_period > 0)
+        phase = 2.0 * np.pi * (t - t0) / cfg.period - cfg.phase_lag * self.rank
+        return np.where(on, c4 * cfg.strain_c * np.sin(phase), uc)
