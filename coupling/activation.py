@@ -47,9 +47,12 @@ class ActivationConfig:
         lo, hi = self.period_uc
         if not (0 < lo <= hi):
             raise ValueError(f"period_uc must satisfy 0 < low <= high, got {self.period_uc}")
-        for name in ("strain_c", "strain_uc_max", "period", "rows_per_period"):
+        for name in ("strain_c", "strain_uc_max"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0")
+        for name in ("period", "rows_per_period"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0")
 
 
 class ActiveStrain:
@@ -74,11 +77,25 @@ class ActiveStrain:
 
     def strain(self, t: float, c4: np.ndarray, t0: float | None) -> np.ndarray:
         """ea per cell at time t (s); ``t0`` is when polarity was reached (None: never)."""
+        return self._evaluate(t, c4, t0, np.sin)
+
+    def rate(self, t: float, c4: np.ndarray, t0: float | None) -> np.ndarray:
+        """d(ea)/dt per cell at time t (1/s), c4 held fixed over a cycle."""
+        return self._evaluate(t, c4, t0, np.cos, derivative=True)
+
+    def _evaluate(self, t: float, c4: np.ndarray, t0: float | None, wave, derivative: bool = False
+                  ) -> np.ndarray:
         cfg = self.config
-        uc = c4 * self.alpha_uc * np.sin(2.0 * np.pi * t / self.period_uc)
+        omega_uc = 2.0 * np.pi / self.period_uc
+        uc = c4 * self.alpha_uc * wave(omega_uc * t) * (omega_uc if derivative else 1.0)
         if t0 is None:
             return uc
-        reached = (t - t0) >= self.rank * cfg.period / max(cfg.rows_per_period, 1e-300)
-        on = self.coordinated & reached & (cfg.rows_per_period > 0)
-        phase = 2.0 * np.pi * (t - t0) / cfg.period - cfg.phase_lag * self.rank
-        return np.where(on, c4 * cfg.strain_c * np.sin(phase), uc)
+        on = self.coordinated & self.reached(t, t0)
+        omega = 2.0 * np.pi / cfg.period
+        phase = omega * (t - t0) - cfg.phase_lag * self.rank
+        return np.where(on, c4 * cfg.strain_c * wave(phase) * (omega if derivative else 1.0), uc)
+
+    def reached(self, t: float, t0: float) -> np.ndarray:
+        """Cells whose row the coordinating wave has reached by time t."""
+        cfg = self.config
+        return (t - t0) >= self.rank * cfg.period / cfg.rows_per_period

@@ -104,18 +104,36 @@ _SECTIONS = {
 _OPTIONAL_SECTIONS = {"solver"}
 
 
-class _Reader:
-    """Pulls typed values out of one parsed file, failing with file/key/value."""
+class Reader:
+    """Pulls typed values out of one parsed file, failing with file/key/value.
 
-    def __init__(self, path: Path, data: dict[str, Any]) -> None:
+    ``sections`` maps each allowed section to its allowed keys; ``optional``
+    names the sections that may be absent.
+    """
+
+    def __init__(self, path: Path, data: dict[str, Any], sections: dict[str, set[str]],
+                 optional: set[str]) -> None:
         self.path = path
         self.data = data
+        self.sections = sections
+        self.optional = optional
+        for section, value in data.items():
+            if section not in sections:
+                raise self.fail(section, value, f"unknown section; expected {', '.join(sections)}")
+            if isinstance(value, dict):
+                for key in value:
+                    if key not in sections[section]:
+                        raise self.fail(f"{section}.{key}", value[key],
+                                        f"unknown key; expected one of {', '.join(sorted(sections[section]))}")
+        for section in sections:
+            if section not in optional:
+                self.section(section)
 
     def fail(self, key: str, value: Any, reason: str) -> CaseError:
         return CaseError(f"{self.path}: {key} = {value!r}: {reason}")
 
     def section(self, name: str) -> dict[str, Any]:
-        value = self.data.get(name, {} if name in _OPTIONAL_SECTIONS else None)
+        value = self.data.get(name, {} if name in self.optional else None)
         if value is None:
             raise CaseError(f"{self.path}: [{name}]: missing section")
         if not isinstance(value, dict):
@@ -159,12 +177,11 @@ class _Reader:
         return raw
 
 
-def load_case(path: str | Path) -> Case:
-    """Read and validate one case file."""
-    path = Path(path)
+def read_toml(path: Path) -> dict[str, Any]:
+    """Parse a TOML file, turning every failure into a one-line CaseError."""
     try:
         with path.open("rb") as fh:
-            data = tomllib.load(fh)
+            return tomllib.load(fh)
     except FileNotFoundError:
         raise CaseError(f"{path}: no such case file") from None
     except IsADirectoryError:
@@ -173,27 +190,26 @@ def load_case(path: str | Path) -> Case:
         raise CaseError(f"{path}: cannot read: {err.strerror}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise CaseError(f"{path}: not valid TOML: {err}") from None
-    r = _Reader(path, data)
-    for section, value in data.items():
-        if section not in _SECTIONS:
-            raise r.fail(section, value, f"unknown section; expected {', '.join(_SECTIONS)}")
-        if isinstance(value, dict):
-            for key in value:
-                if key not in _SECTIONS[section]:
-                    raise r.fail(f"{section}.{key}", value[key],
-                                 f"unknown key; expected one of {', '.join(sorted(_SECTIONS[section]))}")
-    for section in _SECTIONS:
-        if section not in _OPTIONAL_SECTIONS:
-            r.section(section)
+    return data
+
+
+def read_geometry(r: Reader) -> GeometryConfig:
+    return GeometryConfig(
+        **{k: r.quantity("geometry", k, "length", positive=k not in ("lf", "lr"))
+           for k in _GEOMETRY_LENGTHS},
+        front_rows=read_integer(r, "geometry", "front_rows"),
+    )
+
+
+def load_case(path: str | Path) -> Case:
+    """Read and validate one chemistry case file."""
+    path = Path(path)
+    r = Reader(path, read_toml(path), _SECTIONS, _OPTIONAL_SECTIONS)
 
     description = r.get("case", "description", "")
     if not isinstance(description, str):
         raise r.fail("case.description", description, "must be a string")
-    geometry = GeometryConfig(
-        **{k: r.quantity("geometry", k, "length", positive=k not in ("lf", "lr"))
-           for k in _GEOMETRY_LENGTHS},
-        front_rows=_integer(r, "geometry", "front_rows"),
-    )
+    geometry = read_geometry(r)
     coefficients = Coefficients(
         **{k: r.quantity("chemistry", k, "diffusivity") for k in _DIFFUSIVITIES},
         **{k: r.quantity("chemistry", k, "rate") for k in _RATES},
@@ -225,14 +241,14 @@ def load_case(path: str | Path) -> Case:
     )
 
 
-def _integer(r: _Reader, section: str, key: str) -> int:
+def read_integer(r: Reader, section: str, key: str) -> int:
     raw = r.get(section, key)
     if isinstance(raw, bool) or not isinstance(raw, int) or raw < 1:
         raise r.fail(f"{section}.{key}", raw, "must be a whole number >= 1")
     return raw
 
 
-def _initial(r: _Reader) -> Initial:
+def _initial(r: Reader) -> Initial:
     front, rear = {}, {}
     for species in SPECIES:
         raw = r.get("initial", species)

@@ -1,6 +1,7 @@
 """The ``llp`` command.
 
     llp chem [CASE ...] [--out DIR] [--mesh-size H] [--hours T] [--no-progress]
+    llp mech [CASE] [--out DIR] [--cycles N] [--mesh-size H] [--no-progress]
 
 CASE is a case file, a folder of case files, or the name of a case in the
 project's ``cases/`` folder (``wt``, ``apc``, ``su5402``, ``dkk1``); with no
@@ -19,6 +20,28 @@ from pathlib import Path
 from coupling.case import Case, CaseError, load_case
 
 CASES_DIR = Path(os.environ.get("LLP_CASES_DIR", Path(__file__).resolve().parent.parent / "cases"))
+
+
+def _mech(args: argparse.Namespace) -> int:
+    from coupling.mechcase import load_mech_case
+
+    try:
+        name = args.case or "coordinated"
+        p = Path(name)
+        if not (p.suffix == ".toml" or p.exists() or os.sep in name):
+            p = CASES_DIR / "mech" / f"{name}.toml"
+        case = load_mech_case(p).with_overrides(args.cycles, args.mesh_size)
+    except CaseError as err:
+        sys.stderr.write(f"llp: error: {err}\n")
+        return 2
+    from coupling.mechrun import run_mech
+
+    result = run_mech(case, args.out, progress=not args.no_progress)
+    s = result.summary
+    print(f"{case.name}: bow {s['bow_displacement_um']:.3f} µm in {s['cycles']} cycles "
+          f"(last cycle {s['per_cycle_bow_um'][-1]:.3f} µm); mean stress {s['mean_stress_last_cycle_pa']:.0f} Pa; "
+          f"{s['wall_s']:.1f} s -> {result.folder}")
+    return 0
 
 
 def resolve_cases(names: list[str]) -> list[Path]:
@@ -52,6 +75,16 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
+    return value
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit status 2
         sys.stderr.write(f"llp: error: {message}\n")
@@ -71,11 +104,20 @@ def parser() -> argparse.ArgumentParser:
     chem.add_argument("--hours", type=_positive_float, metavar="T",
                       help="simulated time in hours (overrides the case)")
     chem.add_argument("--no-progress", action="store_true", help="no progress bar")
+    mech = sub.add_parser("mech", help="run the mechanics under prescribed activation (Eqs 5-7, 27-31)")
+    mech.add_argument("case", nargs="?", metavar="CASE",
+                      help="case file or name in cases/mech (default: coordinated)")
+    mech.add_argument("--out", type=Path, default=Path("runs"), help="parent of the run folder (default: runs)")
+    mech.add_argument("--cycles", type=_positive_int, metavar="N", help="number of 60-s cycles (overrides the case)")
+    mech.add_argument("--mesh-size", type=_positive_float, metavar="H", help="target triangle size in µm")
+    mech.add_argument("--no-progress", action="store_true", help="no progress bar")
     return top
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
+    if args.command == "mech":
+        return _mech(args)
     try:
         cases: list[Case] = [load_case(p).with_overrides(args.mesh_size, args.hours)
                              for p in resolve_cases(args.cases)]

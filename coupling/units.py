@@ -1,7 +1,8 @@
 """Quantities in case files: a number followed by a unit, converted once on load.
 
-Internal units are µm, s and 1/s (and kPa = nN/µm² for stresses), so linear
-systems stay well scaled.  Case files may use the paper's SI units.
+Internal units are µm, s, 1/s and kPa (= nN/µm²; viscosities kPa·s, friction
+kPa·s/µm), so linear systems stay well scaled.  Case files may use the
+paper's SI units ("1e8 Pa s/m" = 0.1 kPa s/µm).
 """
 
 from __future__ import annotations
@@ -14,9 +15,14 @@ UNITS: dict[str, dict[str, float]] = {
     "diffusivity": {"um^2/s": 1.0, "µm^2/s": 1.0, "mm^2/s": 1e6, "cm^2/s": 1e8, "m^2/s": 1e12},
     "rate": {"1/s": 1.0, "s^-1": 1.0, "1/min": 1.0 / 60.0, "1/h": 1.0 / 3600.0},
     "time": {"s": 1.0, "min": 60.0, "h": 3600.0, "d": 86400.0},
+    "stress": {"Pa": 1e-3, "kPa": 1.0, "MPa": 1e3},
+    "viscosity": {"Pa s": 1e-3, "kPa s": 1.0},
+    "friction": {"Pa s/m": 1e-9, "kPa s/um": 1.0},
+    "density": {"kg/m^3": 1.0},
 }
 
-INTERNAL = {"length": "um", "diffusivity": "um^2/s", "rate": "1/s", "time": "s"}
+INTERNAL = {"length": "um", "diffusivity": "um^2/s", "rate": "1/s", "time": "s",
+            "stress": "kPa", "viscosity": "kPa s", "friction": "kPa s/um", "density": "kg/m^3"}
 
 
 def parse_quantity(text: object, dimension: str) -> float:
@@ -24,9 +30,9 @@ def parse_quantity(text: object, dimension: str) -> float:
     if not isinstance(text, str):
         raise ValueError(f"expected a quantity with a unit, such as \"1 {INTERNAL[dimension]}\"")
     parts = text.split()
-    if len(parts) != 2:
+    if len(parts) < 2:
         raise ValueError(f"expected '<number> <unit>', such as \"1 {INTERNAL[dimension]}\"")
-    number, unit = parts
+    number, unit = parts[0], " ".join(parts[1:])
     try:
         value = float(number)
     except ValueError:

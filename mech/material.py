@@ -106,15 +106,15 @@ def neo_hookean(F: np.ndarray, m: Elastic, tangent: bool = True
 def solid_stress(F: np.ndarray, ea: np.ndarray, m: Elastic, tangent: bool = True
                  ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
     """P, dP/dF (None without ``tangent``) and energy per reference volume of the active solid (Eq. 27)."""
-    Fa = active(ea)
-    Fa_inv = np.linalg.inv(Fa)
-    Ja = np.linalg.det(Fa)
+    ea = np.asarray(ea, dtype=float)
+    Ja = 1.0 + ea                                # det Fsa, Fsa = diag(1 + ea, 1)
     if np.any(Ja <= 0):
         raise ValueError(f"active strain gives det Fsa = {Ja.min():.3g} <= 0 (ea <= -1)")
-    Fe = F @ Fa_inv
+    # Fsa is diagonal: Fe = F Fsa^-1 scales column x by a_x = 1/(1 + ea);
+    # P_iJ = Ja Pe_iJ a_J and A_iJkL = Ja Ae_iJkL a_J a_L
+    a = np.stack([1.0 / Ja, np.ones_like(Ja)], axis=-1)
+    Fe = F * a[..., None, :]
     Pe, Ae, psi = neo_hookean(Fe, m, tangent)
-    # Fsa is diagonal: P_iJ = Ja Pe_iJ a_J and A_iJkL = Ja Ae_iJkL a_J a_L, a = diag(Fsa^-1)
-    a = np.stack([Fa_inv[..., 0, 0], Fa_inv[..., 1, 1]], axis=-1)
     P = (Ja[..., None] * a)[..., None, :] * Pe
     if Ae is None:
         return P, None, Ja * psi

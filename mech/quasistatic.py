@@ -60,6 +60,9 @@ class QuasiStatic:
         self.cap = np.asarray(cap)
         self.params = params
         self.is_cell = self.cell_id >= 0
+        # index arrays gather faster than boolean masks in the per-iteration stress loop
+        self._cells = np.flatnonzero(self.is_cell)
+        self._ecm = np.flatnonzero(~self.is_cell)
         self.du_tol = du_tol
         self.max_iterations = max_iterations
         self.refresh_ratio = refresh_ratio
@@ -69,8 +72,11 @@ class QuasiStatic:
         self.u_prev2 = self.u.copy()
         self.steps = 0
         self.factorisations = 0
+        #: Cauchy stress per triangle (kPa) at the end of the last step
+        self.sigma = np.zeros((len(self.cell_id), 2, 2))
         self._lu: spla.SuperLU | None = None
-        self.Cv_inv = np.broadcast_to(np.eye(3), (ne, 3, 3)).copy()
+        #: inverse viscous metric of the fluid branch, per cell triangle
+        self.Cv_inv = np.broadcast_to(np.eye(3), (self._cells.size, 3, 3)).copy()
         self.E_prev = np.zeros((ne, 2, 2))
         # Pin the stern-most node (x, y) and the bow-most node (y): on the LLP mesh both
         # lie on the symmetry axis, so the pinned solve keeps the mirror symmetry.
@@ -94,22 +100,21 @@ class QuasiStatic:
         p = self.params
         F = self.body.deformation_gradient(u)
         P = np.empty_like(F)
-        c, e = self.is_cell, ~self.is_cell
-        Ps, As, _ = solid_stress(F[c], ea_element[c], p.solid, tangent)
-        Pf, Cv_new = maxwell_update(F[c], self.Cv_inv[c], dt, p.fluid, p.mu_fv)
+        c, e = self._cells, self._ecm
+        Fc = F[c]
+        Ps, As, _ = solid_stress(Fc, ea_element[c], p.solid, tangent)
+        Pf, Cv_new = maxwell_update(Fc, self.Cv_inv, dt, p.fluid, p.mu_fv)
         P[c] = Ps + Pf
         E = 0.5 * (np.swapaxes(F, -1, -2) @ F - np.eye(2))
         Pe, Ae, _ = neo_hookean(F[e], p.ecm, tangent)
         # Kelvin-Voigt ECM: S_visc = 2 mu_ecm dE/dt, objective (E ignores rigid motion)
         S = 2.0 * p.mu_ecm / dt * (E[e] - self.E_prev[e])
         P[e] = Pe + F[e] @ S
-        Cv_all = self.Cv_inv.copy()
-        Cv_all[c] = Cv_new
         if not tangent:
-            return P, None, Cv_all, E
+            return P, None, Cv_new, E
         A = np.empty(F.shape + (2, 2))
         # the fluid branch is 1 % of the solid's stiffness: its elastic tangent suffices
-        A[c] = As + neo_hookean(F[c], p.fluid)[1]
+        A[c] = As + neo_hookean(Fc, p.fluid)[1]
         Fe = F[e]
         eye = np.eye(2)
         # d(F S)/dF with S = 2 mu_ecm (E - E_prev)/dt: delta_ik S_JL + (mu_ecm/dt) (F_iL F_kJ + (F F^T)_ik delta_JL)
@@ -117,13 +122,17 @@ class QuasiStatic:
                 + (p.mu_ecm / dt) * (Fe[:, :, None, None, :] * np.swapaxes(Fe, 1, 2)[:, None, :, :, None]
                                      + (Fe @ np.swapaxes(Fe, 1, 2))[:, :, None, :, None] * eye[None, None, :, None, :]))
         A[e] = Ae + visc
-        return P, A, Cv_all, E
+        return P, A, Cv_new, E
 
     def step(self, dt: float, ea_cell: np.ndarray, ea_rate: np.ndarray) -> StepInfo:
         """Advance by ``dt`` (s) to the per-cell active strain ``ea_cell`` (Eq. 7).
 
-        ``ea_rate`` is d(ea)/dt of each cell over the step: the frontal cap grips
-        while it is negative, the rear cap while it is positive (Eq. 6).
+        ``ea_rate`` is d(ea)/dt of each cell: the frontal cap grips while it is
+        negative, the rear cap while it is positive (Eq. 6).  Either one value
+        per cell (its sign holds for the whole step) or two rows, the rates at
+        the start and at the end of the step: where they differ in sign each
+        cap grips for its share of the step (the rate taken linear in between),
+        which removes the O(dt) error of switching only at step boundaries.
 
         Newton starts from the quadratic extrapolation of the last three states and
         reuses the LU factorisation of an earlier tangent while it converges
@@ -131,8 +140,7 @@ class QuasiStatic:
         tangent is refactorised.  Converged when the largest displacement
         correction is below ``du_tol`` µm.
         """
-        ea_rate = np.asarray(ea_rate, dtype=float)
-        grip_front, grip_rear = ea_rate < 0.0, ea_rate > 0.0
+        grip_front, grip_rear = grip_fractions(ea_rate)
         ea_element = np.where(self.is_cell, np.asarray(ea_cell)[np.maximum(self.cell_id, 0)], 0.0)
         if self.steps >= 2:       # quadratic extrapolation of the last three states
             u = 3.0 * (self.u - self.u_prev) + self.u_prev2
@@ -161,11 +169,16 @@ class QuasiStatic:
             raise RuntimeError(f"Newton did not converge in {self.max_iterations} iterations "
                                f"(last correction {size:.3g} µm)")
         P, _, Cv_new, E = self.stresses(u, ea_element, dt, tangent=False)
+        F = self.body.deformation_gradient(u)
         scale = self.params.solid.E * np.sqrt(self.body.area.sum())
         r = self.body.internal_force(P)
         r[self.pinned] = 0.0
         residual = float(np.abs(r).max()) / scale
-        translation, rotation, u = self._rigid_step(u, grip_front, grip_rear)
+        translation, rotation, u_moved = self._rigid_step(u, grip_front, grip_rear)
+        # Cauchy stress rotates with the superposed rigid motion: sigma' = R sigma R^T
+        R = np.array([[np.cos(rotation), -np.sin(rotation)], [np.sin(rotation), np.cos(rotation)]])
+        self.sigma = R @ (P @ np.swapaxes(F, 1, 2) / np.linalg.det(F)[:, None, None]) @ R.T
+        u = u_moved
         self.u_prev2, self.u_prev, self.u = self.u_prev, self.u, u
         self.Cv_inv, self.E_prev = Cv_new, E
         self.steps += 1
@@ -183,8 +196,8 @@ class QuasiStatic:
         """Rigid motion making total friction force and torque vanish (Eq. 6)."""
         p = self.params
         cid = np.maximum(self.cell_id, 0)
-        weight = np.where(self.is_cell & (self.cap == 1) & np.asarray(grip_front)[cid], p.mu_front, 0.0)
-        weight += np.where(self.is_cell & (self.cap == -1) & np.asarray(grip_rear)[cid], p.mu_rear, 0.0)
+        weight = np.where(self.is_cell & (self.cap == 1), p.mu_front * grip_front[cid], 0.0)
+        weight += np.where(self.is_cell & (self.cap == -1), p.mu_rear * grip_rear[cid], 0.0)
         m = self.body.lumped_area(weight)[::2]
         if m.sum() <= 0.0:
             return np.zeros(2), 0.0, u
@@ -205,3 +218,17 @@ class QuasiStatic:
             total_theta += theta
         translation = (m[:, None] * (x_new - start)).sum(axis=0) / m.sum()
         return translation, total_theta, (x_new - self.body.X).ravel()
+
+
+def grip_fractions(ea_rate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Share of the step during which the frontal and the rear cap of each cell grip."""
+    rate = np.asarray(ea_rate, dtype=float)
+    if rate.ndim == 1:
+        return (rate < 0.0).astype(float), (rate > 0.0).astype(float)
+    r0, r1 = rate
+    with np.errstate(divide="ignore", invalid="ignore"):
+        crossing = np.where(r0 * r1 < 0.0, r0 / (r0 - r1), np.nan)
+    positive = np.where(np.isnan(crossing), ((r0 + r1) > 0.0).astype(float),
+                        np.where(r0 > 0.0, crossing, 1.0 - crossing))
+    negative = np.where(np.isnan(crossing), ((r0 + r1) < 0.0).astype(float), 1.0 - positive)
+    return negative, positive

@@ -48,3 +48,12 @@ def test_leader_rows_and_reversed_polarity(layout: LLPLayout) -> None:
     assert set(layout.rows[np.abs(ea) > 0]) == {1, 2}     # the wave started at the stern
     with pytest.raises(ValueError, match="do not exist"):
         ActiveStrain(layout, ActivationConfig(coordinated_rows=(19,)))
+
+
+def test_rate_is_the_time_derivative(layout: LLPLayout) -> None:
+    act = ActiveStrain(layout, ActivationConfig(seed=2))
+    c4 = np.linspace(0.3, 1.0, layout.n_cells)
+    for t0 in (None, 0.0):
+        t, h = 1234.5, 1e-4
+        numeric = (act.strain(t + h, c4, t0) - act.strain(t - h, c4, t0)) / (2 * h)
+        assert np.allclose(act.rate(t, c4, t0), numeric, rtol=1e-6, atol=1e-9)

@@ -1,0 +1,150 @@
+"""Mechanics case files: geometry, Table 1 materials, the activation law, the run.
+
+Same rules as chemistry cases (coupling/case.py): units on every dimensional
+number, converted once; unknown keys, wrong types and bad values rejected
+with one line naming file, key and value.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from coupling.activation import ActivationConfig
+from coupling.case import CaseError, GeometryConfig, Reader, read_geometry, read_integer, read_toml
+from mech.material import Elastic
+from mech.quasistatic import MechParams
+
+MODES = ("coordinated", "uncoordinated")
+
+_SECTIONS = {
+    "case": {"description", "seed"},
+    "geometry": {"L", "l", "rc", "lf", "lr", "front_rows", "mesh_size"},
+    "mechanics": {"E_se", "nu_se", "E_fe", "nu_fe", "mu_fv", "E_ecm", "nu_ecm", "mu_ecm",
+                  "mu_f", "mu_r", "density"},
+    "activation": {"mode", "alpha_c", "alpha_uc_max", "period", "period_uc", "phase_lag",
+                   "rows_per_period", "coordinated_rows", "reversed", "c4"},
+    "run": {"cycles", "steps_per_cycle", "snapshots"},
+    "solver": {"du_tol"},
+}
+
+
+@dataclass(frozen=True)
+class MechRun:
+    cycles: int
+    steps_per_cycle: int
+    snapshots: int
+
+
+@dataclass(frozen=True)
+class MechCase:
+    name: str
+    description: str
+    source: str
+    seed: int
+    geometry: GeometryConfig
+    params: MechParams
+    density: float
+    mode: str
+    activation: ActivationConfig
+    c4: float
+    run: MechRun
+    du_tol: float
+
+    def with_overrides(self, cycles: int | None = None, mesh_size: float | None = None) -> MechCase:
+        case = self
+        if cycles is not None:
+            if cycles < 1:
+                raise CaseError(f"--cycles: {cycles!r}: must be a whole number >= 1")
+            case = replace(case, run=replace(case.run, cycles=int(cycles)))
+        if mesh_size is not None:
+            if not (math.isfinite(mesh_size) and mesh_size > 0):
+                raise CaseError(f"--mesh-size: {mesh_size!r}: must be a positive number of µm")
+            case = replace(case, geometry=replace(case.geometry, mesh_size=float(mesh_size)))
+        return case
+
+    def resolved(self) -> dict[str, Any]:
+        out = asdict(self)
+        out["units"] = {"length": "um", "time": "s", "stress": "kPa", "viscosity": "kPa s",
+                        "friction": "kPa s/um", "density": "kg/m^3", "strain": "1", "phase": "rad"}
+        return out
+
+
+def _elastic(r: Reader, E: str, nu: str) -> Elastic:
+    modulus = r.quantity("mechanics", E, "stress", positive=True)
+    ratio = r.number("mechanics", nu, low=-0.999, high=0.499)
+    return Elastic(modulus, ratio)
+
+
+def load_mech_case(path: str | Path) -> MechCase:
+    """Read and validate one mechanics case file."""
+    path = Path(path)
+    r = Reader(path, read_toml(path), _SECTIONS, {"solver"})
+    geometry = read_geometry(r)
+    params = MechParams(
+        solid=_elastic(r, "E_se", "nu_se"),
+        fluid=_elastic(r, "E_fe", "nu_fe"),
+        mu_fv=r.quantity("mechanics", "mu_fv", "viscosity", positive=True),
+        ecm=_elastic(r, "E_ecm", "nu_ecm"),
+        mu_ecm=r.quantity("mechanics", "mu_ecm", "viscosity"),
+        mu_front=r.quantity("mechanics", "mu_f", "friction", positive=True),
+        mu_rear=r.quantity("mechanics", "mu_r", "friction", positive=True),
+    )
+    cell_length = 2.0 * geometry.rc
+    periods = r.get("activation", "period_uc")
+    if not (isinstance(periods, list) and len(periods) == 2):
+        raise r.fail("activation.period_uc", periods, 'give two times, such as ["60 s", "120 s"]')
+    bounds = []
+    for k, p in enumerate(periods):
+        try:
+            from coupling.units import parse_quantity
+
+            bounds.append(parse_quantity(p, "time"))
+        except ValueError as err:
+            raise r.fail(f"activation.period_uc[{k}]", p, str(err)) from None
+    if not 0 < bounds[0] <= bounds[1]:
+        raise r.fail("activation.period_uc", periods, "need 0 < low <= high")
+    rows = r.get("activation", "coordinated_rows", [])
+    n_rows = round(2 * geometry.L / cell_length)
+    if not (isinstance(rows, list) and all(isinstance(i, int) and not isinstance(i, bool)
+                                           and 1 <= i <= n_rows for i in rows)):
+        raise r.fail("activation.coordinated_rows", rows, f"must be a list of row numbers 1..{n_rows} ([] = all)")
+    reversed_ = r.get("activation", "reversed", False)
+    if not isinstance(reversed_, bool):
+        raise r.fail("activation.reversed", reversed_, "must be true or false")
+    seed = r.get("case", "seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise r.fail("case.seed", seed, "must be a whole number >= 0")
+    activation = ActivationConfig(
+        # Eq. 31's amplitudes are length changes of the 2 rc cell (ledger A1)
+        strain_c=r.quantity("activation", "alpha_c", "length") / cell_length,
+        strain_uc_max=r.quantity("activation", "alpha_uc_max", "length") / cell_length,
+        period=r.quantity("activation", "period", "time", positive=True),
+        period_uc=(bounds[0], bounds[1]),
+        phase_lag=r.number("activation", "phase_lag", low=-2 * math.pi, high=2 * math.pi),
+        rows_per_period=r.number("activation", "rows_per_period", positive=True, high=1e6),
+        coordinated_rows=tuple(rows),
+        reversed=reversed_,
+        seed=seed,
+    )
+    if activation.strain_c >= 1.0 or activation.strain_uc_max >= 1.0:
+        raise r.fail("activation.alpha_c", r.get("activation", "alpha_c"),
+                     f"an amplitude of a whole cell length ({cell_length:g} µm) or more collapses the cell")
+    return MechCase(
+        name=path.stem,
+        description=str(r.get("case", "description", "")),
+        source=str(path),
+        seed=seed,
+        geometry=geometry,
+        params=params,
+        density=r.quantity("mechanics", "density", "density", positive=True),
+        mode=r.name("activation", "mode", MODES),
+        activation=activation,
+        c4=r.number("activation", "c4", high=1.0),
+        run=MechRun(cycles=read_integer(r, "run", "cycles"),
+                    steps_per_cycle=read_integer(r, "run", "steps_per_cycle"),
+                    snapshots=read_integer(r, "run", "snapshots")),
+        du_tol=r.quantity("solver", "du_tol", "length", default="1e-3 um", positive=True),
+    )
