@@ -54,7 +54,7 @@ class QuasiStatic:
 
     def __init__(self, points: np.ndarray, triangles: np.ndarray, cell_id: np.ndarray,
                  cap: np.ndarray, params: MechParams, du_tol: float = 1e-6,
-                 max_iterations: int = 25, refresh_ratio: float = 0.2) -> None:
+                 max_iterations: int = 25, refresh_ratio: float = 0.3) -> None:
         self.body = P1Body(points, triangles)
         self.cell_id = np.asarray(cell_id)
         self.cap = np.asarray(cap)
@@ -138,7 +138,9 @@ class QuasiStatic:
         reuses the LU factorisation of an earlier tangent while it converges
         fast (contraction < ``refresh_ratio`` per iteration); otherwise the
         tangent is refactorised.  Converged when the largest displacement
-        correction is below ``du_tol`` µm.
+        correction is below ``du_tol`` µm; the stresses and internal variables
+        kept are those of the last evaluated iterate (that final correction is
+        below ``du_tol`` and not re-evaluated: one stress evaluation per step less).
         """
         grip_front, grip_rear = grip_fractions(ea_rate)
         ea_element = np.where(self.is_cell, np.asarray(ea_cell)[np.maximum(self.cell_id, 0)], 0.0)
@@ -149,10 +151,13 @@ class QuasiStatic:
         else:
             u = self.u.copy()
         previous = np.inf
+        scale = self.params.solid.E * np.sqrt(self.body.area.sum())
         for iteration in range(1, self.max_iterations + 1):
+            F = self.body.deformation_gradient(u)
             P, _, Cv_new, E = self.stresses(u, ea_element, dt, tangent=False)
             r = self.body.internal_force(P)
             r[self.pinned] = 0.0
+            residual = float(np.abs(r).max()) / scale
             if self._lu is None:
                 self._factorise(self.stresses(u, ea_element, dt)[1])
             du = self._lu.solve(r)
@@ -168,12 +173,6 @@ class QuasiStatic:
         else:
             raise RuntimeError(f"Newton did not converge in {self.max_iterations} iterations "
                                f"(last correction {size:.3g} µm)")
-        P, _, Cv_new, E = self.stresses(u, ea_element, dt, tangent=False)
-        F = self.body.deformation_gradient(u)
-        scale = self.params.solid.E * np.sqrt(self.body.area.sum())
-        r = self.body.internal_force(P)
-        r[self.pinned] = 0.0
-        residual = float(np.abs(r).max()) / scale
         translation, rotation, u_moved = self._rigid_step(u, grip_front, grip_rear)
         # Cauchy stress rotates with the superposed rigid motion: sigma' = R sigma R^T
         R = np.array([[np.cos(rotation), -np.sin(rotation)], [np.sin(rotation), np.cos(rotation)]])

@@ -41,14 +41,14 @@ def test_uniform_active_strain_in_a_free_cell_is_stress_free(cell: LLPMesh) -> N
     from dataclasses import replace
 
     solid_only = replace(PARAMS, fluid=Elastic(1e-12, 0.4))
-    qs = QuasiStatic(cell.points, cell.triangles, cell.cell_id, cell.cap, solid_only)
-    info = qs.step(1.0, np.array([0.15]), np.array([0.0]))
+    qs = QuasiStatic(cell.points, cell.triangles, cell.cell_id, cell.cap, solid_only, du_tol=1e-12)
+    qs.step(1.0, np.array([0.15]), np.array([0.0]))
     F = qs.body.deformation_gradient(qs.u)
     C = np.swapaxes(F, 1, 2) @ F                 # rotation-free: the pins may turn the cell
     assert np.allclose(C, np.diag([1.15**2, 1.0]), atol=1e-9)
     P, _, _ = solid_stress(F, np.full(len(F), 0.15), PARAMS.solid)
     assert np.abs(cauchy(F, P)).max() < 1e-8 * PARAMS.solid.E
-    assert info.residual < 1e-10
+    assert np.abs(qs.body.internal_force(P)).max() < 1e-8
 
 
 def test_with_the_fluid_branch_unrelaxed_the_cell_falls_short_of_fsa(cell: LLPMesh) -> None:
