@@ -94,11 +94,15 @@ class QuasiStatic:
         """Current node positions (n, 2)."""
         return self.body.X + self.u.reshape(-1, 2)
 
-    def stresses(self, u: np.ndarray, ea_element: np.ndarray, dt: float, tangent: bool = True
+    def stresses(self, u: np.ndarray, ea_element: np.ndarray, dt: float, tangent: bool = True,
+                 F: np.ndarray | None = None
                  ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]:
-        """P, tangent (None without ``tangent``), new fluid Cv^-1 and Green strain, per element."""
+        """P, tangent (None without ``tangent``), new fluid Cv^-1 and Green strain, per element.
+
+        ``F`` may be passed when the caller already has Grad u of ``u``.
+        """
         p = self.params
-        F = self.body.deformation_gradient(u)
+        F = self.body.deformation_gradient(u) if F is None else F
         P = np.empty_like(F)
         c, e = self._cells, self._ecm
         Fc = F[c]
@@ -154,16 +158,16 @@ class QuasiStatic:
         scale = self.params.solid.E * np.sqrt(self.body.area.sum())
         for iteration in range(1, self.max_iterations + 1):
             F = self.body.deformation_gradient(u)
-            P, _, Cv_new, E = self.stresses(u, ea_element, dt, tangent=False)
+            P, _, Cv_new, E = self.stresses(u, ea_element, dt, tangent=False, F=F)
             r = self.body.internal_force(P)
             r[self.pinned] = 0.0
             residual = float(np.abs(r).max()) / scale
             if self._lu is None:
-                self._factorise(self.stresses(u, ea_element, dt)[1])
+                self._factorise(self.stresses(u, ea_element, dt, F=F)[1])
             du = self._lu.solve(r)
             size = float(np.abs(du).max())
             if size > self.refresh_ratio * previous and iteration < self.max_iterations:
-                self._factorise(self.stresses(u, ea_element, dt)[1])
+                self._factorise(self.stresses(u, ea_element, dt, F=F)[1])
                 du = self._lu.solve(r)
                 size = float(np.abs(du).max())
             u -= du
@@ -176,7 +180,8 @@ class QuasiStatic:
         translation, rotation, u_moved = self._rigid_step(u, grip_front, grip_rear)
         # Cauchy stress rotates with the superposed rigid motion: sigma' = R sigma R^T
         R = np.array([[np.cos(rotation), -np.sin(rotation)], [np.sin(rotation), np.cos(rotation)]])
-        self.sigma = R @ (P @ np.swapaxes(F, 1, 2) / np.linalg.det(F)[:, None, None]) @ R.T
+        J = F[:, 0, 0] * F[:, 1, 1] - F[:, 0, 1] * F[:, 1, 0]
+        self.sigma = R @ (P @ np.swapaxes(F, 1, 2) / J[:, None, None]) @ R.T
         u = u_moved
         self.u_prev2, self.u_prev, self.u = self.u_prev, self.u, u
         self.Cv_inv, self.E_prev = Cv_new, E
