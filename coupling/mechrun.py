@@ -154,8 +154,8 @@ def _centroids(qs: QuasiStatic) -> np.ndarray:
 
 
 def _inertia_to_friction(case: MechCase, v: np.ndarray, v_prev: np.ndarray, dt: float) -> float:
-    """max rho |a| over max mu |v|, SI numbers, as Eq. 5 adds them (MODEL.md §6)."""
+    """max rho |a| over max mu |v|: the two body forces of Eq. 5, in N/m³."""
     a = np.linalg.norm(v - v_prev, axis=1).max() / dt * 1e-6       # m/s²
     speed = np.linalg.norm(v, axis=1).max() * 1e-6                  # m/s
-    mu = max(case.params.mu_front, case.params.mu_rear) * 1e9       # Pa s/m
+    mu = max(case.params.mu_front, case.params.mu_rear) * 1e15      # Pa s/m²
     return case.density * a / (mu * speed) if speed > 0 else 0.0

@@ -1,8 +1,8 @@
 """Quantities in case files: a number followed by a unit, converted once on load.
 
-Internal units are µm, s, 1/s and kPa (= nN/µm²; viscosities kPa·s, friction
-kPa·s/µm), so linear systems stay well scaled.  Case files may use the
-paper's SI units ("1e8 Pa s/m" = 0.1 kPa s/µm).
+Internal units are µm, s, 1/s and kPa (= nN/µm²; viscosities kPa·s; the
+adhesion friction, a body-force coefficient, kPa·s/µm²), so linear systems
+stay well scaled.  Case files may use the paper's SI units.
 """
 
 from __future__ import annotations
@@ -17,12 +17,12 @@ UNITS: dict[str, dict[str, float]] = {
     "time": {"s": 1.0, "min": 60.0, "h": 3600.0, "d": 86400.0},
     "stress": {"Pa": 1e-3, "kPa": 1.0, "MPa": 1e3},
     "viscosity": {"Pa s": 1e-3, "kPa s": 1.0},
-    "friction": {"Pa s/m": 1e-9, "kPa s/um": 1.0},
+    "friction": {"Pa s/m^2": 1e-15, "kPa s/um^2": 1.0},
     "density": {"kg/m^3": 1.0},
 }
 
 INTERNAL = {"length": "um", "diffusivity": "um^2/s", "rate": "1/s", "time": "s",
-            "stress": "kPa", "viscosity": "kPa s", "friction": "kPa s/um", "density": "kg/m^3"}
+            "stress": "kPa", "viscosity": "kPa s", "friction": "kPa s/um^2", "density": "kg/m^3"}
 
 
 def parse_quantity(text: object, dimension: str) -> float:

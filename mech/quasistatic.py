@@ -26,7 +26,7 @@ from mech.material import Elastic, maxwell_update, neo_hookean, solid_stress
 
 @dataclass(frozen=True)
 class MechParams:
-    """Table 1 in internal units (kPa, kPa·s, kPa·s/µm)."""
+    """Table 1 in internal units (kPa, kPa·s, friction kPa·s/µm²)."""
 
     solid: Elastic
     fluid: Elastic

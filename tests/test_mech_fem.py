@@ -61,3 +61,48 @@ def test_tangent_is_the_derivative_of_the_internal_force(coarse_mesh) -> None:
     fp = body.internal_force(neo_hookean(body.deformation_gradient(u + h * du), mat)[0])
     fm = body.internal_force(neo_hookean(body.deformation_gradient(u - h * du), mat)[0])
     assert np.allclose((fp - fm) / (2 * h), body.stiffness(A) @ du, rtol=1e-6, atol=1e-8)
+
+
+def test_small_strain_manufactured_solution_converges_at_second_order(layout) -> None:
+    """u* = eps (sin px cos qy, cos px sin qy); body force -div sigma(u*), u = u* on the boundary.
+
+    Linear elasticity is the small-strain limit of the neo-Hookean tangent at F = I.
+    """
+    import scipy.sparse.linalg as spla
+
+    from coupling.mesh import llp_mesh
+
+    mat = Elastic(E=10.0, nu=0.3)
+    p, q = np.pi / 60.0, np.pi / 25.0
+    hs, errors = [], []
+    for h in (6.0, 4.0, 3.0, 2.0):
+        m = llp_mesh(layout, h, resolve_cells=False)
+        body = P1Body(m.points, m.triangles)
+        F = np.broadcast_to(np.eye(2), (m.n_triangles, 2, 2)).copy()
+        K = body.stiffness(neo_hookean(F, mat)[1]).tocsr()
+        x, y = m.points.T
+        exact = np.column_stack([np.sin(p * x) * np.cos(q * y), np.cos(p * x) * np.sin(q * y)])
+        grad_div = (p + q) * np.column_stack([-p * np.sin(p * x) * np.cos(q * y),
+                                              -q * np.cos(p * x) * np.sin(q * y)])
+        force = -((mat.lam + mat.mu) * grad_div - mat.mu * (p * p + q * q) * exact)
+        load = body.lumped_area(np.ones(m.n_triangles)) * force.ravel()
+        edges = np.sort(np.concatenate([m.triangles[:, [0, 1]], m.triangles[:, [1, 2]],
+                                        m.triangles[:, [2, 0]]]), axis=1)
+        uniq, count = np.unique(edges, axis=0, return_counts=True)
+        boundary = np.unique(uniq[count == 1])
+        fixed = np.concatenate([2 * boundary, 2 * boundary + 1])
+        free = np.setdiff1d(np.arange(body.n_dofs), fixed)
+        u = np.zeros(body.n_dofs)
+        u[fixed] = exact.ravel()[fixed]
+        rhs = load[free] - K[free][:, fixed] @ u[fixed]
+        u[free] = spla.spsolve(K[free][:, free].tocsc(), rhs)
+        # error of the P1 field at the triangle centroids
+        centroid = m.centroids
+        exact_c = np.column_stack([np.sin(p * centroid[:, 0]) * np.cos(q * centroid[:, 1]),
+                                   np.cos(p * centroid[:, 0]) * np.sin(q * centroid[:, 1])])
+        err = u.reshape(-1, 2)[m.triangles].mean(axis=1) - exact_c
+        hs.append(np.sqrt(m.areas.mean()))
+        errors.append(np.sqrt(np.dot(m.areas, (err ** 2).sum(axis=1)) / m.areas.sum()))
+    order = np.polyfit(np.log(hs), np.log(errors), 1)[0]
+    print(f"P1 small-strain MMS: h {np.round(hs, 3)} L2 {errors} order {order:.2f}")
+    assert 1.7 < order < 2.4, (hs, errors, order)

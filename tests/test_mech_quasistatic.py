@@ -96,3 +96,33 @@ def test_mirror_symmetric_activation_gives_no_rotation_or_drift(coarse_mesh: LLP
     assert moved[0] > 0.05                       # it crawls toward +x
     assert abs(moved[1]) < 1e-9 * abs(moved[0]) + 1e-12
     assert abs(rotation) < 1e-12
+
+
+@pytest.mark.parametrize("mu", [1e-9, 1e-7, 1e-5])
+def test_split_solver_matches_the_monolithic_reference_over_four_decades_of_friction(
+        cell: LLPMesh, mu: float) -> None:
+    """Friction inside the global Newton system (mech/reference.py) against the split solver.
+
+    The paper's friction (1e-7 kPa s/µm², ledger M4) is 3e-9 of the stiffness;
+    the monolithic solve moves the cell by the same 2 a d per cycle from
+    1e-9 to 1e-5 (a 4-decade span around it), so friction selects only the
+    rigid motion, which is what the split solver assumes.
+    """
+    from dataclasses import replace
+
+    from mech.reference import Reference
+
+    ref = Reference(cell.points, cell.triangles, cell.cell_id, cell.cap, PARAMS.solid,
+                    PARAMS.ecm, mu, mu)
+    for k in range(20):
+        e0, e1 = 0.1 * np.sin(2 * np.pi * k / 20), 0.1 * np.sin(2 * np.pi * (k + 1) / 20)
+        ref.step(3.0, np.array([e1]), np.array([e1 - e0]))
+    moved_ref = ref.u[ref.basis.nodal_dofs[0]].mean()
+    solid_only = replace(PARAMS, fluid=Elastic(1e-12, 0.4), mu_front=mu, mu_rear=mu)
+    qs = QuasiStatic(cell.points, cell.triangles, cell.cell_id, cell.cap, solid_only, du_tol=1e-10)
+    x0 = qs.x.mean(axis=0)
+    cycle(qs, 0.1, 20)
+    moved = qs.x.mean(axis=0)[0] - x0[0]
+    assert moved_ref == pytest.approx(moved, rel=1e-6)
+    # with the elastic solid alone the inchworm is exact: 2 a d
+    assert moved == pytest.approx(2 * 0.1 * cap_centroid_distance(cell), rel=1e-6)
