@@ -44,7 +44,7 @@ def test_every_shipped_mech_case_loads() -> None:
     assert {"coordinated", "uncoordinated", "leaders_1", "reversed_front"} <= names
     for p in MECH.glob("*.toml"):
         case = load_mech_case(p)
-        assert case.activation.strain_c == pytest.approx(0.1)      # alpha_c = 1 µm over 10 µm
+        assert case.activation.strain_c == pytest.approx(0.2)      # alpha_c = 2 µm over 10 µm
         assert case.params.solid.E == pytest.approx(10.0)           # 1e4 Pa in kPa
 
 

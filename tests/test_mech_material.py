@@ -93,3 +93,22 @@ def test_maxwell_relaxation_under_held_stretch() -> None:
         assert np.linalg.det(Cv_inv[0]) == pytest.approx(1.0, abs=1e-12)
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
     assert np.all(np.abs(orders - 1.0) < 0.05)
+
+
+def test_homogeneous_stretch_gives_the_closed_form_stress() -> None:
+    """F = diag(s, 1) (plane strain): P11 = mu (s - 1/s) + lam ln(s)/s, P22 = lam ln s, sigma = P F^T / s."""
+    s = np.array([0.8, 1.1, 1.5])
+    F = np.zeros((3, 2, 2))
+    F[:, 0, 0], F[:, 1, 1] = s, 1.0
+    P, _, _ = neo_hookean(F, SOLID)
+    mu, lam = SOLID.mu, SOLID.lam
+    assert np.allclose(P[:, 0, 0], mu * (s - 1 / s) + lam * np.log(s) / s, rtol=1e-13)
+    assert np.allclose(P[:, 1, 1], lam * np.log(s), rtol=1e-13)
+    assert np.allclose(P[:, 0, 1], 0) and np.allclose(P[:, 1, 0], 0)
+    sigma = cauchy(F, P)
+    assert np.allclose(sigma[:, 0, 0], (mu * (s * s - 1) + lam * np.log(s)) / s, rtol=1e-13)
+    # and through the active split: F = diag(s (1 + ea), 1) with Fsa = diag(1 + ea, 1) gives
+    # the same stress as the passive stretch s, scaled by Ja = 1 + ea per reference volume
+    ea = np.full(3, 0.2)
+    Pa, _, _ = solid_stress(F * np.array([1.2, 1.0])[None, None, :], ea, SOLID)
+    assert np.allclose(cauchy(F * np.array([1.2, 1.0])[None, None, :], Pa), sigma, rtol=1e-12)
