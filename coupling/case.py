@@ -36,6 +36,12 @@ class GeometryConfig:
     front_rows: int
     mesh_size: float
 
+    def with_mesh_size(self, mesh_size: float) -> GeometryConfig:
+        """The same geometry with the command line's mesh size (µm)."""
+        if not (math.isfinite(mesh_size) and mesh_size > 0):
+            raise CaseError(f"--mesh-size: {mesh_size!r}: must be a positive number of µm")
+        return replace(self, mesh_size=float(mesh_size))
+
 
 @dataclass(frozen=True)
 class Initial:
@@ -71,9 +77,7 @@ class Case:
         """The same case with the command line's mesh size (µm) or run length (h)."""
         case = self
         if mesh_size is not None:
-            if not (math.isfinite(mesh_size) and mesh_size > 0):
-                raise CaseError(f"--mesh-size: {mesh_size!r}: must be a positive number of µm")
-            case = replace(case, geometry=replace(case.geometry, mesh_size=float(mesh_size)))
+            case = replace(case, geometry=case.geometry.with_mesh_size(mesh_size))
         if hours is not None:
             if not (math.isfinite(hours) and hours > 0):
                 raise CaseError(f"--hours: {hours!r}: must be a positive number of hours")

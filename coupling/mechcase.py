@@ -14,6 +14,7 @@ from typing import Any
 
 from coupling.activation import ActivationConfig
 from coupling.case import CaseError, GeometryConfig, Reader, read_geometry, read_integer, read_toml
+from coupling.units import parse_quantity
 from mech.material import Elastic
 from mech.quasistatic import MechParams
 
@@ -60,9 +61,7 @@ class MechCase:
                 raise CaseError(f"--cycles: {cycles!r}: must be a whole number >= 1")
             case = replace(case, run=replace(case.run, cycles=int(cycles)))
         if mesh_size is not None:
-            if not (math.isfinite(mesh_size) and mesh_size > 0):
-                raise CaseError(f"--mesh-size: {mesh_size!r}: must be a positive number of µm")
-            case = replace(case, geometry=replace(case.geometry, mesh_size=float(mesh_size)))
+            case = replace(case, geometry=case.geometry.with_mesh_size(mesh_size))
         return case
 
     def resolved(self) -> dict[str, Any]:
@@ -99,8 +98,6 @@ def load_mech_case(path: str | Path) -> MechCase:
     bounds = []
     for k, p in enumerate(periods):
         try:
-            from coupling.units import parse_quantity
-
             bounds.append(parse_quantity(p, "time"))
         except ValueError as err:
             raise r.fail(f"activation.period_uc[{k}]", p, str(err)) from None
