@@ -7,9 +7,9 @@
    reached in a few cycles; the mean of cycles 7-8 is reported.
 2. At the case's mesh: wall time per step and per 60-s cycle, and the
    projected time of one simulated day (1440 cycles).
-3. The same steps with the straightforward reference (mech/reference.py:
-   scikit-fem forms holding the law, full Newton, scipy spsolve): time per
-   step and the speed ratio.
+3. The first steps of the case from rest, with ours and with the
+   straightforward reference (mech/reference.py: scikit-fem forms holding the
+   law, full Newton, scipy spsolve): time per step and the speed ratio.
 4. With --day, the measured wall time of a 1-day run (llp mech --cycles 1440).
 
 Wall-clock times: run it on an otherwise idle machine.
@@ -57,26 +57,33 @@ def per_cycle(case, h: float, cycles: int, **activation) -> tuple[float, int, fl
     return float(np.mean(np.diff(xs)[-2:])), mesh.n_triangles, wall / (cycles * n)
 
 
-def reference_step_time(case, h: float, steps: int) -> float:
+def first_steps(case, h: float, steps: int) -> tuple[float, float, int]:
+    """Seconds per step of ours and of the reference on the first steps of the case from rest."""
     layout = layout_of(case)
     mesh = llp_mesh(layout, h)
-    ref = Reference(mesh.points, mesh.triangles, mesh.cell_id, mesh.cap, case.params.solid,
-                    case.params.ecm, case.params.mu_front, case.params.mu_rear)
-    act = ActiveStrain(layout, replace(case.activation, rows_per_period=1e9))
+    act = ActiveStrain(layout, case.activation)
     c4 = np.full(layout.n_cells, case.c4)
     dt = case.activation.period / case.run.steps_per_cycle
+    qs = QuasiStatic(mesh.points, mesh.triangles, mesh.cell_id, mesh.cap, case.params, du_tol=case.du_tol)
     start = time.perf_counter()
     for k in range(steps):
         t = k * dt
-        ref.step(dt, act.strain(t + dt, c4, 0.0), act.strain(t + dt, c4, 0.0) - act.strain(t, c4, 0.0))
-    return (time.perf_counter() - start) / steps
+        qs.step(dt, act.strain(t + dt, c4, 0.0), act.rate(t + 0.5 * dt, c4, 0.0))
+    ours = (time.perf_counter() - start) / steps
+    ref = Reference(mesh.points, mesh.triangles, mesh.cell_id, mesh.cap, case.params.solid,
+                    case.params.ecm, case.params.mu_front, case.params.mu_rear)
+    start = time.perf_counter()
+    for k in range(steps):
+        t = k * dt
+        ref.step(dt, act.strain(t + dt, c4, 0.0), act.rate(t + 0.5 * dt, c4, 0.0), tol=case.du_tol)
+    return ours, (time.perf_counter() - start) / steps, ref.iterations
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--day", type=Path, help="summary.json of a measured 1-day run")
     ap.add_argument("--cycles", type=int, default=8)
-    ap.add_argument("--reference-steps", type=int, default=3)
+    ap.add_argument("--reference-steps", type=int, default=5)
     args = ap.parse_args()
     case = load_mech_case(CASE)
     rows = {h: per_cycle(case, h, args.cycles) for h in (2.0, 1.5, 1.0, 0.75)}
@@ -96,9 +103,10 @@ def main() -> None:
     n = case.run.steps_per_cycle
     print(f"\nmesh h = {h:g} µm: {1e3 * step:.1f} ms per step, {n * step:.2f} s per cycle, "
           f"projected 1 day (1440 cycles): {1440 * n * step / 60:.1f} min")
-    ref = reference_step_time(case, h, args.reference_steps)
-    print(f"reference (scikit-fem forms, full Newton, spsolve): {ref:.2f} s per step; "
-          f"speed ratio {ref / step:.0f}x")
+    ours, ref, its = first_steps(case, h, args.reference_steps)
+    print(f"first {args.reference_steps} steps of the case from rest: ours {1e3 * ours:.1f} ms per step; "
+          f"reference (scikit-fem forms, full Newton, spsolve; {its} Newton iterations) {ref:.2f} s per step; "
+          f"speed ratio {ref / ours:.0f}x")
     if args.day:
         s = json.loads(args.day.read_text())
         print(f"measured 1-day run: {s['cycles']} cycles, {s['steps']} steps, {s['wall_s'] / 60:.1f} min, "

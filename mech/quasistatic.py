@@ -148,6 +148,7 @@ class QuasiStatic:
         """
         grip_front, grip_rear = grip_fractions(ea_rate)
         ea_element = np.where(self.is_cell, np.asarray(ea_cell)[np.maximum(self.cell_id, 0)], 0.0)
+        predicted = self.steps >= 1
         if self.steps >= 2:       # quadratic extrapolation of the last three states
             u = 3.0 * (self.u - self.u_prev) + self.u_prev2
         elif self.steps == 1:
@@ -156,9 +157,25 @@ class QuasiStatic:
             u = self.u.copy()
         previous = np.inf
         scale = self.params.solid.E * np.sqrt(self.body.area.sum())
+        du = None
         for iteration in range(1, self.max_iterations + 1):
             F = self.body.deformation_gradient(u)
-            P, _, Cv_new, E = self.stresses(u, ea_element, dt, tangent=False, F=F)
+            try:
+                P, _, Cv_new, E = self.stresses(u, ea_element, dt, tangent=False, F=F)
+            except FloatingPointError:
+                if du is None:
+                    if predicted:
+                        # the extrapolated start inverted a sliver: start from the last state
+                        u, predicted = self.u.copy(), False
+                        continue
+                    raise
+                # The correction inverted a triangle: take back half of it and
+                # continue with a fresh tangent (a large jump in ea, e.g. at the start).
+                du *= 0.5
+                u += du
+                previous = np.inf
+                self._lu = None
+                continue
             r = self.body.internal_force(P)
             r[self.pinned] = 0.0
             residual = float(np.abs(r).max()) / scale
