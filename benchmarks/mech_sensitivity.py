@@ -1,0 +1,45 @@
+"""Sensitivity of the per-cycle bow displacement to plane stress and to the ECM (ledger M2, M3).
+
+    python benchmarks/mech_sensitivity.py [H]
+
+Whole LLP, strain amplitude 0.1, all rows coordinated (lag 2π/18), 8 cycles,
+mean of the last two; mesh size H (default 1.5 µm).  Plane stress is emulated
+in the plane-strain code by the equivalent constants (same μ,
+λ* = 2λμ/(λ + 2μ)), exact at small strain.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import replace
+
+from mech_llp import CASE, per_cycle
+
+from coupling.mechcase import load_mech_case
+from mech.material import Elastic
+
+
+def plane_stress(m: Elastic) -> Elastic:
+    return Elastic(m.E * (1 + 2 * m.nu) / (1 + m.nu) ** 2, m.nu / (1 + m.nu))
+
+
+def main() -> None:
+    h = float(sys.argv[1]) if len(sys.argv) > 1 else 1.5
+    case = load_mech_case(CASE)
+    p = case.params
+    base = per_cycle(case, h, 8, strain_c=0.1)[0]
+    print(f"plane strain, E_ECM 1 kPa, mu_ECM 3e5 Pa s: {base:.4f} µm per cycle")
+    variants = {
+        "plane stress (equivalent constants)": replace(p, solid=plane_stress(p.solid),
+                                                       fluid=plane_stress(p.fluid), ecm=plane_stress(p.ecm)),
+        "E_ECM 10 kPa": replace(p, ecm=Elastic(10.0, p.ecm.nu)),
+        "E_ECM 0.1 kPa": replace(p, ecm=Elastic(0.1, p.ecm.nu)),
+        "mu_ECM 3e3 Pa s": replace(p, mu_ecm=3.0),
+    }
+    for label, params in variants.items():
+        d = per_cycle(replace(case, params=params), h, 8, strain_c=0.1)[0]
+        print(f"{label}: {d:.4f} ({100 * (d / base - 1):+.2f} %)", flush=True)
+
+
+if __name__ == "__main__":
+    main()
