@@ -79,10 +79,6 @@ class LLPLayout:
         inside = _inside_ellipse(self.centres, self.L, self.l)
         return inside & (d >= self.rc - 1e-9)
 
-    def inside(self, points: np.ndarray) -> np.ndarray:
-        """Points (n, 2) inside or on the ellipse."""
-        return _inside_ellipse(points, self.L, self.l, tol=1e-9)
-
     def h_front(self, points: np.ndarray) -> np.ndarray:
         """Eq. 14: 1 where px > px0."""
         return (np.asarray(points)[:, 0] > self.px0).astype(float)
@@ -108,9 +104,9 @@ class LLPLayout:
         return np.where(cells >= 0, cap, 0)
 
 
-def _inside_ellipse(p: np.ndarray, a: float, b: float, tol: float = 0.0) -> np.ndarray:
+def _inside_ellipse(p: np.ndarray, a: float, b: float) -> np.ndarray:
     p = np.asarray(p, dtype=float)
-    return (p[:, 0] / a) ** 2 + (p[:, 1] / b) ** 2 <= 1.0 + tol
+    return (p[:, 0] / a) ** 2 + (p[:, 1] / b) ** 2 <= 1.0
 
 
 def _distance_to_ellipse(p: np.ndarray, a: float, b: float, n: int = 200_000) -> np.ndarray:

@@ -69,15 +69,6 @@ def inv_t(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 _IDENTITY4 = np.einsum("ik,JL->iJkL", np.eye(2), np.eye(2))
 
 
-def active(ea: np.ndarray) -> np.ndarray:
-    """Fsa = I + ea ix⊗ix (Eq. 7), shape (..., 2, 2)."""
-    ea = np.asarray(ea, dtype=float)
-    Fa = np.zeros(ea.shape + (2, 2))
-    Fa[..., 0, 0] = 1.0 + ea
-    Fa[..., 1, 1] = 1.0
-    return Fa
-
-
 def neo_hookean(F: np.ndarray, m: Elastic, tangent: bool = True
                 ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
     """First Piola-Kirchhoff stress P, tangent A = dP/dF (..., 2, 2, 2, 2) and energy density.

@@ -76,6 +76,12 @@ def test_meshing_is_deterministic(layout: LLPLayout) -> None:
     assert np.array_equal(a.points, b.points) and np.array_equal(a.triangles, b.triangles)
 
 
+def test_slivers_are_few_and_not_degenerate(coarse_mesh: LLPMesh) -> None:
+    """Cell arcs and cap chords meeting the ellipse at shallow angles make slivers (ledger G2)."""
+    assert coarse_mesh.min_angle_deg() > 0.05
+    assert coarse_mesh.areas.min() > 1e-3
+
+
 def test_bad_mesh_size(layout: LLPLayout) -> None:
     with pytest.raises(ValueError, match="mesh size"):
         llp_mesh(layout, -1.0)
