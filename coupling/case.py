@@ -194,7 +194,6 @@ def read_toml(path: Path) -> dict[str, Any]:
         raise CaseError(f"{path}: cannot read: {err.strerror}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise CaseError(f"{path}: not valid TOML: {err}") from None
-    return data
 
 
 def read_geometry(r: Reader) -> GeometryConfig:
