@@ -126,3 +126,12 @@ def test_split_solver_matches_the_monolithic_reference_over_four_decades_of_fric
     assert moved_ref == pytest.approx(moved, rel=1e-6)
     # with the elastic solid alone the inchworm is exact: 2 a d
     assert moved == pytest.approx(2 * 0.1 * cap_centroid_distance(cell), rel=1e-6)
+
+
+def test_tangent_is_symmetric_so_a_symmetric_factorisation_applies(coarse_mesh: LLPMesh) -> None:
+    m = coarse_mesh
+    qs = QuasiStatic(m.points, m.triangles, m.cell_id, m.cap, PARAMS)
+    cycle(qs, 0.1, 5, cells=106)                      # a deformed state with ECM strain rates
+    ea = np.where(m.cell_id >= 0, 0.05, 0.0)
+    K = qs.body.stiffness(qs.stresses(qs.u + 0.01, ea, 3.0)[1])
+    assert abs(K - K.T).max() < 1e-12 * abs(K).max()
