@@ -8,14 +8,12 @@ von Mises stress, principal direction, at the snapshot times),
 
 from __future__ import annotations
 
-import contextlib
 import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import meshio
 import numpy as np
 from tqdm import tqdm
 
@@ -24,7 +22,7 @@ from coupling.activation import ActiveStrain
 from coupling.chemrun import layout_of
 from coupling.mechcase import MechCase
 from coupling.mesh import LLPMesh, llp_mesh
-from coupling.output import run_folder, versions, write_json
+from coupling.output import open_time_series, run_folder, versions, write_json
 from mech.quasistatic import QuasiStatic
 
 
@@ -88,11 +86,7 @@ def _simulate(case: MechCase, layout, mesh: LLPMesh, folder: Path | None, progre
     its, residuals, frames = [], [], []
     writer = None
     if folder is not None:
-        writer = meshio.xdmf.TimeSeriesWriter(str((folder / "fields.xdmf").resolve()))
-        with contextlib.chdir(folder):
-            writer.__enter__()
-        writer.write_points_cells(np.column_stack([mesh.points, np.zeros(len(mesh.points))]),
-                                  [("triangle", mesh.triangles)])
+        writer = open_time_series(folder / "fields.xdmf", mesh.points, mesh.triangles)
     velocity_prev = None
     ratio = []
     try:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import platform
 import shutil
@@ -12,6 +13,9 @@ from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
 from typing import Any
+
+import meshio
+import numpy as np
 
 PACKAGES = ("llp", "fipy", "numpy", "scipy", "gmsh", "meshio", "h5py", "matplotlib", "scikit-fem")
 
@@ -31,6 +35,22 @@ def versions() -> dict[str, str | None]:
     except (OSError, subprocess.SubprocessError):
         out["git_commit"] = None
     return out
+
+
+def open_time_series(path: Path, points: np.ndarray, triangles: np.ndarray
+                     ) -> meshio.xdmf.TimeSeriesWriter:
+    """An entered meshio XDMF time-series writer with the mesh written; close with ``__exit__``.
+
+    meshio opens the .h5 beside the *working* folder, not beside the .xdmf,
+    so the writer is entered from the .xdmf's folder.
+    """
+    path = Path(path).resolve()
+    writer = meshio.xdmf.TimeSeriesWriter(str(path))
+    with contextlib.chdir(path.parent):
+        writer.__enter__()
+    writer.write_points_cells(np.column_stack([points, np.zeros(len(points))]),
+                              [("triangle", triangles)])
+    return writer
 
 
 def write_json(path: Path, data: Any) -> None:

@@ -6,14 +6,13 @@ mesh cell) and ``finalize()``; the run loop owns none of their logic.
 
 from __future__ import annotations
 
-import contextlib
 from pathlib import Path
 
-import meshio
 import numpy as np
 from tqdm import tqdm
 
 from chem.model import SPECIES
+from coupling.output import open_time_series
 from coupling.polarity import READINGS, PolarityConfig, PolaritySwitch, Regions
 
 
@@ -66,13 +65,7 @@ class FieldWriter:
                  times: list[float]) -> None:
         self.times = sorted(times)
         self.written: list[float] = []
-        path = Path(path).resolve()
-        self._writer = meshio.xdmf.TimeSeriesWriter(str(path))
-        # meshio opens the .h5 beside the *working* folder, not beside the .xdmf.
-        with contextlib.chdir(path.parent):
-            self._writer.__enter__()
-        xyz = np.column_stack([points, np.zeros(len(points))])
-        self._writer.write_points_cells(xyz, [("triangle", triangles)])
+        self._writer = open_time_series(path, points, triangles)
 
     def handle(self, t: float, state: dict[str, np.ndarray]) -> None:
         if self.written and t <= self.written[-1]:
