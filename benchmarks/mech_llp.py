@@ -28,7 +28,6 @@ import numpy as np
 from coupling.activation import ActiveStrain
 from coupling.chemrun import layout_of
 from coupling.mechcase import load_mech_case
-from coupling.mechrun import bow_node
 from coupling.mesh import llp_mesh
 from mech.quasistatic import QuasiStatic
 from mech.reference import Reference
@@ -45,7 +44,7 @@ def per_cycle(case, h: float, cycles: int, **activation) -> tuple[float, int, fl
     c4 = np.full(layout.n_cells, case.c4)
     n = case.run.steps_per_cycle
     dt = case.activation.period / n
-    bow = bow_node(mesh)
+    bow = qs.body.axis_tips()[1]
     xs = [qs.x[bow, 0]]
     start = time.perf_counter()
     for k in range(cycles * n):

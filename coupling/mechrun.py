@@ -43,11 +43,6 @@ def stress_fields(qs: QuasiStatic) -> dict[str, np.ndarray]:
         [np.cos(angle), np.sin(angle), np.zeros_like(angle)])}
 
 
-def bow_node(mesh: LLPMesh) -> int:
-    """The node at the bow tip (x = L, y = 0)."""
-    return int(np.lexsort((np.abs(mesh.points[:, 1]), -mesh.points[:, 0]))[0])
-
-
 def run_mech(case: MechCase, out_root: Path | None, progress: bool = True) -> MechResult:
     start = time.perf_counter()
     layout = layout_of(case)
@@ -78,10 +73,10 @@ def _simulate(case: MechCase, layout, mesh: LLPMesh, folder: Path | None, progre
     dt = T / n
     total = case.run.cycles * n
     snap_steps = set(np.linspace(0, total, case.run.snapshots + 1).round().astype(int).tolist()) - {0}
-    bow = bow_node(mesh)
+    bow = qs.body.axis_tips()[1]          # the node at the bow tip (x = L, y = 0)
     areas = mesh.areas
     series: dict[str, list[float]] = {"t_s": [0.0], "bow_x_um": [float(qs.x[bow, 0])],
-                                      "centroid_x_um": [float(np.dot(_centroids(qs), areas) / areas.sum())],
+                                      "centroid_x_um": [float(np.dot(_centroid_x(qs), areas) / areas.sum())],
                                       "mean_stress_pa": [0.0]}
     its, residuals, frames = [], [], []
     writer = None
@@ -101,7 +96,7 @@ def _simulate(case: MechCase, layout, mesh: LLPMesh, folder: Path | None, progre
                 fields = stress_fields(qs)
                 series["t_s"].append(k * dt)
                 series["bow_x_um"].append(float(qs.x[bow, 0]))
-                series["centroid_x_um"].append(float(np.dot(_centroids(qs), areas) / areas.sum()))
+                series["centroid_x_um"].append(float(np.dot(_centroid_x(qs), areas) / areas.sum()))
                 series["mean_stress_pa"].append(1e3 * float(np.dot(fields["von_mises"], areas) / areas.sum()))
                 velocity = (qs.x - x_old) / dt
                 if velocity_prev is not None:
@@ -143,7 +138,7 @@ def _simulate(case: MechCase, layout, mesh: LLPMesh, folder: Path | None, progre
     return summary, frames
 
 
-def _centroids(qs: QuasiStatic) -> np.ndarray:
+def _centroid_x(qs: QuasiStatic) -> np.ndarray:
     return qs.x[qs.body.triangles].mean(axis=1)[:, 0]
 
 

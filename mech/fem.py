@@ -45,6 +45,12 @@ class P1Body:
         indptr = np.searchsorted(unique // self.n_dofs, np.arange(self.n_dofs + 1))
         self._indptr = indptr.astype(np.int32)
 
+    def axis_tips(self) -> tuple[int, int]:
+        """Nodes at the smallest and largest x, nearest y = 0 among ties (stern and bow tips)."""
+        X = self.X
+        return (int(np.lexsort((np.abs(X[:, 1]), X[:, 0]))[0]),
+                int(np.lexsort((np.abs(X[:, 1]), -X[:, 0]))[0]))
+
     def deformation_gradient(self, u: np.ndarray) -> np.ndarray:
         """F = I + Grad u per element, (ne, 2, 2), for nodal displacements u (n_dofs,)."""
         ue = u[self.element_dofs]                        # (ne, 6)

@@ -21,7 +21,7 @@ import numpy as np
 import scipy.sparse.linalg as spla
 
 from mech.fem import P1Body
-from mech.material import Elastic, maxwell_update, neo_hookean, solid_stress
+from mech.material import Elastic, cauchy, maxwell_update, neo_hookean, solid_stress
 
 
 @dataclass(frozen=True)
@@ -80,9 +80,7 @@ class QuasiStatic:
         self.E_prev = np.zeros((ne, 2, 2))
         # Pin the stern-most node (x, y) and the bow-most node (y): on the LLP mesh both
         # lie on the symmetry axis, so the pinned solve keeps the mirror symmetry.
-        X = self.body.X
-        stern = int(np.lexsort((np.abs(X[:, 1]), X[:, 0]))[0])
-        bow = int(np.lexsort((np.abs(X[:, 1]), -X[:, 0]))[0])
+        stern, bow = self.body.axis_tips()
         self.pinned = np.array([2 * stern, 2 * stern + 1, 2 * bow + 1])
         pattern = self.body.matrix(np.zeros((self.body.triangles.shape[0], 36))).tocoo()
         on_pin = np.isin(pattern.row, self.pinned) | np.isin(pattern.col, self.pinned)
@@ -197,8 +195,7 @@ class QuasiStatic:
         translation, rotation, u_moved = self._rigid_step(u, grip_front, grip_rear)
         # Cauchy stress rotates with the superposed rigid motion: sigma' = R sigma R^T
         R = np.array([[np.cos(rotation), -np.sin(rotation)], [np.sin(rotation), np.cos(rotation)]])
-        J = F[:, 0, 0] * F[:, 1, 1] - F[:, 0, 1] * F[:, 1, 0]
-        self.sigma = R @ (P @ np.swapaxes(F, 1, 2) / J[:, None, None]) @ R.T
+        self.sigma = R @ cauchy(F, P) @ R.T
         u = u_moved
         self.u_prev2, self.u_prev, self.u = self.u_prev, self.u, u
         self.Cv_inv, self.E_prev = Cv_new, E
