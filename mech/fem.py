@@ -1,15 +1,49 @@
 """P1 total-Lagrangian kinematics and assembly on a fixed sparsity pattern.
 
 Linear triangles have one constant deformation gradient per element, so the
-constitutive law is evaluated once per triangle for all triangles at once
-(mech/material.py) and assembled by ``np.bincount`` into a CSR pattern built
-once.  DOF numbering: 2 * node + component.  Lengths in µm, stresses in kPa.
+constitutive law is evaluated once per triangle (mech/body.py), the element
+loops are compiled (numba), and matrices are assembled by ``np.bincount``
+into a CSR pattern built once.  DOF numbering: 2 * node + component.  Lengths in µm, stresses in kPa.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit, prange
+
+
+@njit(cache=True, parallel=True)
+def _gradient(u, triangles, dN, F):
+    for e in prange(triangles.shape[0]):
+        for i in range(2):
+            for J in range(2):
+                v = 1.0 if i == J else 0.0
+                for a in range(3):
+                    v += u[2 * triangles[e, a] + i] * dN[e, a, J]
+                F[e, i, J] = v
+
+
+@njit(cache=True)
+def _scatter(P, triangles, dN, area, f):
+    for e in range(triangles.shape[0]):
+        for a in range(3):
+            for i in range(2):
+                f[2 * triangles[e, a] + i] += area[e] * (P[e, i, 0] * dN[e, a, 0] + P[e, i, 1] * dN[e, a, 1])
+
+
+@njit(cache=True, parallel=True)
+def _element_blocks(A, dN, area, ke):
+    for e in prange(dN.shape[0]):
+        for a in range(3):
+            for i in range(2):
+                for b in range(3):
+                    for k in range(2):
+                        v = 0.0
+                        for J in range(2):
+                            for L in range(2):
+                                v += dN[e, a, J] * A[e, i, J, k, L] * dN[e, b, L]
+                        ke[e, 6 * (2 * a + i) + 2 * b + k] = area[e] * v
 
 
 class P1Body:
@@ -27,14 +61,7 @@ class P1Body:
         Dinv = np.linalg.inv(D)                          # rows: d(xi_k)/dX
         ref = np.array([[-1.0, -1.0], [1.0, 0.0], [0.0, 1.0]])
         #: shape-function gradients dN_a/dX_J, (ne, 3, 2)
-        self.dN = np.einsum("ak,ekJ->eaJ", ref, Dinv)
-        #: Grad u as a matrix on the element DOFs: (Grad u)_(2i+J) = G[(2i+J), (2a+k)] u_(2a+k)
-        ne = self.dN.shape[0]
-        self.G = np.zeros((ne, 4, 6))
-        for i in range(2):
-            for J in range(2):
-                self.G[:, 2 * i + J, i::2] = self.dN[:, :, J]
-        self._Gt_area = np.swapaxes(self.G, 1, 2) * self.area[:, None, None]
+        self.dN = np.ascontiguousarray(np.einsum("ak,ekJ->eaJ", ref, Dinv))
         self.n_dofs = 2 * self.X.shape[0]
         self.element_dofs = (2 * self.triangles[:, :, None] + np.arange(2)).reshape(-1, 6)
         rows = np.repeat(self.element_dofs, 6, axis=1).ravel()
@@ -53,18 +80,21 @@ class P1Body:
 
     def deformation_gradient(self, u: np.ndarray) -> np.ndarray:
         """F = I + Grad u per element, (ne, 2, 2), for nodal displacements u (n_dofs,)."""
-        ue = u[self.element_dofs]                        # (ne, 6)
-        return np.eye(2) + (self.G @ ue[:, :, None]).reshape(-1, 2, 2)
+        F = np.empty((self.triangles.shape[0], 2, 2))
+        _gradient(np.ascontiguousarray(u, dtype=float), self.triangles, self.dN, F)
+        return F
 
     def internal_force(self, P: np.ndarray) -> np.ndarray:
         """f_(a i) = sum_e area P_iJ dN_aJ."""
-        fe = (self._Gt_area @ P.reshape(-1, 4, 1)).reshape(-1, 6)
-        return np.bincount(self.element_dofs.ravel(), weights=fe.ravel(), minlength=self.n_dofs)
+        f = np.zeros(self.n_dofs)
+        _scatter(np.ascontiguousarray(P, dtype=float), self.triangles, self.dN, self.area, f)
+        return f
 
     def stiffness(self, A: np.ndarray) -> sp.csr_matrix:
         """K_(a i)(b k) = sum_e area A_iJkL dN_aJ dN_bL, on the fixed pattern."""
-        ke = self._Gt_area @ A.reshape(-1, 4, 4) @ self.G
-        return self.matrix(ke.reshape(-1, 36))
+        ke = np.empty((self.triangles.shape[0], 36))
+        _element_blocks(np.ascontiguousarray(A, dtype=float).reshape(-1, 2, 2, 2, 2), self.dN, self.area, ke)
+        return self.matrix(ke)
 
     def matrix(self, element_blocks: np.ndarray) -> sp.csr_matrix:
         """Assemble (ne, 36) element blocks (row-major 6x6) into the CSR pattern."""

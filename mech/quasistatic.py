@@ -18,10 +18,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse.linalg as spla
+import scipy.sparse as sp
 
+from mech.body import body_stress, constants
 from mech.fem import P1Body
-from mech.material import Elastic, cauchy, maxwell_update, neo_hookean, solid_stress
+from mech.linear import SymmetricSolver
+from mech.material import Elastic, cauchy
 
 
 @dataclass(frozen=True)
@@ -54,15 +56,15 @@ class QuasiStatic:
 
     def __init__(self, points: np.ndarray, triangles: np.ndarray, cell_id: np.ndarray,
                  cap: np.ndarray, params: MechParams, du_tol: float = 1e-6,
-                 max_iterations: int = 25, refresh_ratio: float = 0.3) -> None:
+                 max_iterations: int = 25, refresh_ratio: float = 0.3, solver: str = "auto") -> None:
         self.body = P1Body(points, triangles)
         self.cell_id = np.asarray(cell_id)
         self.cap = np.asarray(cap)
         self.params = params
         self.is_cell = self.cell_id >= 0
-        # index arrays gather faster than boolean masks in the per-iteration stress loop
-        self._cells = np.flatnonzero(self.is_cell)
-        self._ecm = np.flatnonzero(~self.is_cell)
+        #: row of each triangle in the fluid state (-1: ECM)
+        self._fluid_row = np.where(self.is_cell, np.cumsum(self.is_cell) - 1, -1)
+        self._constants = constants(params.solid, params.fluid, params.mu_fv, params.ecm, params.mu_ecm)
         self.du_tol = du_tol
         self.max_iterations = max_iterations
         self.refresh_ratio = refresh_ratio
@@ -72,20 +74,32 @@ class QuasiStatic:
         self.u_prev2 = self.u.copy()
         self.steps = 0
         self.factorisations = 0
-        #: Cauchy stress per triangle (kPa) at the end of the last step
-        self.sigma = np.zeros((len(self.cell_id), 2, 2))
-        self._lu: spla.SuperLU | None = None
+        self._F = np.broadcast_to(np.eye(2), (ne, 2, 2)).copy()
+        self._P = np.zeros((ne, 2, 2))
+        self._rotation = 0.0
+        self._factorised = False
         #: inverse viscous metric of the fluid branch, per cell triangle
-        self.Cv_inv = np.broadcast_to(np.eye(3), (self._cells.size, 3, 3)).copy()
+        self.Cv_inv = np.broadcast_to(np.eye(3), (int(self.is_cell.sum()), 3, 3)).copy()
         self.E_prev = np.zeros((ne, 2, 2))
         # Pin the stern-most node (x, y) and the bow-most node (y): on the LLP mesh both
         # lie on the symmetry axis, so the pinned solve keeps the mirror symmetry.
         stern, bow = self.body.axis_tips()
         self.pinned = np.array([2 * stern, 2 * stern + 1, 2 * bow + 1])
-        pattern = self.body.matrix(np.zeros((self.body.triangles.shape[0], 36))).tocoo()
+        pattern = self.body.matrix(np.zeros((ne, 36)))
+        self.linear = SymmetricSolver(pattern, solver)
+        pattern = pattern.tocoo()
         on_pin = np.isin(pattern.row, self.pinned) | np.isin(pattern.col, self.pinned)
         self._pin_entries = np.flatnonzero(on_pin)
         self._pin_diagonal = np.flatnonzero(on_pin & (pattern.row == pattern.col))
+        self._grip = _GripMap(self.body, self.cell_id, self.cap)
+
+    @property
+    def sigma(self) -> np.ndarray:
+        """Cauchy stress per triangle (kPa) at the end of the last step."""
+        c, s = np.cos(self._rotation), np.sin(self._rotation)
+        R = np.array([[c, -s], [s, c]])
+        # the stress rotates with the superposed rigid motion: sigma' = R sigma R^T
+        return R @ cauchy(self._F, self._P) @ R.T
 
     @property
     def x(self) -> np.ndarray:
@@ -95,36 +109,20 @@ class QuasiStatic:
     def stresses(self, u: np.ndarray, ea_element: np.ndarray, dt: float, tangent: bool = True,
                  F: np.ndarray | None = None
                  ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]:
-        """P, tangent (None without ``tangent``), new fluid Cv^-1 and Green strain, per element.
+        """P, tangent (None without ``tangent``), new fluid Cv^-1 and Green strain (ECM rows), per element.
 
         ``F`` may be passed when the caller already has Grad u of ``u``.
         """
-        p = self.params
         F = self.body.deformation_gradient(u) if F is None else F
         P = np.empty_like(F)
-        c, e = self._cells, self._ecm
-        Fc = F[c]
-        Ps, As, _ = solid_stress(Fc, ea_element[c], p.solid, tangent)
-        Pf, Cv_new = maxwell_update(Fc, self.Cv_inv, dt, p.fluid, p.mu_fv)
-        P[c] = Ps + Pf
-        E = 0.5 * (np.swapaxes(F, -1, -2) @ F - np.eye(2))
-        Pe, Ae, _ = neo_hookean(F[e], p.ecm, tangent)
-        # Kelvin-Voigt ECM: S_visc = 2 mu_ecm dE/dt, objective (E ignores rigid motion)
-        S = 2.0 * p.mu_ecm / dt * (E[e] - self.E_prev[e])
-        P[e] = Pe + F[e] @ S
-        if not tangent:
-            return P, None, Cv_new, E
-        A = np.empty(F.shape + (2, 2))
-        # the fluid branch is 1 % of the solid's stiffness: its elastic tangent suffices
-        A[c] = As + neo_hookean(Fc, p.fluid)[1]
-        Fe = F[e]
-        eye = np.eye(2)
-        # d(F S)/dF with S = 2 mu_ecm (E - E_prev)/dt: delta_ik S_JL + (mu_ecm/dt) (F_iL F_kJ + (F F^T)_ik delta_JL)
-        visc = (eye[:, None, :, None] * S[:, None, :, None, :]
-                + (p.mu_ecm / dt) * (Fe[:, :, None, None, :] * np.swapaxes(Fe, 1, 2)[:, None, :, :, None]
-                                     + (Fe @ np.swapaxes(Fe, 1, 2))[:, :, None, :, None] * eye[None, None, :, None, :]))
-        A[e] = Ae + visc
-        return P, A, Cv_new, E
+        A = np.empty(F.shape + (2, 2)) if tangent else np.empty((1, 2, 2, 2, 2))
+        Cv_new = np.empty_like(self.Cv_inv)
+        E = np.zeros_like(self.E_prev)
+        inverted = body_stress(F, np.ascontiguousarray(ea_element, dtype=float), self._fluid_row, self.Cv_inv,
+                               self.E_prev, *self._constants, dt, P, A, Cv_new, E, tangent)
+        if inverted:
+            raise FloatingPointError(f"{inverted} triangles inverted")
+        return P, A if tangent else None, Cv_new, E
 
     def step(self, dt: float, ea_cell: np.ndarray, ea_rate: np.ndarray) -> StepInfo:
         """Advance by ``dt`` (s) to the per-cell active strain ``ea_cell`` (Eq. 7).
@@ -172,18 +170,18 @@ class QuasiStatic:
                 du *= 0.5
                 u += du
                 previous = np.inf
-                self._lu = None
+                self._factorised = False
                 continue
             r = self.body.internal_force(P)
             r[self.pinned] = 0.0
             residual = float(np.abs(r).max()) / scale
-            if self._lu is None:
+            if not self._factorised:
                 self._factorise(self.stresses(u, ea_element, dt, F=F)[1])
-            du = self._lu.solve(r)
+            du = self.linear.solve(r)
             size = float(np.abs(du).max())
             if size > self.refresh_ratio * previous and iteration < self.max_iterations:
                 self._factorise(self.stresses(u, ea_element, dt, F=F)[1])
-                du = self._lu.solve(r)
+                du = self.linear.solve(r)
                 size = float(np.abs(du).max())
             u -= du
             previous = size
@@ -192,11 +190,8 @@ class QuasiStatic:
         else:
             raise RuntimeError(f"Newton did not converge in {self.max_iterations} iterations "
                                f"(last correction {size:.3g} µm)")
-        translation, rotation, u_moved = self._rigid_step(u, grip_front, grip_rear)
-        # Cauchy stress rotates with the superposed rigid motion: sigma' = R sigma R^T
-        R = np.array([[np.cos(rotation), -np.sin(rotation)], [np.sin(rotation), np.cos(rotation)]])
-        self.sigma = R @ cauchy(F, P) @ R.T
-        u = u_moved
+        translation, rotation, u = self._rigid_step(u, grip_front, grip_rear)
+        self._F, self._P, self._rotation = F, P, rotation
         self.u_prev2, self.u_prev, self.u = self.u_prev, self.u, u
         self.Cv_inv, self.E_prev = Cv_new, E
         self.steps += 1
@@ -206,40 +201,59 @@ class QuasiStatic:
         K = self.body.stiffness(A)
         K.data[self._pin_entries] = 0.0
         K.data[self._pin_diagonal] = 1.0
-        # The tangent is symmetric: a symmetric ordering with diagonal pivots factorises
-        # 35 % faster with 37 % less fill than the default COLAMD (measured at 15k-29k DOFs);
-        # a poor factor would only slow the Newton loop, whose residual is exact.
-        self._lu = spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                             options={"SymmetricMode": True})
+        self.linear.factorise(K)
+        self._factorised = True
         self.factorisations += 1
 
     def _rigid_step(self, u: np.ndarray, grip_front: np.ndarray, grip_rear: np.ndarray
                     ) -> tuple[np.ndarray, float, np.ndarray]:
         """Rigid motion making total friction force and torque vanish (Eq. 6)."""
-        p = self.params
-        cid = np.maximum(self.cell_id, 0)
-        weight = np.where(self.is_cell & (self.cap == 1), p.mu_front * grip_front[cid], 0.0)
-        weight += np.where(self.is_cell & (self.cap == -1), p.mu_rear * grip_rear[cid], 0.0)
-        m = self.body.lumped_area(weight)[::2]
+        nodes, m = self._grip.weights(self.params.mu_front * grip_front, self.params.mu_rear * grip_rear)
         if m.sum() <= 0.0:
             return np.zeros(2), 0.0, u
         x_new = self.body.X + u.reshape(-1, 2)
-        start = x_new.copy()
-        total_theta = 0.0
-        # Newton on (c, theta): the torque balance is linear in theta only to first
-        # order; three passes leave an error of O(theta^4).
+        x_grip, x_last = x_new[nodes], self.x[nodes]
+        start = x_grip.copy()
+        w = m / m.sum()
+        R_total, shift = np.eye(2), np.zeros(2)
+        # Newton on (c, theta) over the gripping nodes: the torque balance is linear in
+        # theta only to first order; three passes leave an error of O(theta^4).
         for _ in range(3):
-            d = x_new - self.x                           # motion since the last step
-            centre = (m[:, None] * x_new).sum(axis=0) / m.sum()
-            r = x_new - centre
-            c = -(m[:, None] * d).sum(axis=0) / m.sum()
-            theta = -float((m * (r[:, 0] * d[:, 1] - r[:, 1] * d[:, 0])).sum()
-                           / (m * (r * r).sum(axis=1)).sum())
+            d = x_grip - x_last                           # motion since the last step
+            centre = w @ x_grip
+            r = x_grip - centre
+            c = -(w @ d)
+            theta = -float((w * (r[:, 0] * d[:, 1] - r[:, 1] * d[:, 0])).sum() / (w * (r * r).sum(axis=1)).sum())
             R = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
-            x_new = centre + r @ R.T + c
-            total_theta += theta
-        translation = (m[:, None] * (x_new - start)).sum(axis=0) / m.sum()
-        return translation, total_theta, (x_new - self.body.X).ravel()
+            x_grip = centre + r @ R.T + c
+            # compose the affine maps x -> R (x - centre) + centre + c
+            R_total, shift = R @ R_total, R @ (shift - centre) + centre + c
+        translation = w @ (x_grip - start)
+        x_moved = x_new @ R_total.T + shift
+        return translation, float(np.arctan2(R_total[1, 0], R_total[0, 0])), (x_moved - self.body.X).ravel()
+
+
+class _GripMap:
+    """Lumped (area/3 per vertex) cap areas: node weights of the friction from per-cell grips."""
+
+    def __init__(self, body: P1Body, cell_id: np.ndarray, cap: np.ndarray) -> None:
+        on_cap = (cell_id >= 0) & (cap != 0)
+        tri = np.flatnonzero(on_cap)
+        self.nodes, local = np.unique(body.triangles[tri], return_inverse=True)
+        local = local.reshape(-1, 3)
+        n_cells = int(cell_id.max()) + 1
+        def matrix(which: int) -> sp.csr_matrix:
+            keep = cap[tri] == which
+            rows = local[keep].ravel()
+            cols = np.repeat(cell_id[tri][keep], 3)
+            vals = np.repeat(body.area[tri][keep] / 3.0, 3)
+            return sp.csr_matrix((vals, (rows, cols)), shape=(self.nodes.size, n_cells))
+        self.front, self.rear = matrix(1), matrix(-1)
+
+    def weights(self, front: np.ndarray, rear: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Gripping-capable nodes and their friction weights for per-cell coefficients."""
+        n = self.front.shape[1]
+        return self.nodes, self.front @ front[:n] + self.rear @ rear[:n]
 
 
 def grip_fractions(ea_rate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,91 @@
+"""Sparse symmetric positive definite solves on a fixed pattern.
+
+The Newton loop of :mod:`mech.quasistatic` refactorises the pinned tangent
+of one mesh many times, always with the same sparsity pattern.  MKL PARDISO
+(through pypardiso) splits the work accordingly: the fill-reducing ordering
+and symbolic factorisation once per pattern, a numeric Cholesky per tangent
+(17 ms against SuperLU's 150 ms at 28.5k DOFs, back-solve 2.3 against
+5.5 ms; docs/benchmarks.md).  Where MKL is not installable (it has no
+arm64 build) SuperLU with a symmetric ordering is used instead; both give
+the same Newton iterates to the solve's rounding.
+
+MKL runs single-threaded: its threaded factorisation sums in an order that
+varies from run to run, which would break bit-for-bit reproducibility
+(measured: two different solutions of one system in six threaded runs).
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+try:
+    import pypardiso
+    from pypardiso.pardiso_wrapper import PyPardisoError
+except ImportError:            # no MKL wheel on this platform
+    pypardiso = None
+
+
+def available_backends() -> tuple[str, ...]:
+    return ("pardiso", "superlu") if pypardiso is not None else ("superlu",)
+
+
+class SymmetricSolver:
+    """Factorise and solve symmetric positive definite matrices of one CSR pattern.
+
+    ``pattern`` fixes indptr/indices (sorted); :meth:`factorise` takes a
+    matrix with exactly that pattern.
+    """
+
+    def __init__(self, pattern: sp.csr_matrix, backend: str = "auto") -> None:
+        if backend == "auto":
+            backend = available_backends()[0]
+        if backend not in available_backends():
+            raise ValueError(f"linear solver backend {backend!r} is not available here "
+                             f"(have: {', '.join(available_backends())})")
+        self.backend = backend
+        self.n = pattern.shape[0]
+        rows = np.repeat(np.arange(self.n), np.diff(pattern.indptr))
+        #: entries of the full pattern that form its upper triangle (PARDISO reads only those)
+        self._upper = np.flatnonzero(pattern.indices >= rows)
+        self._solver = None
+        self._K: sp.csr_matrix | None = None
+        self._lu: spla.SuperLU | None = None
+        #: factorisations PARDISO refused as not positive definite (done by SuperLU)
+        self.indefinite = 0
+        if backend == "pardiso":
+            upper = sp.csr_matrix((np.ones(self._upper.size), pattern.indices[self._upper],
+                                   np.searchsorted(self._upper, pattern.indptr).astype(np.int32)),
+                                  shape=pattern.shape)
+            self._K = upper
+            self._solver = pypardiso.PyPardisoSolver(mtype=2)       # real symmetric positive definite
+            self._solver.libmkl.MKL_Set_Num_Threads(ctypes.c_int(1))
+            self._solver.set_iparm(1, 1)      # our settings below, zeros elsewhere
+            self._solver.set_iparm(2, 2)      # nested-dissection ordering (METIS)
+            self._solver.set_iparm(8, 0)      # no iterative refinement: Newton corrects
+            self._solver.set_phase(11)        # ordering and symbolic factorisation, once
+            self._solver._call_pardiso(self._K, np.zeros((self.n, 1)))
+
+    def factorise(self, K: sp.csr_matrix) -> None:
+        self._lu = None
+        if self.backend == "pardiso":
+            self._K.data[:] = K.data[self._upper]
+            self._solver.set_phase(22)
+            try:
+                self._solver._call_pardiso(self._K, np.zeros((self.n, 1)))
+                return
+            except PyPardisoError:
+                # not positive definite (a compressed sliver, say): LU takes this one
+                self.indefinite += 1
+        # symmetric ordering with diagonal pivots: 35 % faster, 37 % less fill than COLAMD
+        self._lu = spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                             options={"SymmetricMode": True})
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        if self._lu is None:
+            self._solver.set_phase(33)
+            return self._solver._call_pardiso(self._K, np.asfortranarray(b.reshape(-1, 1))).ravel()
+        return self._lu.solve(b)
