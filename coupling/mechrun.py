@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from coupling import figures_mech
@@ -23,6 +24,7 @@ from coupling.chemrun import layout_of
 from coupling.mechcase import MechCase
 from coupling.mesh import LLPMesh, llp_mesh
 from coupling.output import open_time_series, run_folder, versions, write_json
+from mech.material import von_mises
 from mech.quasistatic import QuasiStatic
 
 
@@ -37,9 +39,8 @@ def stress_fields(qs: QuasiStatic) -> dict[str, np.ndarray]:
     """Cauchy stress per triangle (kPa) and derived scalars at the current state."""
     s = qs.sigma
     sxx, syy, sxy = s[:, 0, 0], s[:, 1, 1], s[:, 0, 1]
-    mises = np.sqrt(sxx**2 - sxx * syy + syy**2 + 3.0 * sxy**2)
     angle = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)       # direction of the largest principal stress
-    return {"sigma": s, "von_mises": mises, "direction": np.column_stack(
+    return {"sigma": s, "von_mises": von_mises(s), "direction": np.column_stack(
         [np.cos(angle), np.sin(angle), np.zeros_like(angle)])}
 
 
@@ -75,8 +76,10 @@ def _simulate(case: MechCase, layout, mesh: LLPMesh, folder: Path | None, progre
     snap_steps = set(np.linspace(0, total, case.run.snapshots + 1).round().astype(int).tolist()) - {0}
     bow = qs.body.axis_tips()[1]          # the node at the bow tip (x = L, y = 0)
     areas = mesh.areas
+    # area-weighted centroid of the LLP: P1 nodes carry a third of each triangle's area
+    node_area = qs.body.lumped_area(np.ones(mesh.n_triangles))[::2] / areas.sum()
     series: dict[str, list[float]] = {"t_s": [0.0], "bow_x_um": [float(qs.x[bow, 0])],
-                                      "centroid_x_um": [float(np.dot(_centroid_x(qs), areas) / areas.sum())],
+                                      "centroid_x_um": [float(node_area @ qs.x[:, 0])],
                                       "mean_stress_pa": [0.0]}
     its, residuals, frames = [], [], []
     writer = None
@@ -85,7 +88,10 @@ def _simulate(case: MechCase, layout, mesh: LLPMesh, folder: Path | None, progre
     velocity_prev = None
     ratio = []
     try:
-        with tqdm(total=total, desc=case.name, unit="step", disable=not progress, leave=False) as bar:
+        # BLAS on single threads for the whole loop (see QuasiStatic.step): its bookkeeping
+        # dot products would otherwise keep OpenBLAS's worker spinning between steps
+        with tqdm(total=total, desc=case.name, unit="step", disable=not progress, leave=False) as bar, \
+                threadpool_limits(limits=1, user_api="blas"):
             for k in range(1, total + 1):
                 t = (k - 1) * dt
                 x_old = qs.x.copy()
@@ -93,16 +99,16 @@ def _simulate(case: MechCase, layout, mesh: LLPMesh, folder: Path | None, progre
                 info = qs.step(dt, ea, np.stack([act.rate(t, c4, t0), act.rate(t + dt, c4, t0)]))
                 its.append(info.iterations)
                 residuals.append(info.residual)
-                fields = stress_fields(qs)
                 series["t_s"].append(k * dt)
                 series["bow_x_um"].append(float(qs.x[bow, 0]))
-                series["centroid_x_um"].append(float(np.dot(_centroid_x(qs), areas) / areas.sum()))
-                series["mean_stress_pa"].append(1e3 * float(np.dot(fields["von_mises"], areas) / areas.sum()))
+                series["centroid_x_um"].append(float(node_area @ qs.x[:, 0]))
+                series["mean_stress_pa"].append(1e3 * float(qs.von_mises @ areas) / areas.sum())
                 velocity = (qs.x - x_old) / dt
                 if velocity_prev is not None:
                     ratio.append(_inertia_to_friction(case, velocity, velocity_prev, dt))
                 velocity_prev = velocity
                 if k in snap_steps:
+                    fields = stress_fields(qs)
                     frames.append({"t_s": k * dt, "x": qs.x.copy(), "von_mises": fields["von_mises"].copy()})
                     if writer is not None:
                         s = fields["sigma"]
@@ -136,10 +142,6 @@ def _simulate(case: MechCase, layout, mesh: LLPMesh, folder: Path | None, progre
         "wall_s": time.perf_counter() - start,
     }
     return summary, frames
-
-
-def _centroid_x(qs: QuasiStatic) -> np.ndarray:
-    return qs.x[qs.body.triangles].mean(axis=1)[:, 0]
 
 
 def _inertia_to_friction(case: MechCase, v: np.ndarray, v_prev: np.ndarray, dt: float) -> float:

@@ -16,11 +16,10 @@ varies from run to run, which would break bit-for-bit reproducibility
 
 from __future__ import annotations
 
-import ctypes
-
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from threadpoolctl import ThreadpoolController
 
 try:
     import pypardiso
@@ -62,20 +61,23 @@ class SymmetricSolver:
                                   shape=pattern.shape)
             self._K = upper
             self._solver = pypardiso.PyPardisoSolver(mtype=2)       # real symmetric positive definite
-            self._solver.libmkl.MKL_Set_Num_Threads(ctypes.c_int(1))
+            self._mkl = ThreadpoolController().select(internal_api="mkl")
             self._solver.set_iparm(1, 1)      # our settings below, zeros elsewhere
             self._solver.set_iparm(2, 2)      # nested-dissection ordering (METIS)
             self._solver.set_iparm(8, 0)      # no iterative refinement: Newton corrects
-            self._solver.set_phase(11)        # ordering and symbolic factorisation, once
-            self._solver._call_pardiso(self._K, np.zeros((self.n, 1)))
+            self._pardiso(11)                 # ordering and symbolic factorisation, once
+
+    def _pardiso(self, phase: int, b: np.ndarray | None = None) -> np.ndarray:
+        self._solver.set_phase(phase)
+        with self._mkl.limit(limits=1):
+            return self._solver._call_pardiso(self._K, np.zeros((self.n, 1)) if b is None else b)
 
     def factorise(self, K: sp.csr_matrix) -> None:
         self._lu = None
         if self.backend == "pardiso":
             self._K.data[:] = K.data[self._upper]
-            self._solver.set_phase(22)
             try:
-                self._solver._call_pardiso(self._K, np.zeros((self.n, 1)))
+                self._pardiso(22)
                 return
             except PyPardisoError:
                 # not positive definite (a compressed sliver, say): LU takes this one
@@ -86,6 +88,5 @@ class SymmetricSolver:
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         if self._lu is None:
-            self._solver.set_phase(33)
-            return self._solver._call_pardiso(self._K, np.asfortranarray(b.reshape(-1, 1))).ravel()
+            return self._pardiso(33, np.asfortranarray(b.reshape(-1, 1))).ravel()
         return self._lu.solve(b)

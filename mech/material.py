@@ -263,4 +263,16 @@ def maxwell_update(F: np.ndarray, Cv_inv: np.ndarray, dt: float, m: Elastic, mu_
 def cauchy(F: np.ndarray, P: np.ndarray) -> np.ndarray:
     """sigma = P F^T / J."""
     J = F[..., 0, 0] * F[..., 1, 1] - F[..., 0, 1] * F[..., 1, 0]
-    return np.einsum("...iJ,...kJ->...ik", P, F, optimize=False) / J[..., None, None]
+    sigma = np.empty(np.broadcast_shapes(F.shape, P.shape))
+    # written out: numpy's stacked 2x2 products cost ten times more at 30k triangles
+    sigma[..., 0, 0] = (P[..., 0, 0] * F[..., 0, 0] + P[..., 0, 1] * F[..., 0, 1]) / J
+    sigma[..., 0, 1] = (P[..., 0, 0] * F[..., 1, 0] + P[..., 0, 1] * F[..., 1, 1]) / J
+    sigma[..., 1, 0] = (P[..., 1, 0] * F[..., 0, 0] + P[..., 1, 1] * F[..., 0, 1]) / J
+    sigma[..., 1, 1] = (P[..., 1, 0] * F[..., 1, 0] + P[..., 1, 1] * F[..., 1, 1]) / J
+    return sigma
+
+
+def von_mises(sigma: np.ndarray) -> np.ndarray:
+    """In-plane von Mises stress sqrt(sxx² - sxx syy + syy² + 3 sxy²) (rotation invariant)."""
+    sxx, syy, sxy = sigma[..., 0, 0], sigma[..., 1, 1], sigma[..., 0, 1]
+    return np.sqrt(sxx**2 - sxx * syy + syy**2 + 3.0 * sxy**2)

@@ -19,11 +19,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from threadpoolctl import ThreadpoolController
 
 from mech.body import body_stress, constants
 from mech.fem import P1Body
 from mech.linear import SymmetricSolver
-from mech.material import Elastic, cauchy
+from mech.material import Elastic, cauchy, von_mises
 
 
 @dataclass(frozen=True)
@@ -92,6 +93,7 @@ class QuasiStatic:
         self._pin_entries = np.flatnonzero(on_pin)
         self._pin_diagonal = np.flatnonzero(on_pin & (pattern.row == pattern.col))
         self._grip = _GripMap(self.body, self.cell_id, self.cap)
+        self._blas = ThreadpoolController().select(internal_api="openblas")
 
     @property
     def sigma(self) -> np.ndarray:
@@ -100,6 +102,11 @@ class QuasiStatic:
         R = np.array([[c, -s], [s, c]])
         # the stress rotates with the superposed rigid motion: sigma' = R sigma R^T
         return R @ cauchy(self._F, self._P) @ R.T
+
+    @property
+    def von_mises(self) -> np.ndarray:
+        """In-plane von Mises stress per triangle (kPa) at the end of the last step."""
+        return von_mises(cauchy(self._F, self._P))       # invariant: the rigid rotation drops out
 
     @property
     def x(self) -> np.ndarray:
@@ -125,6 +132,13 @@ class QuasiStatic:
         return P, A if tangent else None, Cv_new, E
 
     def step(self, dt: float, ea_cell: np.ndarray, ea_rate: np.ndarray) -> StepInfo:
+        # The step calls BLAS only on tiny products, where OpenBLAS's spinning worker
+        # threads would take the core the compiled loops and PARDISO need (a step at
+        # h = 1 µm: 34 against 27 ms, measured).
+        with self._blas.limit(limits=1):
+            return self._step(dt, ea_cell, ea_rate)
+
+    def _step(self, dt: float, ea_cell: np.ndarray, ea_rate: np.ndarray) -> StepInfo:
         """Advance by ``dt`` (s) to the per-cell active strain ``ea_cell`` (Eq. 7).
 
         ``ea_rate`` is d(ea)/dt of each cell: the frontal cap grips while it is

@@ -1,0 +1,123 @@
+"""The compiled body loop (mech/body.py) and the linear solvers (mech/linear.py):
+the fused loop gives exactly the per-law stresses, both solver backends give
+the same Newton iterates, an indefinite tangent falls back to LU, and a
+mechanics run repeats bit for bit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from coupling.mesh import LLPMesh
+from mech.body import body_stress, constants
+from mech.linear import SymmetricSolver, available_backends
+from mech.material import maxwell_update, neo_hookean, solid_stress
+from mech.quasistatic import QuasiStatic
+
+from .test_mech_quasistatic import PARAMS, cycle
+
+RNG = np.random.default_rng(11)
+
+
+def test_fused_loop_equals_the_laws_one_by_one() -> None:
+    n = 40
+    F = np.eye(2) + 0.25 * RNG.uniform(-1, 1, (n, 2, 2))
+    F[:, 0, 0] += 0.3                                 # keep det F > 0
+    ea = RNG.uniform(-0.2, 0.2, n)
+    cell = np.arange(n) % 3 != 0
+    row = np.where(cell, np.cumsum(cell) - 1, -1)
+    Cv = np.broadcast_to(np.eye(3), (cell.sum(), 3, 3)) + 0.05 * np.diag([1.0, -1.0, 0.5])
+    E_prev = 0.02 * RNG.uniform(-1, 1, (n, 2, 2))
+    E_prev = 0.5 * (E_prev + np.swapaxes(E_prev, 1, 2))
+    dt, p = 3.0, PARAMS
+    P, A = np.empty((n, 2, 2)), np.empty((n, 2, 2, 2, 2))
+    Cv_new, E = np.empty_like(Cv), np.zeros((n, 2, 2))
+    assert body_stress(F, ea, row, Cv, E_prev, *constants(p.solid, p.fluid, p.mu_fv, p.ecm, p.mu_ecm),
+                       dt, P, A, Cv_new, E, True) == 0
+    Ps, As, _ = solid_stress(F[cell], ea[cell], p.solid)
+    Pf, Cf = maxwell_update(F[cell], Cv, dt, p.fluid, p.mu_fv)
+    assert np.allclose(P[cell], Ps + Pf, rtol=1e-13, atol=1e-14)
+    assert np.allclose(A[cell], As + neo_hookean(F[cell], p.fluid)[1], rtol=1e-13, atol=1e-14)
+    assert np.allclose(Cv_new, Cf, rtol=1e-13, atol=1e-15)
+    Fe = F[~cell]
+    Ee = 0.5 * (np.swapaxes(Fe, 1, 2) @ Fe - np.eye(2))
+    S = 2.0 * p.mu_ecm / dt * (Ee - E_prev[~cell])
+    assert np.allclose(P[~cell], neo_hookean(Fe, p.ecm)[0] + Fe @ S, rtol=1e-13, atol=1e-14)
+    assert np.allclose(E[~cell], Ee, rtol=1e-13, atol=1e-15)
+    # the ECM tangent is the derivative of its stress (the viscous part included)
+    h = 1e-6
+    for i in range(2):
+        for J in range(2):
+            dF = np.zeros((2, 2))
+            dF[i, J] = h
+            out = []
+            for sign in (1, -1):
+                Pq = np.empty((n, 2, 2))
+                body_stress(F + sign * dF, ea, row, Cv, E_prev,
+                            *constants(p.solid, p.fluid, p.mu_fv, p.ecm, p.mu_ecm), dt, Pq,
+                            np.empty((1, 2, 2, 2, 2)), np.empty_like(Cv), np.zeros((n, 2, 2)), False)
+                out.append(Pq[~cell])
+            assert np.allclose((out[0] - out[1]) / (2 * h), A[~cell][:, :, :, i, J], rtol=1e-6, atol=1e-7)
+
+
+def test_inverted_triangles_are_counted() -> None:
+    F = np.array([[[-1.0, 0.0], [0.0, 1.0]], [[1.0, 0.0], [0.0, 1.0]]])
+    p = PARAMS
+    n_inverted = body_stress(F, np.zeros(2), np.array([0, -1]), np.broadcast_to(np.eye(3), (1, 3, 3)).copy(),
+                             np.zeros((2, 2, 2)), *constants(p.solid, p.fluid, p.mu_fv, p.ecm, p.mu_ecm), 1.0,
+                             np.empty((2, 2, 2)), np.empty((1, 2, 2, 2, 2)), np.empty((1, 3, 3)),
+                             np.zeros((2, 2, 2)), False)
+    assert n_inverted == 1
+
+
+def spd_matrix(n: int = 60) -> sp.csr_matrix:
+    M = sp.random(n, n, density=0.08, random_state=np.random.RandomState(4))
+    return sp.csr_matrix(M @ M.T + sp.eye(n) * 2.0)
+
+
+@pytest.mark.parametrize("backend", available_backends())
+def test_backends_solve_spd_systems(backend: str) -> None:
+    K = spd_matrix()
+    K.sort_indices()
+    solver = SymmetricSolver(K, backend)
+    b = RNG.standard_normal(K.shape[0])
+    for scale in (1.0, 3.0):               # a second numeric factorisation on the same pattern
+        solver.factorise(K * scale)
+        assert np.abs((K * scale) @ solver.solve(b) - b).max() < 1e-10
+    assert solver.indefinite == 0
+
+
+@pytest.mark.skipif("pardiso" not in available_backends(), reason="no MKL on this platform")
+def test_pardiso_hands_an_indefinite_matrix_to_lu() -> None:
+    K = spd_matrix()
+    K = sp.csr_matrix(K - sp.eye(K.shape[0]) * 0.5 * abs(K).max())
+    K.sort_indices()
+    solver = SymmetricSolver(K, "pardiso")
+    solver.factorise(K)
+    b = RNG.standard_normal(K.shape[0])
+    assert solver.indefinite == 1
+    assert np.abs(K @ solver.solve(b) - b).max() < 1e-9
+
+
+def test_unknown_backend_is_refused() -> None:
+    with pytest.raises(ValueError, match="not available"):
+        SymmetricSolver(spd_matrix(), "cholmod")
+
+
+def run_steps(m: LLPMesh, backend: str = "auto") -> QuasiStatic:
+    qs = QuasiStatic(m.points, m.triangles, m.cell_id, m.cap, PARAMS, solver=backend)
+    cycle(qs, 0.1, 6, cells=106)
+    return qs
+
+
+def test_backends_agree_on_the_llp(coarse_mesh: LLPMesh) -> None:
+    runs = [run_steps(coarse_mesh, b) for b in available_backends()]
+    for other in runs[1:]:
+        assert np.abs(other.u - runs[0].u).max() < 1e-8
+
+
+def test_mechanics_repeats_bit_for_bit(coarse_mesh: LLPMesh) -> None:
+    a, b = run_steps(coarse_mesh), run_steps(coarse_mesh)
+    assert np.array_equal(a.u, b.u) and np.array_equal(a.sigma, b.sigma)
+    assert np.array_equal(a.Cv_inv, b.Cv_inv)
