@@ -16,16 +16,18 @@ from mech.material import add_kelvin_voigt, add_maxwell, add_neo_hookean
 
 
 @njit(cache=True, parallel=True)
-def body_stress(F, ea, slot, Cv, E_prev, solid, fluid, ecm, dt, P, A, Cv_new, E_new, tangent):
+def body_stress(F, ea, slot, Cv, E_ref, solid, fluid, ecm, dt, rate_weight, P, A, Cv_new, E_new, tangent):
     """Fill P (and A) per triangle, Cv_new per cell triangle and E_new; return the count of inverted ones.
 
     ``slot[e]`` is the row of triangle e in the fluid state Cv (-1: ECM).
-    ``solid``, ``fluid``, ``ecm`` are (mu, lam) pairs, ``fluid`` also carries
-    (G, K, mu_fv) and ``ecm`` mu_ecm: (mu, lam, bulk, viscosity).
+    ``solid``, ``fluid``, ``ecm`` are (mu, lam, bulk, viscosity) rows
+    (:func:`constants`).  The ECM strain rate is taken as
+    dE/dt = rate_weight (E - E_ref) / dt: backward Euler with rate_weight = 1
+    and E_ref = E_n, BDF2 with the weights of :meth:`QuasiStatic.ecm_rate`.
     """
     mu_s, lam_s = solid[0], solid[1]
     mu_f, lam_f, K_f, mu_fv = fluid[0], fluid[1], fluid[2], fluid[3]
-    mu_e, lam_e, eta = ecm[0], ecm[1], ecm[3] / dt
+    mu_e, lam_e, eta = ecm[0], ecm[1], ecm[3] * rate_weight / dt
     relax = 1.0 / (1.0 + 2.0 * mu_f * dt / mu_fv)
     scratch = np.zeros((F.shape[0] if tangent else 1, 2, 2))
     inverted = 0
@@ -45,7 +47,7 @@ def body_stress(F, ea, slot, Cv, E_prev, solid, fluid, ecm, dt, P, A, Cv_new, E_
                 inverted += 1
         else:
             J, _ = add_neo_hookean(F, e, mu_e, lam_e, 1.0, 1.0, P, A, tangent)
-            add_kelvin_voigt(F, e, E_prev, eta, P, A, E_new, tangent)
+            add_kelvin_voigt(F, e, E_ref, eta, P, A, E_new, tangent)
             if J <= 0.0:
                 inverted += 1
     return inverted

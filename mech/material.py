@@ -28,7 +28,7 @@ deviatoric stress relaxes as exp(-2 G t / mu_fv).  The viscous state is the
 stretch evolves too, even in plane strain).
 
 ECM (ledger M3): Kelvin-Voigt, a neo-Hookean spring in parallel with the
-viscous second Piola-Kirchhoff stress S = 2 mu_ecm dE/dt (backward
+viscous second Piola-Kirchhoff stress S = 2 mu_ecm dE/dt (a backward
 difference), objective because the Green strain E ignores rigid motion.
 """
 
@@ -154,16 +154,20 @@ def add_maxwell(F, e, Cv, s, G, K, relax, P, Cv_new):
 
 
 @njit(cache=True, inline="always")
-def add_kelvin_voigt(F, e, E_prev, eta, P, A, E_new, tangent):
-    """Add F S, S = 2 eta (E - E_prev) (eta = mu_ecm / dt), at element e; write E."""
+def add_kelvin_voigt(F, e, E_ref, eta, P, A, E_new, tangent):
+    """Add F S, S = 2 eta (E - E_ref), at element e; write E.
+
+    With eta = mu_ecm / dt and E_ref = E_n this is backward Euler of
+    S = 2 mu_ecm dE/dt; mech/body.py passes the BDF2 weights.
+    """
     f00, f01, f10, f11 = F[e, 0, 0], F[e, 0, 1], F[e, 1, 0], F[e, 1, 1]
     E00 = 0.5 * (f00 * f00 + f10 * f10 - 1.0)
     E01 = 0.5 * (f00 * f01 + f10 * f11)
     E11 = 0.5 * (f01 * f01 + f11 * f11 - 1.0)
     E_new[e, 0, 0], E_new[e, 0, 1], E_new[e, 1, 0], E_new[e, 1, 1] = E00, E01, E01, E11
-    S00 = 2.0 * eta * (E00 - E_prev[e, 0, 0])
-    S01 = 2.0 * eta * (E01 - E_prev[e, 0, 1])
-    S11 = 2.0 * eta * (E11 - E_prev[e, 1, 1])
+    S00 = 2.0 * eta * (E00 - E_ref[e, 0, 0])
+    S01 = 2.0 * eta * (E01 - E_ref[e, 0, 1])
+    S11 = 2.0 * eta * (E11 - E_ref[e, 1, 1])
     P[e, 0, 0] += f00 * S00 + f01 * S01
     P[e, 0, 1] += f00 * S01 + f01 * S11
     P[e, 1, 0] += f10 * S00 + f11 * S01

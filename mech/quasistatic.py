@@ -82,6 +82,8 @@ class QuasiStatic:
         #: inverse viscous metric of the fluid branch, per cell triangle
         self.Cv_inv = np.broadcast_to(np.eye(3), (int(self.is_cell.sum()), 3, 3)).copy()
         self.E_prev = np.zeros((ne, 2, 2))
+        self.E_prev2 = self.E_prev.copy()
+        self._dt_prev = 0.0
         # Pin the stern-most node (x, y) and the bow-most node (y): on the LLP mesh both
         # lie on the symmetry axis, so the pinned solve keeps the mirror symmetry.
         stern, bow = self.body.axis_tips()
@@ -93,6 +95,7 @@ class QuasiStatic:
         self._pin_entries = np.flatnonzero(on_pin)
         self._pin_diagonal = np.flatnonzero(on_pin & (pattern.row == pattern.col))
         self._grip = _GripMap(self.body, self.cell_id, self.cap)
+        self._node_area = self.body.lumped_area(np.ones(ne))[::2] / self.body.area.sum()
         self._blas = ThreadpoolController().select(internal_api="openblas")
 
     @property
@@ -125,11 +128,28 @@ class QuasiStatic:
         A = np.empty(F.shape + (2, 2)) if tangent else np.empty((1, 2, 2, 2, 2))
         Cv_new = np.empty_like(self.Cv_inv)
         E = np.zeros_like(self.E_prev)
+        weight, E_ref = self.ecm_rate(dt)
         inverted = body_stress(F, np.ascontiguousarray(ea_element, dtype=float), self._fluid_row, self.Cv_inv,
-                               self.E_prev, *self._constants, dt, P, A, Cv_new, E, tangent)
+                               E_ref, *self._constants, dt, weight, P, A, Cv_new, E, tangent)
         if inverted:
             raise FloatingPointError(f"{inverted} triangles inverted")
         return P, A if tangent else None, Cv_new, E
+
+    def ecm_rate(self, dt: float) -> tuple[float, np.ndarray]:
+        """Weight w and reference E_ref of the ECM strain rate dE/dt = w (E - E_ref) / dt.
+
+        BDF2 on the last two steps (variable-step weights, omega = dt / dt_n):
+        dE/dt = [(1 + 2 omega)/(1 + omega) E - (1 + omega) E_n + omega²/(1 + omega) E_n-1] / dt,
+        second order where backward Euler would leave a first-order error of the ECM's
+        viscous stress in the per-cycle displacement (measured: docs/benchmarks.md); the
+        first step is backward Euler.
+        """
+        if self.steps == 0:
+            return 1.0, self.E_prev
+        omega = dt / self._dt_prev
+        weight = (1.0 + 2.0 * omega) / (1.0 + omega)
+        E_ref = ((1.0 + omega) * self.E_prev - omega**2 / (1.0 + omega) * self.E_prev2) / weight
+        return weight, E_ref
 
     def step(self, dt: float, ea_cell: np.ndarray, ea_rate: np.ndarray) -> StepInfo:
         # The step calls BLAS only on tiny products, where OpenBLAS's spinning worker
@@ -144,9 +164,9 @@ class QuasiStatic:
         ``ea_rate`` is d(ea)/dt of each cell: the frontal cap grips while it is
         negative, the rear cap while it is positive (Eq. 6).  Either one value
         per cell (its sign holds for the whole step) or two rows, the rates at
-        the start and at the end of the step: where they differ in sign each
-        cap grips for its share of the step (the rate taken linear in between),
-        which removes the O(dt) error of switching only at step boundaries.
+        the start and at the end of the step: where they differ in sign the cap
+        switches inside the step, at the zero of the rate taken linear in between
+        (:func:`grip_schedule`, :meth:`_rigid_step`).
 
         Newton starts from the quadratic extrapolation of the last three states and
         reuses the LU factorisation of an earlier tangent while it converges
@@ -156,7 +176,7 @@ class QuasiStatic:
         kept are those of the last evaluated iterate (that final correction is
         below ``du_tol`` and not re-evaluated: one stress evaluation per step less).
         """
-        grip_front, grip_rear = grip_fractions(ea_rate)
+        schedule = grip_schedule(ea_rate)
         ea_element = np.where(self.is_cell, np.asarray(ea_cell)[np.maximum(self.cell_id, 0)], 0.0)
         predicted = self.steps >= 1
         if self.steps >= 2:       # quadratic extrapolation of the last three states
@@ -204,10 +224,10 @@ class QuasiStatic:
         else:
             raise RuntimeError(f"Newton did not converge in {self.max_iterations} iterations "
                                f"(last correction {size:.3g} µm)")
-        translation, rotation, u = self._rigid_step(u, grip_front, grip_rear)
+        translation, rotation, u = self._rigid_step(u, schedule, dt)
         self._F, self._P, self._rotation = F, P, rotation
         self.u_prev2, self.u_prev, self.u = self.u_prev, self.u, u
-        self.Cv_inv, self.E_prev = Cv_new, E
+        self.Cv_inv, self.E_prev2, self.E_prev, self._dt_prev = Cv_new, self.E_prev, E, dt
         self.steps += 1
         return StepInfo(iteration, residual, translation, rotation)
 
@@ -219,32 +239,61 @@ class QuasiStatic:
         self._factorised = True
         self.factorisations += 1
 
-    def _rigid_step(self, u: np.ndarray, grip_front: np.ndarray, grip_rear: np.ndarray
-                    ) -> tuple[np.ndarray, float, np.ndarray]:
-        """Rigid motion making total friction force and torque vanish (Eq. 6)."""
-        nodes, m = self._grip.weights(self.params.mu_front * grip_front, self.params.mu_rear * grip_rear)
-        if m.sum() <= 0.0:
-            return np.zeros(2), 0.0, u
-        x_new = self.body.X + u.reshape(-1, 2)
-        x_grip, x_last = x_new[nodes], self.x[nodes]
-        start = x_grip.copy()
-        w = m / m.sum()
+    def _rigid_step(self, u: np.ndarray, schedule: list[tuple[float, float, np.ndarray, np.ndarray]],
+                    dt: float) -> tuple[np.ndarray, float, np.ndarray]:
+        """Rigid motion making total friction force and torque vanish over the step (Eq. 6).
+
+        Within each part of ``schedule`` the gripping caps are fixed and the balance
+        is exact whatever path the nodes take; where caps switch inside the step the
+        parts are balanced one after another along the quadratic path through the
+        last two states and the new one.  (Balancing the whole step with grip shares
+        as weights instead leaves an O(dt²) error per switch: -4.9 % per cycle at
+        10 steps per cycle when every cell switches mid-step; docs/benchmarks.md.)
+        """
+        p = self.params
+        nodes = self._grip.nodes
+        x_end = self.body.X + u.reshape(-1, 2)
+        x_n, x_e = self.x[nodes], x_end[nodes]
+        A, B = x_e - x_n, np.zeros_like(x_n)
+        if self.steps >= 1 and len(schedule) > 1:
+            rho = self._dt_prev / dt
+            x_m = self.body.X[nodes] + self.u_prev.reshape(-1, 2)[nodes]
+            B = (x_m - x_n + rho * (x_e - x_n)) / (rho * (1.0 + rho))
+            A = x_e - x_n - B
         R_total, shift = np.eye(2), np.zeros(2)
-        # Newton on (c, theta) over the gripping nodes: the torque balance is linear in
-        # theta only to first order; three passes leave an error of O(theta^4).
-        for _ in range(3):
-            d = x_grip - x_last                           # motion since the last step
-            centre = w @ x_grip
-            r = x_grip - centre
-            c = -(w @ d)
-            theta = -float((w * (r[:, 0] * d[:, 1] - r[:, 1] * d[:, 0])).sum() / (w * (r * r).sum(axis=1)).sum())
-            R = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
-            x_grip = centre + r @ R.T + c
-            # compose the affine maps x -> R (x - centre) + centre + c
-            R_total, shift = R @ R_total, R @ (shift - centre) + centre + c
-        translation = w @ (x_grip - start)
-        x_moved = x_new @ R_total.T + shift
+        for a, b, front, rear in schedule:
+            m = self._grip.weights(p.mu_front * front, p.mu_rear * rear)
+            if m.sum() <= 0.0:
+                continue
+            y_a = (x_n + a * A + a * a * B) @ R_total.T + shift
+            y_b = (x_n + b * A + b * b * B) @ R_total.T + shift
+            R, t = _friction_balance(y_a, y_b, m / m.sum())
+            R_total, shift = R @ R_total, R @ shift + t
+        centre = self._node_area @ x_end
+        translation = R_total @ centre + shift - centre
+        x_moved = x_end @ R_total.T + shift
         return translation, float(np.arctan2(R_total[1, 0], R_total[0, 0])), (x_moved - self.body.X).ravel()
+
+
+def _friction_balance(start: np.ndarray, end: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rigid map x -> R x + t of ``end`` after which the w-weighted motion from ``start`` has no net force or torque.
+
+    Newton on (c, theta): the torque balance is linear in theta only to first
+    order; three passes leave an error of O(theta^4).
+    """
+    R_total, shift = np.eye(2), np.zeros(2)
+    x = end
+    for _ in range(3):
+        d = x - start
+        centre = w @ x
+        r = x - centre
+        c = -(w @ d)
+        theta = -float((w * (r[:, 0] * d[:, 1] - r[:, 1] * d[:, 0])).sum() / (w * (r * r).sum(axis=1)).sum())
+        R = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
+        x = centre + r @ R.T + c
+        # compose the affine maps x -> R (x - centre) + centre + c
+        R_total, shift = R @ R_total, R @ (shift - centre) + centre + c
+    return R_total, shift
 
 
 class _GripMap:
@@ -264,21 +313,28 @@ class _GripMap:
             return sp.csr_matrix((vals, (rows, cols)), shape=(self.nodes.size, n_cells))
         self.front, self.rear = matrix(1), matrix(-1)
 
-    def weights(self, front: np.ndarray, rear: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Gripping-capable nodes and their friction weights for per-cell coefficients."""
+    def weights(self, front: np.ndarray, rear: np.ndarray) -> np.ndarray:
+        """Friction weights of :attr:`nodes` for per-cell coefficients of the two caps."""
         n = self.front.shape[1]
-        return self.nodes, self.front @ front[:n] + self.rear @ rear[:n]
+        return self.front @ front[:n] + self.rear @ rear[:n]
 
 
-def grip_fractions(ea_rate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Share of the step during which the frontal and the rear cap of each cell grip."""
+def grip_schedule(ea_rate: np.ndarray) -> list[tuple[float, float, np.ndarray, np.ndarray]]:
+    """Parts (a, b) of the step (fractions of it) with the cells whose frontal and rear caps grip.
+
+    One rate per cell: its sign holds for the whole step.  Two rows (start, end
+    of the step): the rate is taken linear in between and the step is cut where
+    any cell's rate changes sign.
+    """
     rate = np.asarray(ea_rate, dtype=float)
     if rate.ndim == 1:
-        return (rate < 0.0).astype(float), (rate > 0.0).astype(float)
+        return [(0.0, 1.0, (rate < 0.0).astype(float), (rate > 0.0).astype(float))]
     r0, r1 = rate
     with np.errstate(divide="ignore", invalid="ignore"):
         crossing = np.where(r0 * r1 < 0.0, r0 / (r0 - r1), np.nan)
-    positive = np.where(np.isnan(crossing), ((r0 + r1) > 0.0).astype(float),
-                        np.where(r0 > 0.0, crossing, 1.0 - crossing))
-    negative = np.where(np.isnan(crossing), ((r0 + r1) < 0.0).astype(float), 1.0 - positive)
-    return negative, positive
+    bounds = np.concatenate([[0.0], np.unique(crossing[np.isfinite(crossing)]), [1.0]])
+    parts = []
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        middle = r0 + 0.5 * (a + b) * (r1 - r0)
+        parts.append((float(a), float(b), (middle < 0.0).astype(float), (middle > 0.0).astype(float)))
+    return parts

@@ -34,7 +34,7 @@ def test_fused_loop_equals_the_laws_one_by_one() -> None:
     P, A = np.empty((n, 2, 2)), np.empty((n, 2, 2, 2, 2))
     Cv_new, E = np.empty_like(Cv), np.zeros((n, 2, 2))
     assert body_stress(F, ea, row, Cv, E_prev, *constants(p.solid, p.fluid, p.mu_fv, p.ecm, p.mu_ecm),
-                       dt, P, A, Cv_new, E, True) == 0
+                       dt, 1.0, P, A, Cv_new, E, True) == 0
     Ps, As, _ = solid_stress(F[cell], ea[cell], p.solid)
     Pf, Cf = maxwell_update(F[cell], Cv, dt, p.fluid, p.mu_fv)
     assert np.allclose(P[cell], Ps + Pf, rtol=1e-13, atol=1e-14)
@@ -55,7 +55,7 @@ def test_fused_loop_equals_the_laws_one_by_one() -> None:
             for sign in (1, -1):
                 Pq = np.empty((n, 2, 2))
                 body_stress(F + sign * dF, ea, row, Cv, E_prev,
-                            *constants(p.solid, p.fluid, p.mu_fv, p.ecm, p.mu_ecm), dt, Pq,
+                            *constants(p.solid, p.fluid, p.mu_fv, p.ecm, p.mu_ecm), dt, 1.0, Pq,
                             np.empty((1, 2, 2, 2, 2)), np.empty_like(Cv), np.zeros((n, 2, 2)), False)
                 out.append(Pq[~cell])
             assert np.allclose((out[0] - out[1]) / (2 * h), A[~cell][:, :, :, i, J], rtol=1e-6, atol=1e-7)
@@ -65,7 +65,7 @@ def test_inverted_triangles_are_counted() -> None:
     F = np.array([[[-1.0, 0.0], [0.0, 1.0]], [[1.0, 0.0], [0.0, 1.0]]])
     p = PARAMS
     n_inverted = body_stress(F, np.zeros(2), np.array([0, -1]), np.broadcast_to(np.eye(3), (1, 3, 3)).copy(),
-                             np.zeros((2, 2, 2)), *constants(p.solid, p.fluid, p.mu_fv, p.ecm, p.mu_ecm), 1.0,
+                             np.zeros((2, 2, 2)), *constants(p.solid, p.fluid, p.mu_fv, p.ecm, p.mu_ecm), 1.0, 1.0,
                              np.empty((2, 2, 2)), np.empty((1, 2, 2, 2, 2)), np.empty((1, 3, 3)),
                              np.zeros((2, 2, 2)), False)
     assert n_inverted == 1
