@@ -1,16 +1,20 @@
-"""Cost and mesh convergence of the whole-LLP mechanics under the coordinated wave.
+"""Cost, mesh and time-step convergence of the whole-LLP mechanics under the coordinated wave.
 
     python benchmarks/mech_llp.py [--day runs/day/coordinated/summary.json]
 
-1. Mesh convergence of the per-cycle bow displacement, h = 2, 1.5, 1, 0.75 µm:
-   all rows coordinated at once (rows_per_period huge) so the periodic state is
-   reached in a few cycles; the mean of cycles 7-8 is reported.
-2. At the case's mesh: wall time per step and per 60-s cycle, and the
+1. Mesh convergence of the per-cycle bow displacement, h = 2, 1.5, 1, 0.75 µm
+   (20 steps per cycle): all rows coordinated at once (rows_per_period huge),
+   the mean of the last 4 of 24 cycles (the ECM's relaxation time is 300 s,
+   5 cycles, so the start has died out to e^-4), with its cycle-to-cycle
+   spread (the Newton tolerance).
+2. Time-step convergence at the case's mesh: 10, 20, 40, 80 steps per cycle.
+3. Readings of Eq. 31 at the case's mesh (amplitude, phase lag).
+4. At the case's mesh: wall time per step and per 60-s cycle, and the
    projected time of one simulated day (1440 cycles).
-3. The first steps of the case from rest, with ours and with the
+5. The first steps of the case from rest, with ours and with the
    straightforward reference (mech/reference.py: scikit-fem forms holding the
    law, full Newton, scipy spsolve): time per step and the speed ratio.
-4. With --day, the measured wall time of a 1-day run (llp mech --cycles 1440).
+6. With --day, the measured wall time of a 1-day run (llp mech --cycles 1440).
 
 Wall-clock times: run it on an otherwise idle machine.
 """
@@ -24,6 +28,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from coupling.activation import ActiveStrain
 from coupling.chemrun import layout_of
@@ -35,25 +40,27 @@ from mech.reference import Reference
 CASE = Path(__file__).resolve().parent.parent / "cases" / "mech" / "coordinated.toml"
 
 
-def per_cycle(case, h: float, cycles: int, **activation) -> tuple[float, int, float]:
-    """Bow displacement per cycle (mean of the last two), triangles, wall time per step."""
+def per_cycle(case, h: float, cycles: int, steps: int = 0, **activation) -> tuple[float, float, int, float]:
+    """Bow displacement per cycle (mean and spread of the last 4), triangles, wall time per step."""
     layout = layout_of(case)
     mesh = llp_mesh(layout, h)
     qs = QuasiStatic(mesh.points, mesh.triangles, mesh.cell_id, mesh.cap, case.params, du_tol=case.du_tol)
     act = ActiveStrain(layout, replace(case.activation, rows_per_period=1e9, **activation))
     c4 = np.full(layout.n_cells, case.c4)
-    n = case.run.steps_per_cycle
+    n = steps or case.run.steps_per_cycle
     dt = case.activation.period / n
     bow = qs.body.axis_tips()[1]
     xs = [qs.x[bow, 0]]
     start = time.perf_counter()
-    for k in range(cycles * n):
-        t = k * dt
-        qs.step(dt, act.strain(t + dt, c4, 0.0), np.stack([act.rate(t, c4, 0.0), act.rate(t + dt, c4, 0.0)]))
-        if (k + 1) % n == 0:
-            xs.append(qs.x[bow, 0])
+    with threadpool_limits(limits=1, user_api="blas"):
+        for k in range(cycles * n):
+            t = k * dt
+            qs.step(dt, act.strain(t + dt, c4, 0.0), np.stack([act.rate(t, c4, 0.0), act.rate(t + dt, c4, 0.0)]))
+            if (k + 1) % n == 0:
+                xs.append(qs.x[bow, 0])
     wall = time.perf_counter() - start
-    return float(np.mean(np.diff(xs)[-2:])), mesh.n_triangles, wall / (cycles * n)
+    last = np.diff(xs)[-4:]
+    return float(last.mean()), float(np.ptp(last)), mesh.n_triangles, wall / (cycles * n)
 
 
 def first_steps(case, h: float, steps: int) -> tuple[float, float, int]:
@@ -81,35 +88,42 @@ def first_steps(case, h: float, steps: int) -> tuple[float, float, int]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--day", type=Path, help="summary.json of a measured 1-day run")
-    ap.add_argument("--cycles", type=int, default=8)
-    ap.add_argument("--reference-steps", type=int, default=5)
+    ap.add_argument("--cycles", type=int, default=24)
+    ap.add_argument("--reference-steps", type=int, default=10)
     args = ap.parse_args()
     case = load_mech_case(CASE)
-    rows = {h: per_cycle(case, h, args.cycles) for h in (2.0, 1.5, 1.0, 0.75)}
-    finest = rows[0.75][0]
-    print("| h (µm) | triangles | bow per cycle (µm) | vs h = 0.75 | ms per step |")
-    print("|---|---|---|---|---|")
-    for h, (d, n, s) in rows.items():
-        print(f"| {h:g} | {n} | {d:.4f} | {100 * (d / finest - 1):+.2f} % | {1e3 * s:.1f} |")
     h = case.geometry.mesh_size
+    rows = {hh: per_cycle(case, hh, args.cycles) for hh in (2.0, 1.5, 1.0, 0.75)}
+    finest = rows[0.75][0]
+    print("| h (µm) | triangles | bow per cycle (µm) | spread of 4 cycles | vs h = 0.75 | ms per step |")
+    print("|---|---|---|---|---|---|")
+    for hh, (d, spread, n, s) in rows.items():
+        print(f"| {hh:g} | {n} | {d:.4f} | {spread:.4f} | {100 * (d / finest - 1):+.2f} % | {1e3 * s:.1f} |")
+    print(f"\ntime steps at h = {h:g} µm:")
+    print("| steps per cycle | bow per cycle (µm) | spread of 4 cycles | vs 80 steps | ms per step |")
+    print("|---|---|---|---|---|")
+    steps = {n: per_cycle(case, h, args.cycles, n) for n in (10, 20, 40, 80)}
+    for n, (d, spread, _, s) in steps.items():
+        print(f"| {n} | {d:.4f} | {spread:.4f} | {100 * (d / steps[80][0] - 1):+.2f} % | {1e3 * s:.1f} |")
     print(f"\nreadings of Eq. 31 at h = {h:g} µm (all rows coordinated, c4 = 1):")
     print("| strain amplitude | phase lag per row | bow per cycle (µm) |")
     print("|---|---|---|")
     for strain, lag, label in ((0.1, 2 * np.pi / 18, "2π/18"), (0.2, 2 * np.pi / 18, "2π/18"),
                                (0.1, 0.0, "0 (in phase)"), (0.1, np.pi / 2, "π/2")):
         print(f"| {strain:g} | {label} | {per_cycle(case, h, args.cycles, strain_c=strain, phase_lag=lag)[0]:.4f} |")
-    step = rows[h][2] if h in rows else per_cycle(case, h, 2)[2]
+    step = rows[h][3] if h in rows else per_cycle(case, h, 2)[3]
     n = case.run.steps_per_cycle
     print(f"\nmesh h = {h:g} µm: {1e3 * step:.1f} ms per step, {n * step:.2f} s per cycle, "
           f"projected 1 day (1440 cycles): {1440 * n * step / 60:.1f} min")
     ours, ref, its = first_steps(case, h, args.reference_steps)
-    print(f"first {args.reference_steps} steps of the case from rest: ours {1e3 * ours:.1f} ms per step; "
+    print(f"first {args.reference_steps} steps of the case from rest at h = {h:g} µm: ours {1e3 * ours:.1f} ms per step; "
           f"reference (scikit-fem forms, full Newton, spsolve; {its} Newton iterations) {ref:.2f} s per step; "
           f"speed ratio {ref / ours:.0f}x")
     if args.day:
         s = json.loads(args.day.read_text())
         print(f"measured 1-day run: {s['cycles']} cycles, {s['steps']} steps, {s['wall_s'] / 60:.1f} min, "
-              f"bow {s['bow_displacement_um']:.1f} µm, {1e3 * s['wall_s'] / s['steps']:.1f} ms per step")
+              f"bow {s['bow_displacement_um']:.1f} µm, {1e3 * s['wall_s'] / s['steps']:.1f} ms per step "
+              f"(mesh h = {s['mesh']['mesh_size_um']:g} µm, {s['mesh']['triangles']} triangles)")
 
 
 if __name__ == "__main__":

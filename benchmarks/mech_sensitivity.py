@@ -2,8 +2,8 @@
 
     python benchmarks/mech_sensitivity.py [H]
 
-Whole LLP, strain amplitude 0.1, all rows coordinated (lag 2π/18), 8 cycles,
-mean of the last two; mesh size H (default 1.5 µm).  Plane stress is emulated
+Whole LLP, strain amplitude 0.1, all rows coordinated (lag 2π/18), 24 cycles,
+mean of the last four; mesh size H (default: the case's, 1 µm).  Plane stress is emulated
 in the plane-strain code by the equivalent constants (same μ,
 λ* = 2λμ/(λ + 2μ)), exact at small strain.
 """
@@ -24,10 +24,10 @@ def plane_stress(m: Elastic) -> Elastic:
 
 
 def main() -> None:
-    h = float(sys.argv[1]) if len(sys.argv) > 1 else 1.5
     case = load_mech_case(CASE)
+    h = float(sys.argv[1]) if len(sys.argv) > 1 else case.geometry.mesh_size
     p = case.params
-    base = per_cycle(case, h, 8, strain_c=0.1)[0]
+    base = per_cycle(case, h, 24, strain_c=0.1)[0]
     print(f"plane strain, E_ECM 1 kPa, mu_ECM 3e5 Pa s: {base:.4f} µm per cycle")
     variants = {
         "plane stress (equivalent constants)": replace(p, solid=plane_stress(p.solid),
@@ -37,7 +37,7 @@ def main() -> None:
         "mu_ECM 3e3 Pa s": replace(p, mu_ecm=3.0),
     }
     for label, params in variants.items():
-        d = per_cycle(replace(case, params=params), h, 8, strain_c=0.1)[0]
+        d = per_cycle(replace(case, params=params), h, 24, strain_c=0.1)[0]
         print(f"{label}: {d:.4f} ({100 * (d / base - 1):+.2f} %)", flush=True)
 
 

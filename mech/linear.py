@@ -65,6 +65,8 @@ class SymmetricSolver:
             self._solver.set_iparm(1, 1)      # our settings below, zeros elsewhere
             self._solver.set_iparm(2, 2)      # nested-dissection ordering (METIS)
             self._solver.set_iparm(8, 0)      # no iterative refinement: Newton corrects
+            self._solver.set_iparm(24, 1)     # two-level factorisation (-15 %; 10 misses indefinite matrices)
+            self._solver.set_iparm(25, 2)     # its forward/backward solve (-15 %)
             self._pardiso(11)                 # ordering and symbolic factorisation, once
 
     def _pardiso(self, phase: int, b: np.ndarray | None = None) -> np.ndarray:

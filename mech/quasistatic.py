@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit
 from threadpoolctl import ThreadpoolController
 
 from mech.body import body_stress, constants
@@ -84,6 +85,7 @@ class QuasiStatic:
         self.E_prev = np.zeros((ne, 2, 2))
         self.E_prev2 = self.E_prev.copy()
         self._dt_prev = 0.0
+        self._ecm_rate_of: tuple[int, float] | None = None
         # Pin the stern-most node (x, y) and the bow-most node (y): on the LLP mesh both
         # lie on the symmetry axis, so the pinned solve keeps the mirror symmetry.
         stern, bow = self.body.axis_tips()
@@ -146,9 +148,13 @@ class QuasiStatic:
         """
         if self.steps == 0:
             return 1.0, self.E_prev
+        if self._ecm_rate_of == (self.steps, dt):
+            return self._ecm_rate
         omega = dt / self._dt_prev
         weight = (1.0 + 2.0 * omega) / (1.0 + omega)
         E_ref = ((1.0 + omega) * self.E_prev - omega**2 / (1.0 + omega) * self.E_prev2) / weight
+        # the Newton loop asks for it at every stress evaluation of the step
+        self._ecm_rate_of, self._ecm_rate = (self.steps, dt), (weight, E_ref)
         return weight, E_ref
 
     def step(self, dt: float, ea_cell: np.ndarray, ea_rate: np.ndarray) -> StepInfo:
@@ -260,39 +266,72 @@ class QuasiStatic:
             x_m = self.body.X[nodes] + self.u_prev.reshape(-1, 2)[nodes]
             B = (x_m - x_n + rho * (x_e - x_n)) / (rho * (1.0 + rho))
             A = x_e - x_n - B
-        R_total, shift = np.eye(2), np.zeros(2)
-        for a, b, front, rear in schedule:
-            m = self._grip.weights(p.mu_front * front, p.mu_rear * rear)
-            if m.sum() <= 0.0:
-                continue
-            y_a = (x_n + a * A + a * a * B) @ R_total.T + shift
-            y_b = (x_n + b * A + b * b * B) @ R_total.T + shift
-            R, t = _friction_balance(y_a, y_b, m / m.sum())
-            R_total, shift = R @ R_total, R @ shift + t
+        bounds = np.array([part[0] for part in schedule] + [1.0])
+        weights = self._grip.weights(p.mu_front * np.array([part[2] for part in schedule]),
+                                     p.mu_rear * np.array([part[3] for part in schedule]))
+        R_total, shift = _balance_parts(x_n, A, B, bounds, weights)
         centre = self._node_area @ x_end
         translation = R_total @ centre + shift - centre
         x_moved = x_end @ R_total.T + shift
         return translation, float(np.arctan2(R_total[1, 0], R_total[0, 0])), (x_moved - self.body.X).ravel()
 
 
+@njit(cache=True)
+def _balance_parts(x_n, A, B, bounds, weights):
+    """Compose the friction balances of the parts [bounds[k], bounds[k+1]] along x(s) = x_n + s A + s² B.
+
+    ``weights[k]`` are the nodes' friction weights in part k; each part starts
+    where the rigid motion of the earlier ones left the body.
+    """
+    R_total, shift = np.eye(2), np.zeros(2)
+    for k in range(bounds.size - 1):
+        total = weights[k].sum()
+        if total <= 0.0:
+            continue
+        y = np.empty((2,) + x_n.shape)
+        for j, s in enumerate((bounds[k], bounds[k + 1])):
+            for i in range(x_n.shape[0]):
+                p0 = x_n[i, 0] + s * A[i, 0] + s * s * B[i, 0]
+                p1 = x_n[i, 1] + s * A[i, 1] + s * s * B[i, 1]
+                y[j, i, 0] = R_total[0, 0] * p0 + R_total[0, 1] * p1 + shift[0]
+                y[j, i, 1] = R_total[1, 0] * p0 + R_total[1, 1] * p1 + shift[1]
+        R, t = _friction_balance(y[0], y[1], weights[k] / total)
+        R_total = R @ R_total
+        shift = R @ shift + t
+    return R_total, shift
+
+
+@njit(cache=True)
 def _friction_balance(start: np.ndarray, end: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rigid map x -> R x + t of ``end`` after which the w-weighted motion from ``start`` has no net force or torque.
 
-    Newton on (c, theta): the torque balance is linear in theta only to first
-    order; three passes leave an error of O(theta^4).
+    ``w`` sums to 1.  Newton on (c, theta): the torque balance is linear in
+    theta only to first order; three passes leave an error of O(theta^4).
     """
     R_total, shift = np.eye(2), np.zeros(2)
-    x = end
+    x = end.copy()
     for _ in range(3):
-        d = x - start
-        centre = w @ x
-        r = x - centre
-        c = -(w @ d)
-        theta = -float((w * (r[:, 0] * d[:, 1] - r[:, 1] * d[:, 0])).sum() / (w * (r * r).sum(axis=1)).sum())
+        centre = np.zeros(2)
+        c = np.zeros(2)
+        for i in range(x.shape[0]):
+            for k in range(2):
+                centre[k] += w[i] * x[i, k]
+                c[k] -= w[i] * (x[i, k] - start[i, k])
+        torque, inertia = 0.0, 0.0
+        for i in range(x.shape[0]):
+            r0, r1 = x[i, 0] - centre[0], x[i, 1] - centre[1]
+            d0, d1 = x[i, 0] - start[i, 0], x[i, 1] - start[i, 1]
+            torque += w[i] * (r0 * d1 - r1 * d0)
+            inertia += w[i] * (r0 * r0 + r1 * r1)
+        theta = -torque / inertia
         R = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
-        x = centre + r @ R.T + c
+        for i in range(x.shape[0]):
+            r0, r1 = x[i, 0] - centre[0], x[i, 1] - centre[1]
+            x[i, 0] = centre[0] + R[0, 0] * r0 + R[0, 1] * r1 + c[0]
+            x[i, 1] = centre[1] + R[1, 0] * r0 + R[1, 1] * r1 + c[1]
         # compose the affine maps x -> R (x - centre) + centre + c
-        R_total, shift = R @ R_total, R @ (shift - centre) + centre + c
+        R_total = R @ R_total
+        shift = R @ (shift - centre) + centre + c
     return R_total, shift
 
 
@@ -314,9 +353,9 @@ class _GripMap:
         self.front, self.rear = matrix(1), matrix(-1)
 
     def weights(self, front: np.ndarray, rear: np.ndarray) -> np.ndarray:
-        """Friction weights of :attr:`nodes` for per-cell coefficients of the two caps."""
+        """Friction weights (parts, nodes) of :attr:`nodes` for per-cell coefficients (parts, cells) of the two caps."""
         n = self.front.shape[1]
-        return self.front @ front[:n] + self.rear @ rear[:n]
+        return np.ascontiguousarray((self.front @ front[:, :n].T + self.rear @ rear[:, :n].T).T)
 
 
 def grip_schedule(ea_rate: np.ndarray) -> list[tuple[float, float, np.ndarray, np.ndarray]]:
