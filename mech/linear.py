@@ -16,6 +16,8 @@ varies from run to run, which would break bit-for-bit reproducibility
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -68,6 +70,9 @@ class SymmetricSolver:
             self._solver.set_iparm(24, 1)     # two-level factorisation (-15 %; 10 misses indefinite matrices)
             self._solver.set_iparm(25, 2)     # its forward/backward solve (-15 %)
             self._pardiso(11)                 # ordering and symbolic factorisation, once
+            # MKL keeps the factor until told: release it with the solver (several large
+            # solvers left alive in one process made a later Newton loop fail to converge)
+            weakref.finalize(self, self._solver.free_memory, True)
 
     def _pardiso(self, phase: int, b: np.ndarray | None = None) -> np.ndarray:
         self._solver.set_phase(phase)
