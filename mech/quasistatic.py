@@ -41,6 +41,10 @@ class MechParams:
     mu_rear: float
 
 
+class _NotConverged(RuntimeError):
+    pass
+
+
 @dataclass
 class StepInfo:
     iterations: int
@@ -76,6 +80,8 @@ class QuasiStatic:
         self.u_prev2 = self.u.copy()
         self.steps = 0
         self.factorisations = 0
+        #: steps whose Newton loop had to be restarted with a fresh tangent from the last state
+        self.retries = 0
         self._F = np.broadcast_to(np.eye(2), (ne, 2, 2)).copy()
         self._P = np.zeros((ne, 2, 2))
         self._rotation = 0.0
@@ -175,25 +181,51 @@ class QuasiStatic:
         (:func:`grip_schedule`, :meth:`_rigid_step`).
 
         Newton starts from the quadratic extrapolation of the last three states and
-        reuses the LU factorisation of an earlier tangent while it converges
+        reuses the factorisation of an earlier tangent while it converges
         fast (contraction < ``refresh_ratio`` per iteration); otherwise the
-        tangent is refactorised.  Converged when the largest displacement
+        tangent is refactorised.  Should that fail within ``max_iterations``,
+        the step is redone by full Newton from the last state (counted in
+        :attr:`retries`).  Converged when the largest displacement
         correction is below ``du_tol`` µm; the stresses and internal variables
         kept are those of the last evaluated iterate (that final correction is
         below ``du_tol`` and not re-evaluated: one stress evaluation per step less).
         """
         schedule = grip_schedule(ea_rate)
         ea_element = np.where(self.is_cell, np.asarray(ea_cell)[np.maximum(self.cell_id, 0)], 0.0)
-        predicted = self.steps >= 1
         if self.steps >= 2:       # quadratic extrapolation of the last three states
             u = 3.0 * (self.u - self.u_prev) + self.u_prev2
         elif self.steps == 1:
             u = 2.0 * self.u - self.u_prev
         else:
             u = self.u.copy()
+        try:
+            u, F, P, Cv_new, E, iteration, residual = self._newton(u, ea_element, dt, self.steps >= 1, False)
+        except _NotConverged:
+            # rare (a sliver near inversion at a long step): full Newton from the last state
+            self.retries += 1
+            try:
+                u, F, P, Cv_new, E, iteration, residual = self._newton(self.u.copy(), ea_element, dt, False, True)
+            except _NotConverged as error:
+                raise RuntimeError(f"step {self.steps + 1}: {error}, also by full Newton "
+                                   "from the last state") from None
+        translation, rotation, u = self._rigid_step(u, schedule, dt)
+        self._F, self._P, self._rotation = F, P, rotation
+        self.u_prev2, self.u_prev, self.u = self.u_prev, self.u, u
+        self.Cv_inv, self.E_prev2, self.E_prev, self._dt_prev = Cv_new, self.E_prev, E, dt
+        self.steps += 1
+        return StepInfo(iteration, residual, translation, rotation)
+
+    def _newton(self, u: np.ndarray, ea_element: np.ndarray, dt: float, predicted: bool, fresh: bool
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, float]:
+        """Equilibrium from ``u``: u, F, P, Cv^-1 and E of the last evaluation, iterations, residual.
+
+        ``fresh``: a new tangent at every iteration (full Newton) instead of the
+        reused factorisation.
+        """
         previous = np.inf
         scale = self.params.solid.E * np.sqrt(self.body.area.sum())
         du = None
+        size = np.inf
         for iteration in range(1, self.max_iterations + 1):
             F = self.body.deformation_gradient(u)
             try:
@@ -215,27 +247,20 @@ class QuasiStatic:
             r = self.body.internal_force(P)
             r[self.pinned] = 0.0
             residual = float(np.abs(r).max()) / scale
-            if not self._factorised:
+            if fresh or not self._factorised:
                 self._factorise(self.stresses(u, ea_element, dt, F=F)[1])
             du = self.linear.solve(r)
             size = float(np.abs(du).max())
-            if size > self.refresh_ratio * previous and iteration < self.max_iterations:
+            if size > self.refresh_ratio * previous and iteration < self.max_iterations and not fresh:
                 self._factorise(self.stresses(u, ea_element, dt, F=F)[1])
                 du = self.linear.solve(r)
                 size = float(np.abs(du).max())
             u -= du
             previous = size
             if size < self.du_tol:
-                break
-        else:
-            raise RuntimeError(f"Newton did not converge in {self.max_iterations} iterations "
-                               f"(last correction {size:.3g} µm)")
-        translation, rotation, u = self._rigid_step(u, schedule, dt)
-        self._F, self._P, self._rotation = F, P, rotation
-        self.u_prev2, self.u_prev, self.u = self.u_prev, self.u, u
-        self.Cv_inv, self.E_prev2, self.E_prev, self._dt_prev = Cv_new, self.E_prev, E, dt
-        self.steps += 1
-        return StepInfo(iteration, residual, translation, rotation)
+                return u, F, P, Cv_new, E, iteration, residual
+        raise _NotConverged(f"Newton did not converge in {self.max_iterations} iterations "
+                            f"(last correction {size:.3g} µm)")
 
     def _factorise(self, A: np.ndarray) -> None:
         K = self.body.stiffness(A)

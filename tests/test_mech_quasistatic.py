@@ -135,3 +135,17 @@ def test_tangent_is_symmetric_so_a_symmetric_factorisation_applies(coarse_mesh: 
     ea = np.where(m.cell_id >= 0, 0.05, 0.0)
     K = qs.body.stiffness(qs.stresses(qs.u + 0.01, ea, 3.0)[1])
     assert abs(K - K.T).max() < 1e-12 * abs(K).max()
+
+
+def test_a_newton_loop_that_stalls_is_redone_by_full_newton(cell: LLPMesh) -> None:
+    """A stale tangent kept too long (never refreshed) fails on a large jump of ea; the
+    step is redone from the last state with a fresh tangent and lands on the same state."""
+    states = []
+    for ratio in (1e9, 0.3):
+        qs = QuasiStatic(cell.points, cell.triangles, cell.cell_id, cell.cap, PARAMS, du_tol=1e-6,
+                         refresh_ratio=ratio, max_iterations=6)
+        qs.step(1.0, np.array([0.01]), np.array([0.01]))
+        qs.step(1.0, np.array([0.4]), np.array([0.3]))
+        states.append((qs.retries, qs.u))
+    assert states[0][0] == 1 and states[1][0] == 0
+    assert np.abs(states[0][1] - states[1][1]).max() < 1e-5
