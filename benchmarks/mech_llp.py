@@ -102,8 +102,13 @@ def main() -> None:
     print(f"\ntime steps at h = {h:g} µm:")
     print("| steps per cycle | bow per cycle (µm) | spread of 4 cycles | vs 80 steps | ms per step |")
     print("|---|---|---|---|---|")
-    steps = {n: per_cycle(case, h, args.cycles, n) for n in (10, 20, 40, 80)}
-    for n, (d, spread, _, s) in steps.items():
+    steps = {}
+    for n in (80, 40, 20, 10):
+        try:
+            steps[n] = per_cycle(case, h, args.cycles, n)
+        except RuntimeError as error:           # reported, not hidden: a row of the table
+            print(f"| {n} | Newton failed: {error} | | | |")
+    for n, (d, spread, _, s) in sorted(steps.items()):
         print(f"| {n} | {d:.4f} | {spread:.4f} | {100 * (d / steps[80][0] - 1):+.2f} % | {1e3 * s:.1f} |")
     print(f"\nreadings of Eq. 31 at h = {h:g} µm (all rows coordinated, c4 = 1):")
     print("| strain amplitude | phase lag per row | bow per cycle (µm) |")

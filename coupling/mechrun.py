@@ -78,6 +78,7 @@ def _simulate(case: MechCase, layout, mesh: LLPMesh, folder: Path | None, progre
     areas = mesh.areas
     # area-weighted centroid of the LLP: P1 nodes carry a third of each triangle's area
     node_area = qs.body.lumped_area(np.ones(mesh.n_triangles))[::2] / areas.sum()
+    centroid_X = float(node_area @ qs.body.X[:, 0])
     series: dict[str, list[float]] = {"t_s": [0.0], "bow_x_um": [float(qs.x[bow, 0])],
                                       "centroid_x_um": [float(node_area @ qs.x[:, 0])],
                                       "mean_stress_pa": [0.0]}
@@ -94,16 +95,16 @@ def _simulate(case: MechCase, layout, mesh: LLPMesh, folder: Path | None, progre
                 threadpool_limits(limits=1, user_api="blas"):
             for k in range(1, total + 1):
                 t = (k - 1) * dt
-                x_old = qs.x.copy()
+                u_old = qs.u
                 ea = act.strain(t + dt, c4, t0)
                 info = qs.step(dt, ea, np.stack([act.rate(t, c4, t0), act.rate(t + dt, c4, t0)]))
                 its.append(info.iterations)
                 residuals.append(info.residual)
                 series["t_s"].append(k * dt)
-                series["bow_x_um"].append(float(qs.x[bow, 0]))
-                series["centroid_x_um"].append(float(node_area @ qs.x[:, 0]))
+                series["bow_x_um"].append(float(qs.body.X[bow, 0] + qs.u[2 * bow]))
+                series["centroid_x_um"].append(centroid_X + float(node_area @ qs.u[0::2]))
                 series["mean_stress_pa"].append(1e3 * float(qs.von_mises @ areas) / areas.sum())
-                velocity = (qs.x - x_old) / dt
+                velocity = (qs.u - u_old).reshape(-1, 2) / dt
                 if velocity_prev is not None:
                     ratio.append(_inertia_to_friction(case, velocity, velocity_prev, dt))
                 velocity_prev = velocity

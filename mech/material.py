@@ -264,16 +264,22 @@ def maxwell_update(F: np.ndarray, Cv_inv: np.ndarray, dt: float, m: Elastic, mu_
     return P.reshape(shape + (2, 2)), Cv_new.reshape(shape + (3, 3))
 
 
+@njit(cache=True)
+def _cauchy(F, P, sigma):
+    for e in range(F.shape[0]):
+        J = F[e, 0, 0] * F[e, 1, 1] - F[e, 0, 1] * F[e, 1, 0]
+        for i in range(2):
+            for k in range(2):
+                sigma[e, i, k] = (P[e, i, 0] * F[e, k, 0] + P[e, i, 1] * F[e, k, 1]) / J
+
+
 def cauchy(F: np.ndarray, P: np.ndarray) -> np.ndarray:
     """sigma = P F^T / J."""
-    J = F[..., 0, 0] * F[..., 1, 1] - F[..., 0, 1] * F[..., 1, 0]
-    sigma = np.empty(np.broadcast_shapes(F.shape, P.shape))
-    # written out: numpy's stacked 2x2 products cost ten times more at 30k triangles
-    sigma[..., 0, 0] = (P[..., 0, 0] * F[..., 0, 0] + P[..., 0, 1] * F[..., 0, 1]) / J
-    sigma[..., 0, 1] = (P[..., 0, 0] * F[..., 1, 0] + P[..., 0, 1] * F[..., 1, 1]) / J
-    sigma[..., 1, 0] = (P[..., 1, 0] * F[..., 0, 0] + P[..., 1, 1] * F[..., 0, 1]) / J
-    sigma[..., 1, 1] = (P[..., 1, 0] * F[..., 1, 0] + P[..., 1, 1] * F[..., 1, 1]) / J
-    return sigma
+    shape = np.broadcast_shapes(np.shape(F), np.shape(P))
+    sigma = np.empty(shape).reshape(-1, 2, 2)
+    _cauchy(np.ascontiguousarray(np.broadcast_to(F, shape)).reshape(-1, 2, 2),
+            np.ascontiguousarray(np.broadcast_to(P, shape)).reshape(-1, 2, 2), sigma)
+    return sigma.reshape(shape)
 
 
 def von_mises(sigma: np.ndarray) -> np.ndarray:
