@@ -165,8 +165,8 @@ class QuasiStatic:
 
     def step(self, dt: float, ea_cell: np.ndarray, ea_rate: np.ndarray) -> StepInfo:
         # The step calls BLAS only on tiny products, where OpenBLAS's spinning worker
-        # threads would take the core the compiled loops and PARDISO need (a step at
-        # h = 1 µm: 34 against 27 ms, measured).
+        # threads would take the core the compiled loops and PARDISO need (20 cycles
+        # at h = 1 µm through the run loop: 21.9 against 11.9 s, docs/mechanics.md).
         with self._blas.limit(limits=1):
             return self._step(dt, ea_cell, ea_rate)
 
