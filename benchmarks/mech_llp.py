@@ -28,7 +28,6 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from coupling.activation import ActiveStrain
 from coupling.chemrun import layout_of
@@ -52,12 +51,11 @@ def per_cycle(case, h: float, cycles: int, steps: int = 0, **activation) -> tupl
     bow = qs.body.axis_tips()[1]
     xs = [qs.x[bow, 0]]
     start = time.perf_counter()
-    with threadpool_limits(limits=1, user_api="blas"):
-        for k in range(cycles * n):
-            t = k * dt
-            qs.step(dt, act.strain(t + dt, c4, 0.0), np.stack([act.rate(t, c4, 0.0), act.rate(t + dt, c4, 0.0)]))
-            if (k + 1) % n == 0:
-                xs.append(qs.x[bow, 0])
+    for k in range(cycles * n):
+        t = k * dt
+        qs.step(dt, act.strain(t + dt, c4, 0.0), np.stack([act.rate(t, c4, 0.0), act.rate(t + dt, c4, 0.0)]))
+        if (k + 1) % n == 0:
+            xs.append(qs.x[bow, 0])
     wall = time.perf_counter() - start
     last = np.diff(xs)[-4:]
     return float(last.mean()), float(np.ptp(last)), mesh.n_triangles, wall / (cycles * n)

@@ -76,11 +76,8 @@ def _simulate(case: MechCase, layout, mesh: LLPMesh, folder: Path | None, progre
     snap_steps = set(np.linspace(0, total, case.run.snapshots + 1).round().astype(int).tolist()) - {0}
     bow = qs.body.axis_tips()[1]          # the node at the bow tip (x = L, y = 0)
     areas = mesh.areas
-    # area-weighted centroid of the LLP: P1 nodes carry a third of each triangle's area
-    node_area = qs.body.lumped_area(np.ones(mesh.n_triangles))[::2] / areas.sum()
-    centroid_X = float(node_area @ qs.body.X[:, 0])
     series: dict[str, list[float]] = {"t_s": [0.0], "bow_x_um": [float(qs.x[bow, 0])],
-                                      "centroid_x_um": [float(node_area @ qs.x[:, 0])],
+                                      "centroid_x_um": [float(qs.centroid[0])],
                                       "mean_stress_pa": [0.0]}
     its, residuals, frames = [], [], []
     writer = None
@@ -102,7 +99,7 @@ def _simulate(case: MechCase, layout, mesh: LLPMesh, folder: Path | None, progre
                 residuals.append(info.residual)
                 series["t_s"].append(k * dt)
                 series["bow_x_um"].append(float(qs.body.X[bow, 0] + qs.u[2 * bow]))
-                series["centroid_x_um"].append(centroid_X + float(node_area @ qs.u[0::2]))
+                series["centroid_x_um"].append(float(qs.centroid[0]))
                 series["mean_stress_pa"].append(1e3 * float(qs.von_mises @ areas) / areas.sum())
                 velocity = (qs.u - u_old).reshape(-1, 2) / dt
                 if velocity_prev is not None:

@@ -124,6 +124,11 @@ class QuasiStatic:
         """Current node positions (n, 2)."""
         return self.body.X + self.u.reshape(-1, 2)
 
+    @property
+    def centroid(self) -> np.ndarray:
+        """Area-weighted centroid of the current configuration (P1 nodes carry a third of each triangle)."""
+        return self._node_area @ self.x
+
     def stresses(self, u: np.ndarray, ea_element: np.ndarray, dt: float, tangent: bool = True,
                  F: np.ndarray | None = None
                  ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]:
@@ -190,7 +195,7 @@ class QuasiStatic:
         kept are those of the last evaluated iterate (that final correction is
         below ``du_tol`` and not re-evaluated: one stress evaluation per step less).
         """
-        schedule = grip_schedule(ea_rate)
+        bounds, front, rear = grip_schedule(ea_rate)
         ea_element = np.where(self.is_cell, np.asarray(ea_cell)[np.maximum(self.cell_id, 0)], 0.0)
         if self.steps >= 2:       # quadratic extrapolation of the last three states
             u = 3.0 * (self.u - self.u_prev) + self.u_prev2
@@ -208,7 +213,7 @@ class QuasiStatic:
             except _NotConverged as error:
                 raise RuntimeError(f"step {self.steps + 1}: {error}, also by full Newton "
                                    "from the last state") from None
-        translation, rotation, u = self._rigid_step(u, schedule, dt)
+        translation, rotation, u = self._rigid_step(u, bounds, front, rear, dt)
         self._F, self._P, self._rotation = F, P, rotation
         self.u_prev2, self.u_prev, self.u = self.u_prev, self.u, u
         self.Cv_inv, self.E_prev2, self.E_prev, self._dt_prev = Cv_new, self.E_prev, E, dt
@@ -270,11 +275,11 @@ class QuasiStatic:
         self._factorised = True
         self.factorisations += 1
 
-    def _rigid_step(self, u: np.ndarray, schedule: list[tuple[float, float, np.ndarray, np.ndarray]],
+    def _rigid_step(self, u: np.ndarray, bounds: np.ndarray, front: np.ndarray, rear: np.ndarray,
                     dt: float) -> tuple[np.ndarray, float, np.ndarray]:
         """Rigid motion making total friction force and torque vanish over the step (Eq. 6).
 
-        Within each part of ``schedule`` the gripping caps are fixed and the balance
+        Within each part of the step (:func:`grip_schedule`) the gripping caps are fixed and the balance
         is exact whatever path the nodes take; where caps switch inside the step the
         parts are balanced one after another along the quadratic path through the
         last two states and the new one.  (Balancing the whole step with grip shares
@@ -286,14 +291,12 @@ class QuasiStatic:
         x_end = self.body.X + u.reshape(-1, 2)
         x_n, x_e = self.x[nodes], x_end[nodes]
         A, B = x_e - x_n, np.zeros_like(x_n)
-        if self.steps >= 1 and len(schedule) > 1:
+        if self.steps >= 1 and bounds.size > 2:
             rho = self._dt_prev / dt
             x_m = self.body.X[nodes] + self.u_prev.reshape(-1, 2)[nodes]
             B = (x_m - x_n + rho * (x_e - x_n)) / (rho * (1.0 + rho))
             A = x_e - x_n - B
-        bounds = np.array([part[0] for part in schedule] + [1.0])
-        weights = self._grip.weights(p.mu_front * np.array([part[2] for part in schedule]),
-                                     p.mu_rear * np.array([part[3] for part in schedule]))
+        weights = self._grip.weights(p.mu_front * front, p.mu_rear * rear)
         R_total, shift = _balance_parts(x_n, A, B, bounds, weights)
         centre = self._node_area @ x_end
         translation = R_total @ centre + shift - centre
@@ -383,22 +386,20 @@ class _GripMap:
         return np.ascontiguousarray((self.front @ front[:, :n].T + self.rear @ rear[:, :n].T).T)
 
 
-def grip_schedule(ea_rate: np.ndarray) -> list[tuple[float, float, np.ndarray, np.ndarray]]:
-    """Parts (a, b) of the step (fractions of it) with the cells whose frontal and rear caps grip.
+def grip_schedule(ea_rate: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cuts of the step and, per part, the cells whose frontal and rear caps grip.
 
-    One rate per cell: its sign holds for the whole step.  Two rows (start, end
-    of the step): the rate is taken linear in between and the step is cut where
-    any cell's rate changes sign.
+    Returns ``bounds`` (parts + 1 fractions of the step, 0 to 1) and two
+    (parts, cells) arrays of 0/1.  One rate per cell: its sign holds for the
+    whole step.  Two rows (start, end of the step): the rate is taken linear in
+    between and the step is cut where any cell's rate changes sign.
     """
     rate = np.asarray(ea_rate, dtype=float)
     if rate.ndim == 1:
-        return [(0.0, 1.0, (rate < 0.0).astype(float), (rate > 0.0).astype(float))]
+        return np.array([0.0, 1.0]), (rate < 0.0).astype(float)[None], (rate > 0.0).astype(float)[None]
     r0, r1 = rate
     with np.errstate(divide="ignore", invalid="ignore"):
         crossing = np.where(r0 * r1 < 0.0, r0 / (r0 - r1), np.nan)
     bounds = np.concatenate([[0.0], np.unique(crossing[np.isfinite(crossing)]), [1.0]])
-    parts = []
-    for a, b in zip(bounds[:-1], bounds[1:]):
-        middle = r0 + 0.5 * (a + b) * (r1 - r0)
-        parts.append((float(a), float(b), (middle < 0.0).astype(float), (middle > 0.0).astype(float)))
-    return parts
+    middle = r0 + 0.5 * (bounds[:-1] + bounds[1:])[:, None] * (r1 - r0)
+    return bounds, (middle < 0.0).astype(float), (middle > 0.0).astype(float)
