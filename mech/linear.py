@@ -16,6 +16,7 @@ varies from run to run, which would break bit-for-bit reproducibility
 
 from __future__ import annotations
 
+import ctypes
 import weakref
 
 import numpy as np
@@ -62,6 +63,7 @@ class SymmetricSolver:
                                    np.searchsorted(self._upper, pattern.indptr).astype(np.int32)),
                                   shape=pattern.shape)
             self._K = upper
+            self._ia, self._ja = upper.indptr.astype(np.int32) + 1, upper.indices.astype(np.int32) + 1
             self._solver = pypardiso.PyPardisoSolver(mtype=2)       # real symmetric positive definite
             self._mkl = ThreadpoolController().select(internal_api="mkl")
             self._solver.set_iparm(1, 1)      # our settings below, zeros elsewhere
@@ -75,9 +77,24 @@ class SymmetricSolver:
             weakref.finalize(self, self._solver.free_memory, True)
 
     def _pardiso(self, phase: int, b: np.ndarray | None = None) -> np.ndarray:
-        self._solver.set_phase(phase)
+        # MKL's pardiso() called as pypardiso does, on 1-based index arrays made once
+        # (pypardiso's own call converts the pattern at every solve)
+        s, i32, f64 = self._solver, ctypes.POINTER(ctypes.c_int32), ctypes.POINTER(ctypes.c_double)
+        b = np.zeros(self.n) if b is None else np.ascontiguousarray(b, dtype=float)
+        x = np.empty_like(b)
+        error = ctypes.c_int32(0)
+        one = ctypes.byref(ctypes.c_int32(1))
         with self._mkl.limit(limits=1):
-            return self._solver._call_pardiso(self._K, np.zeros((self.n, 1)) if b is None else b)
+            s._mkl_pardiso(s.pt.ctypes.data_as(ctypes.POINTER(s._pt_type[0])), one, one,
+                           ctypes.byref(ctypes.c_int32(s.mtype)), ctypes.byref(ctypes.c_int32(phase)),
+                           ctypes.byref(ctypes.c_int32(self.n)), self._K.data.ctypes.data_as(f64),
+                           self._ia.ctypes.data_as(i32), self._ja.ctypes.data_as(i32),
+                           s.perm.ctypes.data_as(i32), one, s.iparm.ctypes.data_as(i32),
+                           ctypes.byref(ctypes.c_int32(0)), b.ctypes.data_as(f64), x.ctypes.data_as(f64),
+                           ctypes.byref(error))
+        if error.value != 0:
+            raise PyPardisoError(error.value)
+        return x
 
     def factorise(self, K: sp.csr_matrix) -> None:
         self._lu = None
@@ -95,5 +112,5 @@ class SymmetricSolver:
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         if self._lu is None:
-            return self._pardiso(33, np.asfortranarray(b.reshape(-1, 1))).ravel()
+            return self._pardiso(33, b)
         return self._lu.solve(b)
