@@ -122,9 +122,9 @@ def add_maxwell(F, e, Cv, s, G, K, relax, P, Cv_new):
     b11 = g10 * f10 + g11 * f11
     mean = 0.5 * (b00 + b11)
     radius = np.hypot(0.5 * (b00 - b11), b01)
-    angle = 0.5 * np.arctan2(2.0 * b01, b00 - b11)
-    cs, sn = np.cos(angle), np.sin(angle)
-    e1 = 0.5 * np.log(mean + radius)        # principal log strains, along (cs, sn) and (-sn, cs)
+    # principal direction n at angle a: cos 2a and sin 2a straight from be (no trigonometry)
+    c2, s2 = (0.5 * (b00 - b11) / radius, b01 / radius) if radius > 0.0 else (1.0, 0.0)
+    e1 = 0.5 * np.log(mean + radius)        # principal log strains, along n and perpendicular to it
     e2 = 0.5 * np.log(mean - radius)
     e3 = 0.5 * np.log(Cv[s, 2, 2])
     vol = (e1 + e2 + e3) / 3.0
@@ -132,7 +132,7 @@ def add_maxwell(F, e, Cv, s, G, K, relax, P, Cv_new):
     tau1, tau2 = 2.0 * G * d1 + 3.0 * K * vol, 2.0 * G * d2 + 3.0 * K * vol
     x1, x2 = np.exp(2.0 * (d1 + vol)), np.exp(2.0 * (d2 + vol))
     # tau and the new be from their principal values
-    cc, ss, cx = cs * cs, sn * sn, cs * sn
+    cc, ss, cx = 0.5 * (1.0 + c2), 0.5 * (1.0 - c2), 0.5 * s2        # n n^T
     s00, s01, s11 = tau1 * cc + tau2 * ss, (tau1 - tau2) * cx, tau1 * ss + tau2 * cc
     n00, n01, n11 = x1 * cc + x2 * ss, (x1 - x2) * cx, x1 * ss + x2 * cc
     # F^-1 and F^-T
