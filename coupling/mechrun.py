@@ -145,7 +145,8 @@ def _simulate(case: MechCase, layout, mesh: LLPMesh, folder: Path | None, progre
 
 def _inertia_to_friction(case: MechCase, v: np.ndarray, v_prev: np.ndarray, dt: float) -> float:
     """max rho |a| over max mu |v|: the two body forces of Eq. 5, in N/m³."""
-    a = np.linalg.norm(v - v_prev, axis=1).max() / dt * 1e-6       # m/s²
-    speed = np.linalg.norm(v, axis=1).max() * 1e-6                  # m/s
+    dv = v - v_prev
+    a = np.hypot(dv[:, 0], dv[:, 1]).max() / dt * 1e-6              # m/s²
+    speed = np.hypot(v[:, 0], v[:, 1]).max() * 1e-6                 # m/s
     mu = max(case.params.mu_front, case.params.mu_rear) * 1e15      # Pa s/m²
     return case.density * a / (mu * speed) if speed > 0 else 0.0

@@ -43,6 +43,7 @@ def body_stress(F, ea, slot, Cv, E_ref, solid, fluid, ecm, dt, rate_weight, P, A
             if tangent:
                 # the fluid branch is 1 % of the solid's stiffness: its elastic tangent suffices
                 add_neo_hookean(F, e, mu_f, lam_f, 1.0, 1.0, scratch, A, True)
+            E_new[e] = 0.0       # the ECM strain is kept for ECM triangles only
             if J <= 0.0 or Jf <= 0.0:
                 inverted += 1
         else:

@@ -140,7 +140,7 @@ class QuasiStatic:
         P = np.empty_like(F)
         A = np.empty(F.shape + (2, 2)) if tangent else np.empty((1, 2, 2, 2, 2))
         Cv_new = np.empty_like(self.Cv_inv)
-        E = np.zeros_like(self.E_prev)
+        E = np.empty_like(self.E_prev)
         weight, E_ref = self.ecm_rate(dt)
         inverted = body_stress(F, np.ascontiguousarray(ea_element, dtype=float), self._fluid_row, self.Cv_inv,
                                E_ref, *self._constants, dt, weight, P, A, Cv_new, E, tangent)
