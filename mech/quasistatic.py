@@ -256,7 +256,8 @@ class QuasiStatic:
                 self._factorise(self.stresses(u, ea_element, dt, F=F)[1])
             du = self.linear.solve(r)
             size = float(np.abs(du).max())
-            if size > self.refresh_ratio * previous and iteration < self.max_iterations and not fresh:
+            if (size > self.refresh_ratio * previous and size >= self.du_tol
+                    and iteration < self.max_iterations and not fresh):
                 self._factorise(self.stresses(u, ea_element, dt, F=F)[1])
                 du = self.linear.solve(r)
                 size = float(np.abs(du).max())
