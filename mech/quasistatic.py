@@ -288,79 +288,80 @@ class QuasiStatic:
         10 steps per cycle when every cell switches mid-step; docs/benchmarks.md.)
         """
         p = self.params
-        nodes = self._grip.nodes
-        x_end = self.body.X + u.reshape(-1, 2)
-        x_n, x_e = self.x[nodes], x_end[nodes]
-        A, B = x_e - x_n, np.zeros_like(x_n)
-        if self.steps >= 1 and bounds.size > 2:
-            rho = self._dt_prev / dt
-            x_m = self.body.X[nodes] + self.u_prev.reshape(-1, 2)[nodes]
-            B = (x_m - x_n + rho * (x_e - x_n)) / (rho * (1.0 + rho))
-            A = x_e - x_n - B
+        rho = self._dt_prev / dt if self.steps >= 1 and bounds.size > 2 else 0.0
         weights = self._grip.weights(p.mu_front * front, p.mu_rear * rear)
-        R_total, shift = _balance_parts(x_n, A, B, bounds, weights)
+        R_total, shift = _balance_parts(self.body.X, self.u, self.u_prev, u, rho, self._grip.nodes, bounds, weights)
+        x_end = self.body.X + u.reshape(-1, 2)
         centre = self._node_area @ x_end
         translation = R_total @ centre + shift - centre
-        x_moved = x_end @ R_total.T + shift
-        return translation, float(np.arctan2(R_total[1, 0], R_total[0, 0])), (x_moved - self.body.X).ravel()
+        return translation, float(np.arctan2(R_total[1, 0], R_total[0, 0])), _moved(self.body.X, u, R_total, shift)
 
 
 @njit(cache=True)
-def _balance_parts(x_n, A, B, bounds, weights):
-    """Compose the friction balances of the parts [bounds[k], bounds[k+1]] along x(s) = x_n + s A + s² B.
+def _moved(X, u, R, shift):
+    """Displacements after the rigid map x -> R x + shift of the positions X + u."""
+    out = np.empty_like(u)
+    for i in range(X.shape[0]):
+        x0, x1 = X[i, 0] + u[2 * i], X[i, 1] + u[2 * i + 1]
+        out[2 * i] = R[0, 0] * x0 + R[0, 1] * x1 + shift[0] - X[i, 0]
+        out[2 * i + 1] = R[1, 0] * x0 + R[1, 1] * x1 + shift[1] - X[i, 1]
+    return out
 
-    ``weights[k]`` are the nodes' friction weights in part k; each part starts
-    where the rigid motion of the earlier ones left the body.
+
+@njit(cache=True)
+def _balance_parts(X, u_n, u_m, u_e, rho, nodes, bounds, weights):
+    """Compose the friction balances of the parts [bounds[k], bounds[k+1]] of the step.
+
+    ``nodes`` move from X + u_n along the quadratic x(s) = x_n + s A + s² B
+    through the previous state X + u_m (at s = -rho, rho = dt_n / dt) and the
+    new one X + u_e (s = 1); straight (B = 0) when rho = 0.  ``weights[k]``
+    are the nodes' friction weights in part k; each part starts where the
+    rigid motion of the earlier ones left the body.  Within a part the
+    nodes go from y0 to y1 and the rigid map y1 -> R (y1 - c1) + c0 (c: the
+    weighted centroids) leaves no net friction force; its torque about c0,
+    -sum w (R p) x q with p = y1 - c1 and q = y0 - c0, vanishes for
+    tan(theta) = sum w p x q / sum w p . q: the weighted Procrustes rotation, in closed form.
     """
+    n = nodes.size
+    x_n, A, B = np.empty((n, 2)), np.empty((n, 2)), np.zeros((n, 2))
+    for i in range(n):
+        for d in range(2):
+            j = 2 * nodes[i] + d
+            x_n[i, d] = X[nodes[i], d] + u_n[j]
+            A[i, d] = u_e[j] - u_n[j]
+            if rho > 0.0:
+                B[i, d] = (u_m[j] - u_n[j] + rho * A[i, d]) / (rho * (1.0 + rho))
+                A[i, d] -= B[i, d]
     R_total, shift = np.eye(2), np.zeros(2)
+    y = np.empty((2, n, 2))
     for k in range(bounds.size - 1):
-        total = weights[k].sum()
+        w = weights[k]
+        total = w.sum()
         if total <= 0.0:
             continue
-        y = np.empty((2,) + x_n.shape)
-        for j, s in enumerate((bounds[k], bounds[k + 1])):
-            for i in range(x_n.shape[0]):
+        c = np.zeros((2, 2))
+        for j in range(2):
+            s = bounds[k + j]
+            for i in range(n):
                 p0 = x_n[i, 0] + s * A[i, 0] + s * s * B[i, 0]
                 p1 = x_n[i, 1] + s * A[i, 1] + s * s * B[i, 1]
                 y[j, i, 0] = R_total[0, 0] * p0 + R_total[0, 1] * p1 + shift[0]
                 y[j, i, 1] = R_total[1, 0] * p0 + R_total[1, 1] * p1 + shift[1]
-        R, t = _friction_balance(y[0], y[1], weights[k] / total)
-        R_total = R @ R_total
-        shift = R @ shift + t
-    return R_total, shift
-
-
-@njit(cache=True)
-def _friction_balance(start: np.ndarray, end: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rigid map x -> R x + t of ``end`` after which the w-weighted motion from ``start`` has no net force or torque.
-
-    ``w`` sums to 1.  Newton on (c, theta): the torque balance is linear in
-    theta only to first order; three passes leave an error of O(theta^4).
-    """
-    R_total, shift = np.eye(2), np.zeros(2)
-    x = end.copy()
-    for _ in range(3):
-        centre = np.zeros(2)
-        c = np.zeros(2)
-        for i in range(x.shape[0]):
-            for k in range(2):
-                centre[k] += w[i] * x[i, k]
-                c[k] -= w[i] * (x[i, k] - start[i, k])
-        torque, inertia = 0.0, 0.0
-        for i in range(x.shape[0]):
-            r0, r1 = x[i, 0] - centre[0], x[i, 1] - centre[1]
-            d0, d1 = x[i, 0] - start[i, 0], x[i, 1] - start[i, 1]
-            torque += w[i] * (r0 * d1 - r1 * d0)
-            inertia += w[i] * (r0 * r0 + r1 * r1)
-        theta = -torque / inertia
+                c[j, 0] += w[i] * y[j, i, 0]
+                c[j, 1] += w[i] * y[j, i, 1]
+        c /= total
+        cross, dot = 0.0, 0.0
+        for i in range(n):
+            if w[i] == 0.0:
+                continue
+            p0, p1 = y[1, i, 0] - c[1, 0], y[1, i, 1] - c[1, 1]
+            q0, q1 = y[0, i, 0] - c[0, 0], y[0, i, 1] - c[0, 1]
+            cross += w[i] * (p0 * q1 - p1 * q0)
+            dot += w[i] * (p0 * q0 + p1 * q1)
+        theta = np.arctan2(cross, dot)
         R = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
-        for i in range(x.shape[0]):
-            r0, r1 = x[i, 0] - centre[0], x[i, 1] - centre[1]
-            x[i, 0] = centre[0] + R[0, 0] * r0 + R[0, 1] * r1 + c[0]
-            x[i, 1] = centre[1] + R[1, 0] * r0 + R[1, 1] * r1 + c[1]
-        # compose the affine maps x -> R (x - centre) + centre + c
         R_total = R @ R_total
-        shift = R @ (shift - centre) + centre + c
+        shift = R @ (shift - c[1]) + c[0]
     return R_total, shift
 
 
