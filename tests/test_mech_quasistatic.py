@@ -8,7 +8,7 @@ import pytest
 
 from coupling.mesh import LLPMesh, single_cell_mesh
 from mech.material import Elastic, cauchy, solid_stress
-from mech.quasistatic import MechParams, QuasiStatic
+from mech.quasistatic import MechParams, QuasiStatic, _balance_parts
 
 PARAMS = MechParams(solid=Elastic(10.0, 0.3), fluid=Elastic(0.1, 0.4), mu_fv=300.0,
                     ecm=Elastic(1.0, 0.3), mu_ecm=300.0, mu_front=0.1, mu_rear=0.1)
@@ -149,3 +149,24 @@ def test_a_newton_loop_that_stalls_is_redone_by_full_newton(cell: LLPMesh) -> No
         states.append((qs.retries, qs.u))
     assert states[0][0] == 1 and states[1][0] == 0
     assert np.abs(states[0][1] - states[1][1]).max() < 1e-5
+
+
+def test_friction_balance_leaves_no_net_force_or_torque_at_a_finite_rotation() -> None:
+    """One part, straight path: after the rigid map the weighted friction of the
+    gripping nodes (half of them, random weights) has no force or torque, even at a
+    rotation of 0.3 rad, where a linearised torque balance would be off at O(theta²)."""
+    rng = np.random.default_rng(3)
+    X = rng.uniform(-40.0, 40.0, (300, 2))
+    theta = 0.3
+    R = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
+    u_n = rng.normal(0.0, 0.5, 600)
+    u_e = (((X + u_n.reshape(-1, 2)) @ R.T) + [3.0, -1.0] + rng.normal(0.0, 0.3, (300, 2)) - X).ravel()
+    w = rng.uniform(0.0, 1.0, (1, 300)) * (rng.uniform(size=(1, 300)) < 0.5)
+    R_map, shift = _balance_parts(X, u_n, u_n, u_e, 0.0, np.arange(300), np.array([0.0, 1.0]), w)
+    start, end = X + u_n.reshape(-1, 2), (X + u_e.reshape(-1, 2)) @ R_map.T + shift
+    d, arm = end - start, end - (w[0] @ end) / w[0].sum()
+    force = w[0] @ d
+    torque = w[0] @ (arm[:, 0] * d[:, 1] - arm[:, 1] * d[:, 0])
+    scale = w[0].sum() * np.abs(d).max()
+    assert np.abs(force).max() < 1e-12 * scale
+    assert abs(torque) < 1e-12 * scale * 40.0
