@@ -188,7 +188,8 @@ class QuasiStatic:
         Newton starts from the quadratic extrapolation of the last three states and
         reuses the factorisation of an earlier tangent while it converges
         fast (contraction < ``refresh_ratio`` per iteration); otherwise the
-        tangent is refactorised.  Should that fail within ``max_iterations``,
+        tangent is refactorised, unless the correction is already below
+        ``du_tol`` (the step is then done: a fresh solve would not change it).  Should that fail within ``max_iterations``,
         the step is redone by full Newton from the last state (counted in
         :attr:`retries`).  Converged when the largest displacement
         correction is below ``du_tol`` µm; the stresses and internal variables
