@@ -54,16 +54,14 @@ class SymmetricSolver:
         #: entries of the full pattern that form its upper triangle (PARDISO reads only those)
         self._upper = np.flatnonzero(pattern.indices >= rows)
         self._solver = None
-        self._K: sp.csr_matrix | None = None
         self._lu: spla.SuperLU | None = None
         #: factorisations PARDISO refused as not positive definite (done by SuperLU)
         self.indefinite = 0
         if backend == "pardiso":
-            upper = sp.csr_matrix((np.ones(self._upper.size), pattern.indices[self._upper],
-                                   np.searchsorted(self._upper, pattern.indptr).astype(np.int32)),
-                                  shape=pattern.shape)
-            self._K = upper
-            self._ia, self._ja = upper.indptr.astype(np.int32) + 1, upper.indices.astype(np.int32) + 1
+            # the upper triangle in PARDISO's 1-based CSR: index arrays once, values per factorisation
+            self._ia = (np.searchsorted(self._upper, pattern.indptr) + 1).astype(np.int32)
+            self._ja = (pattern.indices[self._upper] + 1).astype(np.int32)
+            self._data = np.ones(self._upper.size)
             self._solver = pypardiso.PyPardisoSolver(mtype=2)       # real symmetric positive definite
             self._mkl = ThreadpoolController().select(internal_api="mkl")
             self._solver.set_iparm(1, 1)      # our settings below, zeros elsewhere
@@ -77,7 +75,7 @@ class SymmetricSolver:
             weakref.finalize(self, self._solver.free_memory, True)
 
     def _pardiso(self, phase: int, b: np.ndarray | None = None) -> np.ndarray:
-        # MKL's pardiso() called as pypardiso does, on 1-based index arrays made once
+        # MKL's pardiso() called as pypardiso does, on the index arrays made once
         # (pypardiso's own call converts the pattern at every solve)
         s, i32, f64 = self._solver, ctypes.POINTER(ctypes.c_int32), ctypes.POINTER(ctypes.c_double)
         b = np.zeros(self.n) if b is None else np.ascontiguousarray(b, dtype=float)
@@ -87,7 +85,7 @@ class SymmetricSolver:
         with self._mkl.limit(limits=1):
             s._mkl_pardiso(s.pt.ctypes.data_as(ctypes.POINTER(s._pt_type[0])), one, one,
                            ctypes.byref(ctypes.c_int32(s.mtype)), ctypes.byref(ctypes.c_int32(phase)),
-                           ctypes.byref(ctypes.c_int32(self.n)), self._K.data.ctypes.data_as(f64),
+                           ctypes.byref(ctypes.c_int32(self.n)), self._data.ctypes.data_as(f64),
                            self._ia.ctypes.data_as(i32), self._ja.ctypes.data_as(i32),
                            s.perm.ctypes.data_as(i32), one, s.iparm.ctypes.data_as(i32),
                            ctypes.byref(ctypes.c_int32(0)), b.ctypes.data_as(f64), x.ctypes.data_as(f64),
@@ -99,7 +97,7 @@ class SymmetricSolver:
     def factorise(self, K: sp.csr_matrix) -> None:
         self._lu = None
         if self.backend == "pardiso":
-            self._K.data[:] = K.data[self._upper]
+            self._data[:] = K.data[self._upper]
             try:
                 self._pardiso(22)
                 return
