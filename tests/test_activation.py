@@ -57,3 +57,44 @@ def test_rate_is_the_time_derivative(layout: LLPLayout) -> None:
         t, h = 1234.5, 1e-4
         numeric = (act.strain(t + h, c4, t0) - act.strain(t - h, c4, t0)) / (2 * h)
         assert np.allclose(act.rate(t, c4, t0), numeric, rtol=1e-6, atol=1e-9)
+
+
+def test_uncoordinated_strain_is_scaled_by_each_cells_c4(layout: LLPLayout) -> None:
+    """Eq. 31, huc branch: ea_uc = c4 alpha_uc sin(2 pi t / T_uc), before polarity and,
+    after it, in the rows the wave does not coordinate."""
+    act = ActiveStrain(layout, ActivationConfig(seed=3, coordinated_rows=(17, 18)))
+    rng = np.random.default_rng(0)
+    c4 = rng.uniform(0.2, 1.0, layout.n_cells)
+    t = 1000.0
+    uc = c4 * act.alpha_uc * np.sin(2 * np.pi * t / act.period_uc)
+    rate_uc = c4 * act.alpha_uc * (2 * np.pi / act.period_uc) * np.cos(2 * np.pi * t / act.period_uc)
+    assert np.allclose(act.strain(t, c4, None), uc, rtol=1e-12, atol=0)
+    assert np.allclose(act.rate(t, c4, None), rate_uc, rtol=1e-12, atol=0)
+    after = act.strain(t, c4, t0=100.0)
+    behind = layout.rows < 17
+    assert np.allclose(after[behind], uc[behind], rtol=1e-12, atol=0)
+    assert not np.allclose(after[~behind], uc[~behind])
+    # a uniform c4 of 0.5 halves every uncoordinated strain
+    assert np.allclose(act.strain(t, np.full(layout.n_cells, 0.5), None),
+                       0.5 * act.strain(t, np.ones(layout.n_cells), None), rtol=1e-12, atol=0)
+
+
+def test_uncoordinated_amplitudes_and_periods_fill_their_ranges(layout: LLPLayout) -> None:
+    """alpha_uc ~ U[0, 0.1], T_uc ~ U[60, 120] s: means within 4 standard errors over 106 cells x 20 seeds."""
+    alphas = np.concatenate([ActiveStrain(layout, ActivationConfig(seed=s)).alpha_uc for s in range(20)])
+    periods = np.concatenate([ActiveStrain(layout, ActivationConfig(seed=s)).period_uc for s in range(20)])
+    n = alphas.size
+    assert abs(alphas.mean() - 0.05) < 4 * 0.1 / np.sqrt(12 * n)
+    assert abs(periods.mean() - 90.0) < 4 * 60.0 / np.sqrt(12 * n)
+    assert alphas.max() > 0.099 and alphas.min() < 0.001
+    assert periods.max() > 119.5 and periods.min() < 60.5
+
+
+def test_wave_reaches_a_row_exactly_after_its_rank_in_periods(layout: LLPLayout) -> None:
+    """Row 18 at t0, row 17 one period later (>=: reached on the instant), two rows per period if asked."""
+    act = ActiveStrain(layout, ActivationConfig())
+    rank = 18 - layout.rows
+    assert np.array_equal(act.reached(60.0, 0.0), rank <= 1)
+    assert np.array_equal(act.reached(59.999, 0.0), rank <= 0)
+    fast = ActiveStrain(layout, ActivationConfig(rows_per_period=2.0))
+    assert np.array_equal(fast.reached(60.0, 0.0), rank <= 2)

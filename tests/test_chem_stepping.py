@@ -1,0 +1,137 @@
+"""The step-size controller (chem/stepping.py) on systems whose answer is known.
+
+A stand-in system with the interface of :class:`ReactionDiffusion` steps the
+logistic equation u' = r u (1 - u) by backward Euler (solved exactly, a
+quadratic), so every accepted step can be re-checked here against the
+controller's stated rule (docstring of chem/stepping.py): the local error
+estimate dt / (dt + dt_prev) max |u_new - u_pred| of each accepted step is
+within the tolerance, steps that exceed it are redone, the step grows by at
+most 2x, the stops are hit exactly and the answer approaches the exact
+solution as the tolerance is tightened.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from chem.solver import LinearSolveFailed
+from chem.stepping import StepControl, integrate
+
+R = np.array([0.5, 2.0])     # two growth rates (1/s): the fast one sets the steps
+
+
+def exact(t: float, u0: np.ndarray) -> np.ndarray:
+    return u0 / (u0 + (1 - u0) * np.exp(-R * t))
+
+
+class Logistic:
+    """u' = r u (1 - u), backward Euler: dt r u_new² + (1 - dt r) u_new - u = 0."""
+
+    def __init__(self, u0: np.ndarray, fail_above: float = np.inf, explicit: bool = False) -> None:
+        self.u = np.array(u0, dtype=float)
+        self.calls: list[float] = []
+        self.fail_above = fail_above
+        self.explicit = explicit
+
+    def step(self, dt: float) -> float:
+        self.calls.append(dt)
+        if dt > self.fail_above:
+            raise LinearSolveFailed("too long a step for this stand-in")
+        u = self.u
+        if self.explicit:       # forward Euler overshoots 1 for r dt > 1
+            self.u = u + dt * R * u * (1 - u)
+        else:
+            b = 1 - dt * R
+            self.u = (-b + np.sqrt(b * b + 4 * dt * R * u)) / (2 * dt * R)
+        return max(float(-self.u.min()), float(self.u.max() - 1.0), 0.0)
+
+    def state(self) -> dict[str, np.ndarray]:
+        return {"u": self.u.copy()}
+
+    def set_state(self, state: dict[str, np.ndarray]) -> None:
+        self.u = np.array(state["u"], dtype=float)
+
+
+def run(control: StepControl, u0=(1e-3, 1e-3), t_end: float = 12.0, stops=(), **kw):
+    system = Logistic(np.array(u0), **kw)
+    times, states = [0.0], [system.state()["u"]]
+    stats = integrate(system, 0.0, t_end, control, stops=stops,
+                      on_step=lambda t, s: (times.append(t), states.append(s.state()["u"])))
+    return system, stats, np.array(times), np.array(states)
+
+
+def error_estimates(times: np.ndarray, states: np.ndarray) -> np.ndarray:
+    """The controller's estimate for every accepted step after the first, recomputed."""
+    dt = np.diff(times)
+    out = []
+    for n in range(1, dt.size):
+        predicted = states[n] + dt[n] * (states[n] - states[n - 1]) / dt[n - 1]
+        out.append(dt[n] / (dt[n] + dt[n - 1]) * np.abs(states[n + 1] - predicted).max())
+    return np.array(out)
+
+
+@pytest.mark.parametrize("tolerance", [1e-2, 1e-3, 1e-4])
+def test_every_accepted_step_is_within_the_tolerance_and_larger_errors_are_redone(tolerance: float) -> None:
+    control = StepControl(dt_initial=0.01, dt_max=5.0, tolerance=tolerance)
+    system, stats, times, states = run(control)
+    est = error_estimates(times, states)
+    assert est.max() <= tolerance * (1 + 1e-9)
+    assert stats.max_error == pytest.approx(est.max(), rel=1e-9)
+    # the growth phase of the logistic forces rejections: some tried steps were not kept
+    assert stats.rejected >= 1
+    assert len(system.calls) == stats.accepted + stats.rejected + stats.bound_rejections
+    # the controller is not wastefully cautious: typical accepted errors are near the tolerance
+    assert np.median(est) > 0.2 * tolerance
+
+
+def test_steps_grow_by_at_most_twice_and_land_on_every_stop() -> None:
+    stops = (0.37, 2.0, 5.5)
+    _, stats, times, _ = run(StepControl(dt_initial=0.01, dt_max=5.0, tolerance=1e-3), stops=stops)
+    for s in stops:
+        assert np.any(times == s)
+    assert times[-1] == 12.0
+    dt = np.diff(times)
+    cut = np.isin(times[1:-1], stops)          # a step cut short to land on a stop
+    growth = dt[1:][~cut] / dt[:-1][~cut]
+    assert growth.max() <= 2.0 + 1e-12
+    assert stats.dt_largest == pytest.approx(dt.max()) and stats.dt_smallest == pytest.approx(dt.min())
+    assert dt.max() <= 5.0 + 1e-12
+
+
+def test_the_answer_converges_to_the_exact_solution_as_the_tolerance_tightens() -> None:
+    """First order in time with a per-step error of O(dt²) held at the tolerance:
+    dt ~ tol^(1/2), so the global error and the step count both scale as tol^(1/2)."""
+    u0 = np.array([1e-3, 1e-3])
+    tols = np.array([1e-3, 1e-4, 1e-5])
+    errors, steps = [], []
+    for tol in tols:
+        system, stats, _, _ = run(StepControl(dt_initial=0.01, dt_max=5.0, tolerance=tol))
+        errors.append(np.abs(system.u - exact(12.0, u0)).max())
+        steps.append(stats.accepted)
+    error_order = np.polyfit(np.log(tols), np.log(errors), 1)[0]
+    step_order = np.polyfit(np.log(tols), np.log(steps), 1)[0]
+    assert 0.4 < error_order < 0.6, errors        # measured 0.49
+    assert -0.6 < step_order < -0.4, steps        # measured -0.48
+    assert errors[-1] < 0.01
+
+
+def test_a_step_that_leaves_the_unit_interval_is_halved_not_kept() -> None:
+    """Forward Euler of the logistic overshoots 1 when r dt > 1: such steps are redone shorter."""
+    control = StepControl(dt_initial=0.01, dt_max=5.0, tolerance=0.5, bound_tolerance=1e-8)
+    system, stats, times, states = run(control, u0=(0.3, 0.3), explicit=True)
+    assert stats.bound_rejections >= 1
+    assert states.max() <= 1.0 and stats.max_excursion <= 1e-8
+    rejected = [dt for dt in system.calls if dt * R.max() > 1.0 + 1e-9]
+    assert rejected, "the test must provoke overshooting steps"
+
+
+def test_a_failed_linear_solve_shortens_the_step() -> None:
+    control = StepControl(dt_initial=0.5, dt_max=5.0, tolerance=1e-1)
+    system, stats, times, _ = run(control, fail_above=0.8)
+    assert np.diff(times).max() <= 0.8
+    assert any(dt > 0.8 for dt in system.calls)
+    assert times[-1] == 12.0
+    # at dt_min a failing solve is not hidden
+    with pytest.raises(LinearSolveFailed):
+        run(StepControl(dt_initial=0.5, dt_min=0.5, dt_max=5.0), fail_above=0.1)
