@@ -8,7 +8,9 @@ values):
   latest values (the logistic term of W linearised by one Newton step, see
   :func:`_logistic_split`); L u is implicit (``ImplicitSourceTerm``), P
   explicit.  With the two-point-flux FV Laplacian the matrix is an M-matrix,
-  so W, F cannot become negative.
+  so W, F cannot become negative, and F stays <= 1.  W stays <= 1 for
+  Sa dt <= 1; longer steps can overshoot it (the linearised logistic term),
+  which the step controller rejects.
 - c4 and c7 do not diffuse: at each FiPy cell they obey a logistic ODE whose
   exact solution over the step, with F (resp. W) held at its new value, is
   used (:func:`_logistic_exact`).  Their dynamics are 1000x slower than those
@@ -158,15 +160,13 @@ def _logistic_exact(u: np.ndarray, alpha: np.ndarray, beta: float, dt: float) ->
     """Exact solution after ``dt`` of u' = u (alpha - beta u), alpha held fixed (Eqs 3, 4).
 
     With v = 1/u the equation is linear, v' = -alpha v + beta, so
-    v(dt) = v0 e^(-alpha dt) + beta (1 - e^(-alpha dt)) / alpha.  u = 0 stays 0.
+    v(dt) = v0 e^(-alpha dt) + beta (1 - e^(-alpha dt)) / alpha, i.e.
+    u(dt) = u0 / (e^(-alpha dt) + beta u0 (1 - e^(-alpha dt)) / alpha), written so
+    that u0 = 0 stays 0 and no 1/u0 is formed (a subnormal u0 would overflow it).
     With alpha <= beta (true for Eqs 3-4, as F, W >= 0) u <= 1 stays <= 1.
     """
     alpha = np.broadcast_to(np.asarray(alpha, dtype=float), u.shape)
     x = alpha * dt
     small = np.abs(x) < 1e-12
     growth = np.where(small, dt, -np.expm1(-x) / np.where(small, 1.0, alpha))
-    out = np.zeros_like(u)
-    positive = u > 0.0
-    v0 = 1.0 / u[positive]
-    out[positive] = 1.0 / (v0 * np.exp(-x[positive]) + beta * growth[positive])
-    return out
+    return u / (np.exp(-x) + beta * growth * u)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import time
 from pathlib import Path
 
 import meshio
@@ -19,8 +20,10 @@ SUMMARY_SERIES = ["t_h"] + [f"{s}_{r}" for s in ("W", "F", "c4", "c7") for r in 
 
 
 def test_run_writes_a_complete_folder(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    start = time.perf_counter()
     assert main(["chem", "wt", "apc", "--hours", "0.5", "--mesh-size", "5", "--out", str(tmp_path),
                  "--no-progress"]) == 0
+    elapsed = time.perf_counter() - start
     assert sorted(p.name for p in tmp_path.iterdir()) == ["apc", "comparison-chem.png", "wt"]
     folder = tmp_path / "wt"
     assert {p.name for p in folder.iterdir()} == {
@@ -34,7 +37,7 @@ def test_run_writes_a_complete_folder(tmp_path: Path, capsys: pytest.CaptureFixt
     series = summary["region_means"]
     assert list(series) == SUMMARY_SERIES
     assert len({len(v) for v in series.values()}) == 1 and series["t_h"][-1] == pytest.approx(0.5)
-    assert summary["wall_s"] > 0
+    assert 0 < summary["wall_s"] <= elapsed             # seconds of this run, not of the process
     config = json.loads((folder / "config.json").read_text())
     assert config["geometry"]["mesh_size"] == 5.0
     assert config["coefficients"]["Da"] == pytest.approx(10.0)       # 1e-11 m²/s in µm²/s

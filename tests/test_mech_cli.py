@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 
 import meshio
@@ -17,8 +18,10 @@ MECH = CASES / "mech"
 
 
 def test_short_coordinated_run(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    start = time.perf_counter()
     assert main(["mech", "coordinated", "--cycles", "2", "--mesh-size", "4", "--out", str(tmp_path),
                  "--no-progress"]) == 0
+    elapsed = time.perf_counter() - start
     folder = tmp_path / "coordinated"
     assert {p.name for p in folder.iterdir()} == {
         "case.toml", "config.json", "versions.json", "summary.json", "fields.xdmf", "fields.h5",
@@ -29,7 +32,7 @@ def test_short_coordinated_run(tmp_path: Path, capsys: pytest.CaptureFixture) ->
     assert len(s["bow_x_um"]) == len(s["centroid_x_um"]) == len(s["mean_stress_pa"]) == n
     assert len(s["per_cycle_bow_um"]) == 2
     assert s["centroid_x_um"][-1] > s["centroid_x_um"][0]          # it crawls toward +x
-    assert s["wall_s"] > 0 and s["inertia_to_friction_max"] < 1e-3
+    assert 0 < s["wall_s"] <= elapsed and s["inertia_to_friction_max"] < 1e-3
     with meshio.xdmf.TimeSeriesReader(str(folder / "fields.xdmf")) as reader:
         reader.read_points_cells()
         t, point_data, cell_data = reader.read_data(reader.num_steps - 1)

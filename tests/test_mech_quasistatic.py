@@ -93,7 +93,9 @@ def test_mirror_symmetric_activation_gives_no_rotation_or_drift(coarse_mesh: LLP
         e0, e1 = 0.1 * np.sin(2 * np.pi * k / 10), 0.1 * np.sin(2 * np.pi * (k + 1) / 10)
         rotation += qs.step(6.0, np.full(106, e1), np.full(106, (e1 - e0) / 6.0)).rotation
     moved = qs.x.mean(axis=0) - x0.mean(axis=0)
-    assert moved[0] > 0.05                       # it crawls toward +x
+    # all rows in phase: 0.2213 µm per cycle at the converged mesh (h = 1 µm, 20 steps,
+    # docs/benchmarks.md); this coarse mesh (h = 4) at 10 steps gives 0.213 (-3.7 %)
+    assert moved[0] == pytest.approx(0.2213, rel=0.08)
     assert abs(moved[1]) < 1e-9 * abs(moved[0]) + 1e-12
     assert abs(rotation) < 1e-12
 
