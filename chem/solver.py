@@ -64,9 +64,7 @@ class ReactionDiffusion:
                  gates: Gates, initial: Mapping[str, float | np.ndarray],
                  linear_tolerance: float = 1e-12,
                  source: Mapping[str, np.ndarray] | None = None) -> None:
-        self.mesh = mesh
         self.coefficients = coefficients
-        self.gates = gates
         h_front = np.asarray(h_front, dtype=float)
         gate_value = {"front": h_front, "rear": 1.0 - h_front,
                       "all": np.ones_like(h_front), "none": np.zeros_like(h_front)}
@@ -74,7 +72,6 @@ class ReactionDiffusion:
                        for name in SPECIES}
         self._check_initial()
         self.solver = LinearPCGSolver(tolerance=linear_tolerance, criterion="RHS", iterations=2000)
-        self.linear_tolerance = linear_tolerance
         unknown = set(source or {}) - {"W", "F"}
         if unknown:
             raise ValueError(f"a source may act on W and F only, not on {sorted(unknown)}")

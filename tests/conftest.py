@@ -4,13 +4,22 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import os
+
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from coupling.geometry import LLPLayout
 from coupling.mesh import LLPMesh, llp_mesh
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
+
+# Property tests draw the same examples on every run (reproducible CI); HYPOTHESIS_PROFILE=explore
+# draws new ones each time.
+settings.register_profile("default", derandomize=True, database=None)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
 
 @pytest.fixture(scope="session", autouse=True)

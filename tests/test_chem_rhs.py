@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from chem.fvmesh import fipy_mesh
-from chem.model import VARIANTS, Coefficients
+from chem.model import SPECIES, VARIANTS, Coefficients, Gates
 from chem.solver import ReactionDiffusion
 from coupling.case import load_case
 
@@ -111,3 +111,20 @@ def test_case_files_carry_table_2(embryo: str) -> None:
         assert getattr(case.coefficients, name) == pytest.approx(value, rel=1e-12), name
     g = case.geometry
     assert (g.L, g.l, g.rc, g.lf, g.lr, g.front_rows) == (90.0, 30.0, 5.0, 2.0, 2.0, 5)
+
+
+def test_coefficients_and_gates_refuse_what_is_not_a_rate_or_a_region() -> None:
+    import dataclasses
+
+    good = dict(Da=10.0, Db=10.0, Sa=0.8, Ra=0.08, Pb=0.08, Rb=0.5, Pc=2e-4, Rc=2e-4, Pd=1e-4, Rd=1e-4)
+    for bad in (-1e-9, float("nan"), float("inf"), "0.8", None):
+        with pytest.raises(ValueError, match="coefficient Sa must be a finite number >= 0"):
+            Coefficients(**{**good, "Sa": bad})
+    assert Coefficients(**{**good, "Rb": 0.0, "Pb": 0}).Rb == 0.0          # a term switched off
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        C.Sa = 1.0  # type: ignore[misc]
+    with pytest.raises(ValueError, match="gate Rb must be one of"):
+        Gates(Sa="front", Ra="rear", Pb="all", Rb="bow")  # type: ignore[arg-type]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        VARIANTS["wt"].Sa = "all"  # type: ignore[misc]
+    assert SPECIES == ("W", "F", "c4", "c7")

@@ -107,3 +107,16 @@ def test_the_body_loop_uses_each_branch_with_its_own_constants() -> None:
     assert s[0, 0] == pytest.approx((1.346153846 + 200.0) * EPS, rel=1e-5)
     s = one_triangle(shear(), False, 3.0, rate_weight=1.5)
     assert s[0, 1] == pytest.approx((0.3846153846 + 150.0) * EPS, rel=1e-5)   # mu_ECM = 1 / 2.6
+
+
+def test_elastic_constants_are_refused_outside_their_physical_range() -> None:
+    """E > 0 and -1 < nu < 1/2 (K and lambda blow up at 1/2, mu at -1); frozen once made."""
+    import dataclasses
+
+    for E, nu in ((0.0, 0.3), (-1.0, 0.3), (10.0, 0.5), (10.0, -1.0), (10.0, 0.7)):
+        with pytest.raises(ValueError, match="need E > 0"):
+            Elastic(E, nu)
+    for E, nu in ((1e-12, 0.3), (10.0, 0.4999), (10.0, -0.999), (10.0, 0.0)):
+        assert Elastic(E, nu).E == E
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        CASE.params.solid.E = 1.0  # type: ignore[misc]

@@ -1,39 +1,75 @@
-"""mutmut 2 hook: each mutated module runs only the fast tests that exercise it,
-with a fresh numba cache, so a mutant inside a compiled (@njit) function is
-compiled anew and really runs (a cached machine-code copy of the original
-would otherwise survive every mutant).  Copied into the work tree by run.py.
+"""mutmut 2 hook: each mutated module runs only the fast tests that pin it, on a
+numba cache from which the mutated module and every module that compiles it
+in have been removed.
+
+Why the cache matters: numba caches machine code per function and checks
+only that function's own source file.  mech/body.py inlines the point laws of
+mech/material.py (``inline="always"``), so after a mutation of material.py a
+cached body_stress would still run the original law and the mutant would
+survive unseen.  Each mutant therefore starts from a copy of a warm cache
+(built by the baseline run from the unmutated tree) with the entries of the
+mutated module and of its dependents deleted: those are compiled anew from
+the mutated source, the rest is reused (recompiling body_stress costs 13 s).
+Copied into the work tree by run.py and run there.
 """
 
 import shutil
 import sys
-import tempfile
 from pathlib import Path
 
-#: module -> the fast tests that pin it (first the quickest, since pytest stops at the first failure)
+#: module -> the tests that pin it, cheapest first (pytest stops at the first failure)
 TESTS = {
-    "chem/model.py": ["test_chem_rhs.py", "test_chem_solver.py"],
-    "chem/solver.py": ["test_chem_rhs.py", "test_chem_properties.py", "test_chem_solver.py"],
-    "chem/stepping.py": ["test_chem_stepping.py"],
+    "chem/model.py": ["test_chem_rhs.py", "test_chem_properties.py",
+                      "test_chem_solver.py::test_pure_diffusion_conserves_mass_and_obeys_max_principle"],
+    "chem/solver.py": ["test_chem_rhs.py", "test_chem_properties.py",
+                       *(f"test_chem_solver.py::test_{name}" for name in (
+                           "logistic_update_is_exact", "pure_diffusion_conserves_mass_and_obeys_max_principle",
+                           "space_order_manufactured_steady_state", "time_order_is_one_on_the_wild_type",
+                           "species_stay_in_unit_interval_from_random_states",
+                           "default_fipy_tolerance_freezes_slow_dynamics_and_ours_does_not"))],
+    "chem/stepping.py": ["test_chem_stepping.py", "test_chem_solver.py::test_species_stay_in_unit_interval_from_random_states"],
     "chem/fvmesh.py": ["test_chem_rhs.py", "test_chem_properties.py"],
-    "mech/material.py": ["test_mech_closed_form.py", "test_mech_material.py", "test_mech_properties.py",
-                         "test_mech_body.py"],
-    "mech/body.py": ["test_mech_closed_form.py", "test_mech_properties.py", "test_mech_body.py"],
+    "mech/material.py": ["test_mech_material.py", "test_mech_closed_form.py", "test_mech_properties.py",
+                         "test_mech_body.py::test_fused_loop_equals_the_laws_one_by_one",
+                         "test_mech_body.py::test_inverted_triangles_are_counted",
+                         "test_mech_adhesion.py::test_output_stress_of_a_rotated_homogeneous_stretch"],
+    "mech/body.py": ["test_mech_closed_form.py", "test_mech_properties.py", "test_mech_body.py",
+                     "test_mech_quasistatic.py"],
     "mech/fem.py": ["test_mech_fem.py", "test_mech_adhesion.py", "test_mech_quasistatic.py"],
     "coupling/activation.py": ["test_activation.py"],
     "coupling/polarity.py": ["test_polarity.py"],
     "coupling/geometry.py": ["test_geometry.py", "test_mech_adhesion.py", "test_mesh.py"],
 }
 
-_CACHE = Path(tempfile.gettempdir()) / "llp-mutation-numba"
+#: modules whose compiled functions inline another module's (mutating the key invalidates these too)
+COMPILED_INTO = {"mech/material.py": ["mech/body.py"]}
+
+WARM = Path(".numba-warm")       # relative to the work tree, where mutmut runs
+FRESH = Path(".numba-mutant")
 
 
-def command(tests: list[str]) -> str:
-    shutil.rmtree(_CACHE, ignore_errors=True)
-    cache = tempfile.mkdtemp(prefix="cache-", dir=_CACHE.mkdir(parents=True, exist_ok=True) or _CACHE)
+def command(tests: list[str], cache: Path) -> str:
+    """The test command; any failure exits 1, the only code mutmut 2 counts as a kill
+    (pytest exits 2 when a mutant breaks the import of a test module)."""
     paths = " ".join(f"tests/{t}" for t in tests)
-    return (f"env NUMBA_CACHE_DIR={cache} {sys.executable} -m pytest -x -q -p no:cacheprovider "
-            f"-m 'not slow' {paths}")
+    return (f"sh -c \"env NUMBA_CACHE_DIR={cache.resolve()} {sys.executable} -m pytest -x -q "
+            f"-p no:cacheprovider -m 'not slow' {paths} || exit 1\"")
+
+
+def fresh_cache(mutated: str) -> Path:
+    """A copy of the warm cache without the entries of ``mutated`` and of the modules it is compiled into."""
+    shutil.rmtree(FRESH, ignore_errors=True)
+    if WARM.exists():
+        shutil.copytree(WARM, FRESH)
+    FRESH.mkdir(exist_ok=True)
+    for rel in [mutated, *COMPILED_INTO.get(mutated, [])]:
+        stem = Path(rel).stem
+        for entry in FRESH.rglob(f"{stem}.*"):
+            if entry.suffix in (".nbi", ".nbc") and entry.parent.name.startswith(Path(rel).parent.name + "_"):
+                entry.unlink()
+    return FRESH
 
 
 def pre_mutation(context) -> None:
-    context.config.test_command = command(TESTS[Path(context.filename).as_posix()])
+    rel = Path(context.filename).as_posix()
+    context.config.test_command = command(TESTS[rel], fresh_cache(rel))

@@ -1,13 +1,15 @@
 """Mutation testing of the physics modules with mutmut 2, and its report.
 
-    python tests/mutation/run.py            # mutate, test, write docs/testing.md's table
-    python tests/mutation/run.py --report   # only rewrite the report from the last results
+    python tests/mutation/run.py                 # mutate, test, write docs/testing.md's table
+    python tests/mutation/run.py --group chem    # one work tree only (chem, mech-material, mech-kernels, coupling)
+    python tests/mutation/run.py --report        # only rewrite the report from the last results
 
 mutmut 2 mutates the source file on disk, one mutant at a time, and runs a
 test command; it is used (not mutmut 3) because mutmut 3 leaves decorated
-functions alone, which would skip every numba-compiled kernel.  The run
-works in a copy of the tree under runs/mutation/tree (your checkout is never
-mutated) and keeps mutmut's cache there: a rerun retests only the mutants
+functions alone, which would skip every numba-compiled kernel.  Each group of
+modules (chem, mech-material, mech-kernels, coupling) runs in its own copy of
+the tree under runs/mutation/<group> (your checkout is never mutated), two at a time by
+default (--jobs), and keeps mutmut's cache there: a rerun retests only the mutants
 that survived, or all of them when the tests changed, and keeps the killed.
 Each module runs only the tests that pin it, with a fresh numba cache per
 mutant (tests/mutation/mutmut_config.py).
@@ -23,71 +25,101 @@ from __future__ import annotations
 
 import argparse
 import ast
+import fcntl
+import os
+from concurrent.futures import ThreadPoolExecutor
 import json
 import shutil
 import sqlite3
 import subprocess
 import sys
+import tempfile
 import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
 WORK = ROOT / "runs" / "mutation"
-TREE = WORK / "tree"
+#: work trees, each with its own mutmut cache, run side by side (--jobs)
+GROUPS = {"chem": ("chem/",), "mech-material": ("mech/material.py",),
+          "mech-kernels": ("mech/body.py", "mech/fem.py"), "coupling": ("coupling/",)}
 sys.path.insert(0, str(HERE))
-from mutmut_config import TESTS, command  # noqa: E402
+from mutmut_config import TESTS, WARM, command  # noqa: E402
 
 STATUS = {"ok_killed": "killed", "bad_survived": "survived", "bad_timeout": "timeout",
           "ok_suspicious": "killed (slow)", "skipped": "skipped", "untested": "untested"}
 
 
-def sync_tree() -> None:
+def sync_tree(tree: Path) -> None:
     """Copy the tracked and new files (not the ignored ones) into the work tree."""
     listed = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
                             cwd=ROOT, check=True, capture_output=True).stdout.decode().split("\0")
     for rel in filter(None, listed):
-        src, dst = ROOT / rel, TREE / rel
+        src, dst = ROOT / rel, tree / rel
         if src.is_file():
             dst.parent.mkdir(parents=True, exist_ok=True)
             if not dst.exists() or dst.read_bytes() != src.read_bytes():
                 shutil.copy2(src, dst)
-    shutil.copy2(HERE / "mutmut_config.py", TREE / "mutmut_config.py")
+    shutil.copy2(HERE / "mutmut_config.py", tree / "mutmut_config.py")
+    for stale in tree.rglob("*.py.bak"):      # left by a mutmut run that was killed
+        stale.unlink()
 
 
-def check_isolation() -> None:
+def check_isolation(tree: Path) -> None:
     """The tests in the work tree must import the work tree's modules, not the checkout's."""
     out = subprocess.run([sys.executable, "-c", "import chem, mech, coupling; print(chem.__file__, "
-                          "mech.__file__, coupling.__file__)"], cwd=TREE, check=True,
+                          "mech.__file__, coupling.__file__)"], cwd=tree, check=True,
                          capture_output=True, text=True).stdout.split()
-    if not all(Path(p).resolve().is_relative_to(TREE.resolve()) for p in out):
+    if not all(Path(p).resolve().is_relative_to(tree.resolve()) for p in out):
         raise SystemExit(f"the work tree imports {out}, not its own copies: mutants would not be tested")
 
 
-def run_mutmut() -> int:
-    every_test = sorted({t for tests in TESTS.values() for t in tests})
-    args = [sys.executable, "-m", "mutmut", "run", "--paths-to-mutate", ",".join(TESTS),
-            "--runner", command(every_test), "--tests-dir", "tests",
+def modules(group: str) -> list[str]:
+    return [rel for rel in TESTS if rel.startswith(GROUPS[group])]
+
+
+def run_group(group: str) -> int:
+    tree = WORK / group
+    tree.mkdir(parents=True, exist_ok=True)
+    with (WORK / f"{group}.lock").open("w") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            # two mutmut runs in one tree would restore each other's mutated files
+            raise SystemExit(f"{tree}: another mutation run is using this tree") from None
+        return _run_locked(tree, group)
+
+
+def _run_locked(tree: Path, group: str) -> int:
+    sync_tree(tree)
+    check_isolation(tree)
+    # the baseline runs every test of the group on the unmutated tree and fills the warm numba cache
+    shutil.rmtree(tree / WARM, ignore_errors=True)
+    tests = {t for rel in modules(group) for t in TESTS[rel]}
+    every_test = sorted(t for t in tests if t.split("::")[0] == t or t.split("::")[0] not in tests)
+    args = [sys.executable, "-m", "mutmut", "run", "--paths-to-mutate", ",".join(modules(group)),
+            "--runner", command(every_test, tree / WARM), "--tests-dir", "tests",
             "--disable-mutation-types", "string,fstring,decorator", "--simple-output"]
-    return subprocess.run(args, cwd=TREE).returncode
+    with (WORK / f"{group}.log").open("w") as log:
+        return subprocess.run(args, cwd=tree, stdout=log, stderr=subprocess.STDOUT).returncode
 
 
-def compiled_lines() -> dict[str, set[int]]:
+def compiled_lines(tree: Path, group: str) -> dict[str, set[int]]:
     """Line numbers inside numba-compiled functions, per module (to show mutants reach them)."""
     out: dict[str, set[int]] = {}
-    for rel in TESTS:
-        tree = ast.parse((TREE / rel).read_text())
+    for rel in modules(group):
+        tree_ = ast.parse((tree / rel).read_text())
         lines: set[int] = set()
-        for node in ast.walk(tree):
+        for node in ast.walk(tree_):
             if isinstance(node, ast.FunctionDef) and any("njit" in ast.unparse(d) for d in node.decorator_list):
                 lines.update(range(node.lineno, node.end_lineno + 1))
         out[rel] = lines
     return out
 
 
-def mutated_line(pk: int) -> tuple[str, str]:
+def mutated_line(tree: Path, pk: int) -> tuple[str, str]:
     """The original and the mutated source line of mutant ``pk`` (from ``mutmut show``)."""
-    diff = subprocess.run([sys.executable, "-m", "mutmut", "show", str(pk)], cwd=TREE,
+    diff = subprocess.run([sys.executable, "-m", "mutmut", "show", str(pk)], cwd=tree,
                           capture_output=True, text=True).stdout.splitlines()
     minus = [d[1:].strip() for d in diff if d.startswith("-") and not d.startswith("---")]
     plus = [d[1:].strip() for d in diff if d.startswith("+") and not d.startswith("+++")]
@@ -95,20 +127,45 @@ def mutated_line(pk: int) -> tuple[str, str]:
 
 
 def results() -> list[dict]:
-    db = sqlite3.connect(TREE / ".mutmut-cache")
+    equivalent = tomllib.loads((HERE / "equivalent.toml").read_text()).get("mutant", [])
+    out = []
+    for group in GROUPS:
+        tree = WORK / group
+        if (tree / ".mutmut-cache").exists():
+            out += group_results(tree, group, equivalent)
+    return out
+
+
+def snapshot(tree: Path, group: str, into: Path) -> Path:
+    """mutmut's cache and the group's unmutated sources, copied so that reading them cannot
+    disturb a run in progress (``mutmut show`` rewrites the cache's line table)."""
+    shutil.copy2(tree / ".mutmut-cache", into / ".mutmut-cache")
+    for rel in modules(group):
+        src = tree / (rel + ".bak") if (tree / (rel + ".bak")).exists() else tree / rel
+        (into / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(src, into / rel)
+    return into
+
+
+def group_results(tree: Path, group: str, equivalent: list[dict]) -> list[dict]:
+    with tempfile.TemporaryDirectory() as tmp:
+        return _group_results(snapshot(tree, group, Path(tmp)), group, equivalent)
+
+
+def _group_results(tree: Path, group: str, equivalent: list[dict]) -> list[dict]:
+    db = sqlite3.connect(tree / ".mutmut-cache")
     rows = db.execute("SELECT m.id, s.filename, l.line_number, m.status FROM Mutant m "
                       "JOIN Line l ON m.line = l.id JOIN SourceFile s ON l.sourcefile = s.id "
                       "ORDER BY s.filename, l.line_number, m.\"index\"").fetchall()
-    compiled = compiled_lines()
-    equivalent = tomllib.loads((HERE / "equivalent.toml").read_text()).get("mutant", [])
+    compiled = compiled_lines(tree, group)
     out = []
     for pk, filename, line_number, status in rows:
-        if filename not in TESTS:
+        if filename not in modules(group):
             continue
         entry = {"id": pk, "file": filename, "line": line_number + 1, "status": STATUS[status],
                  "compiled": line_number + 1 in compiled[filename]}
-        if status != "ok_killed":
-            entry["original"], entry["mutant"] = mutated_line(pk)
+        if status in ("bad_survived", "bad_timeout"):
+            entry["original"], entry["mutant"] = mutated_line(tree, pk)
             for e in equivalent:
                 if (e["file"], e["original"], e["mutant"]) == (filename, entry["original"], entry["mutant"]):
                     entry["status"], entry["why"] = "equivalent", e["why"]
@@ -117,31 +174,28 @@ def results() -> list[dict]:
 
 
 def report(entries: list[dict]) -> str:
-    lines = ["| module | mutants | killed | equivalent | survived | timeout | score | in compiled code (killed/all) |",
-             "|---|---|---|---|---|---|---|---|"]
-    totals = dict.fromkeys(("n", "killed", "equivalent", "survived", "timeout", "cn", "ck"), 0)
+    lines = ["| module | mutants | not yet run | killed | equivalent | survived | timeout | score | "
+             "in compiled code (killed/run) |", "|---|---|---|---|---|---|---|---|---|"]
+    keys = ("n", "untested", "killed", "equivalent", "survived", "timeout", "cn", "ck")
+    totals = dict.fromkeys(keys, 0)
     for rel in TESTS:
         mine = [e for e in entries if e["file"] == rel]
         if not mine:
             continue
-        n = len(mine)
-        killed = sum(e["status"].startswith("killed") for e in mine)
-        eq = sum(e["status"] == "equivalent" for e in mine)
-        surv = sum(e["status"] == "survived" for e in mine)
-        tout = sum(e["status"] == "timeout" for e in mine)
-        cn = sum(e["compiled"] for e in mine)
-        ck = sum(e["compiled"] and e["status"].startswith("killed") for e in mine)
-        for key, v in zip(totals, (n, killed, eq, surv, tout, cn, ck)):
-            totals[key] += v
-        score = killed / max(n - eq, 1)
-        lines.append(f"| `{rel}` | {n} | {killed} | {eq} | {surv} | {tout} | {100 * score:.1f} % | "
-                     f"{ck}/{cn} |")
-    t = totals
-    lines.append(f"| **all** | {t['n']} | {t['killed']} | {t['equivalent']} | {t['survived']} | "
-                 f"{t['timeout']} | **{100 * t['killed'] / max(t['n'] - t['equivalent'], 1):.1f} %** | "
-                 f"{t['ck']}/{t['cn']} |")
-    lines += ["", "Score: killed / (mutants - equivalent); a timeout counts as not killed.", ""]
-    open_ = [e for e in entries if e["status"] in ("survived", "timeout", "untested", "skipped")]
+        ran = [e for e in mine if e["status"] not in ("untested", "skipped")]
+        row = dict(n=len(mine), untested=len(mine) - len(ran),
+                   killed=sum(e["status"].startswith("killed") for e in ran),
+                   equivalent=sum(e["status"] == "equivalent" for e in ran),
+                   survived=sum(e["status"] == "survived" for e in ran),
+                   timeout=sum(e["status"] == "timeout" for e in ran),
+                   cn=sum(e["compiled"] for e in ran),
+                   ck=sum(e["compiled"] and e["status"].startswith("killed") for e in ran))
+        for key in keys:
+            totals[key] += row[key]
+        lines.append(_row(f"`{rel}`", row))
+    lines.append(_row("**all**", totals))
+    lines += ["", "Score: killed / (mutants run - equivalent); a timeout counts as not killed.", ""]
+    open_ = [e for e in entries if e["status"] in ("survived", "timeout")]
     if open_:
         lines += ["Not killed and not explained:", ""]
         lines += [f"- `{e['file']}:{e['line']}` ({e['status']}): `{e['original']}` -> `{e['mutant']}`"
@@ -152,6 +206,13 @@ def report(entries: list[dict]) -> str:
         lines += ["Equivalent mutants (tests/mutation/equivalent.toml):", ""]
         lines += [f"- `{e['file']}:{e['line']}`: `{e['original']}` -> `{e['mutant']}`: {e['why']}" for e in eq]
     return "\n".join(lines) + "\n"
+
+
+def _row(name: str, r: dict) -> str:
+    ran = r["n"] - r["untested"]
+    score = f"{100 * r['killed'] / (ran - r['equivalent']):.1f} %" if ran > r["equivalent"] else "-"
+    return (f"| {name} | {r['n']} | {r['untested']} | {r['killed']} | {r['equivalent']} | {r['survived']} | "
+            f"{r['timeout']} | {score} | {r['ck']}/{r['cn']} |")
 
 
 def write_report(text: str) -> None:
@@ -169,12 +230,12 @@ def write_report(text: str) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--report", action="store_true", help="only rewrite the report from the last run")
+    parser.add_argument("--group", choices=GROUPS, action="append", help="work tree(s) to run (default: all)")
+    parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="packages at a time")
     args = parser.parse_args(argv)
     if not args.report:
-        TREE.mkdir(parents=True, exist_ok=True)
-        sync_tree()
-        check_isolation()
-        run_mutmut()
+        with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+            list(pool.map(run_group, args.group or GROUPS))
     entries = results()
     (WORK / "results.json").write_text(json.dumps(entries, indent=1))
     text = report(entries)
