@@ -59,7 +59,6 @@ class ActiveStrain:
     """ea per cell at time t, for a layout, given the coordination switch hc and c4 per cell."""
 
     def __init__(self, layout: LLPLayout, config: ActivationConfig) -> None:
-        self.layout = layout
         self.config = config
         rng = np.random.default_rng(config.seed)
         n = layout.n_cells

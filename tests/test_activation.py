@@ -98,3 +98,19 @@ def test_wave_reaches_a_row_exactly_after_its_rank_in_periods(layout: LLPLayout)
     assert np.array_equal(act.reached(59.999, 0.0), rank <= 0)
     fast = ActiveStrain(layout, ActivationConfig(rows_per_period=2.0))
     assert np.array_equal(fast.reached(60.0, 0.0), rank <= 2)
+
+
+def test_activation_config_is_validated_and_frozen(layout: LLPLayout) -> None:
+    import dataclasses
+
+    for bad in (dict(period_uc=(0.0, 60.0)), dict(period_uc=(90.0, 60.0)), dict(period=0.0),
+                dict(rows_per_period=0.0), dict(strain_c=-0.1), dict(strain_uc_max=-1e-9)):
+        with pytest.raises(ValueError):
+            ActivationConfig(**bad)
+    for good in (dict(period_uc=(0.5, 0.5)), dict(period_uc=(0.5, 60.0)), dict(strain_c=0.0, strain_uc_max=0.0)):
+        ActivationConfig(**good)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        ActivationConfig().seed = 3  # type: ignore[misc]
+    # the default draws are those of seed 0, the same on every construction
+    assert np.array_equal(ActiveStrain(layout, ActivationConfig()).alpha_uc,
+                          ActiveStrain(layout, ActivationConfig(seed=0)).alpha_uc)

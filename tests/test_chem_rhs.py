@@ -128,3 +128,14 @@ def test_coefficients_and_gates_refuse_what_is_not_a_rate_or_a_region() -> None:
     with pytest.raises(dataclasses.FrozenInstanceError):
         VARIANTS["wt"].Sa = "all"  # type: ignore[misc]
     assert SPECIES == ("W", "F", "c4", "c7")
+
+
+def test_a_source_acts_on_w_and_f_only() -> None:
+    with pytest.raises(ValueError, match=r"a source may act on W and F only, not on \['c4'\]"):
+        ReactionDiffusion(fipy_mesh(POINTS, TRIANGLES), H_FRONT, C, VARIANTS["wt"],
+                          {"W": W, "F": F, "c4": C4, "c7": C7}, source={"c4": np.ones(2), "W": np.ones(2)})
+    # a source adds its rate to the equation: 0.01 1/s on W in the rear
+    system = ReactionDiffusion(fipy_mesh(POINTS, TRIANGLES), H_FRONT, C, VARIANTS["wt"],
+                               {"W": W, "F": F, "c4": C4, "c7": C7}, source={"W": np.array([0.0, 0.01])})
+    system.step(1e-5)
+    assert (system.state()["W"][1] - W) / 1e-5 == pytest.approx(-RA + 0.01, rel=1e-3)
