@@ -114,3 +114,21 @@ def test_activation_config_is_validated_and_frozen(layout: LLPLayout) -> None:
     # the default draws are those of seed 0, the same on every construction
     assert np.array_equal(ActiveStrain(layout, ActivationConfig()).alpha_uc,
                           ActiveStrain(layout, ActivationConfig(seed=0)).alpha_uc)
+
+
+def test_the_wave_counts_time_from_the_polarity_time(layout: LLPLayout) -> None:
+    """t0 = 500 s: at t0 + 3 1/4 periods rows 15-18 are on, in phase sin(pi/2) without lag;
+    with the lag, row i follows sin(2 pi (t - t0) / T - phi (18 - i))."""
+    t0 = 500.0
+    act = ActiveStrain(layout, ActivationConfig(strain_uc_max=0.0, phase_lag=0.0))
+    c4 = np.ones(layout.n_cells)
+    ea = act.strain(t0 + 60.0 * 3 + 15.0, c4, t0=t0)
+    on = np.abs(ea) > 0
+    assert set(layout.rows[on]) == {15, 16, 17, 18}
+    assert np.allclose(ea[on], 0.2)
+    lagged = ActiveStrain(layout, ActivationConfig(strain_uc_max=0.0))
+    t = t0 + 60.0 * 30 + 7.0
+    phase = 2 * np.pi * (t - t0) / 60.0 - (2 * np.pi / 18) * (18 - layout.rows)
+    assert np.allclose(lagged.strain(t, c4, t0), 0.2 * np.sin(phase))
+    assert np.array_equal(act.reached(t0 + 60.0, t0), 18 - layout.rows <= 1)
+    assert not act.reached(t0 - 1.0, t0).any()

@@ -139,3 +139,10 @@ def test_a_source_acts_on_w_and_f_only() -> None:
                                {"W": W, "F": F, "c4": C4, "c7": C7}, source={"W": np.array([0.0, 0.01])})
     system.step(1e-5)
     assert (system.state()["W"][1] - W) / 1e-5 == pytest.approx(-RA + 0.01, rel=1e-3)
+
+
+@pytest.mark.parametrize("bad", [1.5, -0.1, float("nan")])
+def test_initial_values_outside_the_unit_interval_are_refused(bad: float) -> None:
+    with pytest.raises(ValueError, match="initial c7 must lie in"):
+        ReactionDiffusion(fipy_mesh(POINTS, TRIANGLES), H_FRONT, C, VARIANTS["wt"],
+                          {"W": W, "F": F, "c4": C4, "c7": np.array([0.5, bad])})

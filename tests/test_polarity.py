@@ -125,3 +125,14 @@ def test_latched_time_is_the_first_time_polarity_held() -> None:
     forced = PolaritySwitch(PolarityConfig(reading="contrast"), REGIONS, reading="pointwise")
     assert forced.name == "pointwise"
     assert forced.update(1.0, *fields([0.5, 0.5], [0.1, 0.1, 0.1], [0.1, 0.1], [0.95, 0.95, 0.95])) == 0
+
+
+def test_defaults_are_eq30_thresholds_and_configs_are_frozen() -> None:
+    import dataclasses
+
+    p = PolarityConfig(reading="mean")
+    assert (p.cmax, p.cmin) == (0.9, 0.2)            # Eq. 30 as printed
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        p.cmax = 0.5  # type: ignore[misc]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        REGIONS.front = FRONT  # type: ignore[misc]
