@@ -146,3 +146,22 @@ def test_initial_values_outside_the_unit_interval_are_refused(bad: float) -> Non
     with pytest.raises(ValueError, match="initial c7 must lie in"):
         ReactionDiffusion(fipy_mesh(POINTS, TRIANGLES), H_FRONT, C, VARIANTS["wt"],
                           {"W": W, "F": F, "c4": C4, "c7": np.array([0.5, bad])})
+
+
+@pytest.mark.filterwarnings("ignore:msg=SCIPY_MAXIT")     # FiPy warns, then we raise
+def test_a_linear_solve_that_cannot_reach_its_tolerance_is_reported() -> None:
+    """A PCG solve capped at one iteration cannot meet 1e-14 on a diffusion problem: the step
+    raises LinearSolveFailed naming the species (the controller then shortens the step)."""
+    from fipy.solvers.scipy import LinearPCGSolver
+
+    from chem.solver import LinearSolveFailed
+    from coupling.mesh import single_cell_mesh
+
+    fast = Coefficients(Da=1e4, Db=1e4, Sa=0, Ra=0, Pb=0, Rb=0, Pc=0, Rc=0, Pd=0, Rd=0)
+    m = single_cell_mesh(5.0, 2.0, 2.0, 1.0)
+    rng = np.random.default_rng(1)
+    system = ReactionDiffusion(fipy_mesh(m.points, m.triangles), np.ones(m.n_triangles), fast, VARIANTS["wt"],
+                               {"W": rng.uniform(0, 1, m.n_triangles), "F": 0.5, "c4": 1.0, "c7": 1.0})
+    system.solver = LinearPCGSolver(tolerance=1e-14, criterion="RHS", iterations=1)
+    with pytest.raises(LinearSolveFailed, match=r"W: \w+ after 1 iterations, residual"):
+        system.step(10.0)

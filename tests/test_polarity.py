@@ -136,3 +136,18 @@ def test_defaults_are_eq30_thresholds_and_configs_are_frozen() -> None:
         p.cmax = 0.5  # type: ignore[misc]
     with pytest.raises(dataclasses.FrozenInstanceError):
         REGIONS.front = FRONT  # type: ignore[misc]
+
+
+def test_fraction_reading_is_strict_per_point_and_needs_both_species_at_once() -> None:
+    """Equal areas: two front cells and two rear cells; shares of exactly one half pass."""
+    r = Regions(front=np.array([True, True, False, False]), areas=np.ones(4))
+    test = READINGS["fraction"]
+    # c4 (front 0, front 1, rear 0, rear 1), c7 the same order
+    assert test(np.array([0.875, 0.5, 0.125, 0.5]), np.array([0.125, 0.5, 0.875, 0.5]), r, EXACT)
+    for c4, c7 in (([0.75, 0.5, 0.125, 0.5], [0.125, 0.5, 0.875, 0.5]),     # front c4 at cmax
+                   ([0.875, 0.5, 0.125, 0.5], [0.25, 0.5, 0.875, 0.5]),     # front c7 at cmin
+                   ([0.875, 0.5, 0.25, 0.5], [0.125, 0.5, 0.875, 0.5]),     # rear c4 at cmin
+                   ([0.875, 0.5, 0.125, 0.5], [0.125, 0.5, 0.75, 0.5]),     # rear c7 at cmax
+                   ([0.875, 0.5, 0.125, 0.5], [0.125, 0.5, 0.5, 0.875]),    # rear: c4 low, c7 high apart
+                   ):
+        assert not test(np.array(c4), np.array(c7), r, EXACT), (c4, c7)
