@@ -90,9 +90,6 @@ READINGS: dict[str, Reading] = {
     "contrast": contrast,
 }
 
-#: The reading used when a case does not choose one (docs/interpretation.md, P2).
-DEFAULT_READING = "contrast"
-
 
 class PolaritySwitch:
     """hc of Eq. 30 under one reading, latched at the first time it holds."""

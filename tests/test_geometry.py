@@ -58,3 +58,10 @@ def test_layout_is_immutable(layout: LLPLayout) -> None:
         layout.rc = 4.0  # type: ignore[misc]
     with pytest.raises(ValueError):
         layout.centres[0, 0] = 1.0
+
+
+def test_layouts_are_values_compared_and_hashed_by_their_parameters(layout: LLPLayout) -> None:
+    same = LLPLayout(L=90.0, l=30.0, rc=5.0, lf=2.0, lr=2.0, n_front_rows=5)
+    assert same == layout and hash(same) == hash(layout)
+    assert LLPLayout(L=90.0, l=30.0, rc=5.0, lf=1.0, lr=2.0, n_front_rows=5) != layout
+    assert "centres" not in repr(layout)                 # 106 x 2 numbers kept out of the repr
