@@ -60,15 +60,20 @@ def test_cap_areas_and_centroids_with_unequal_offsets(lopsided: LLPMesh) -> None
         assert centroid == pytest.approx(sign * cap_centroid(d), rel=0.01), label
 
 
-def test_layout_caps_use_lf_in_front_and_lr_behind() -> None:
-    layout = LLPLayout(L=90.0, l=30.0, rc=RC, lf=LF, lr=LR, n_front_rows=5)
+@pytest.fixture(scope="module")
+def lopsided_layout() -> LLPLayout:
+    return LLPLayout(L=90.0, l=30.0, rc=RC, lf=LF, lr=LR, n_front_rows=5)
+
+
+def test_layout_caps_use_lf_in_front_and_lr_behind(lopsided_layout: LLPLayout) -> None:
+    layout = lopsided_layout
     c = layout.centres[50]
     pts = c + np.array([[1.5, 0.0], [-1.5, 0.0], [-3.5, 0.0], [0.5, 0.0]])
     assert layout.cap_of(pts).tolist() == [1, 0, -1, 0]
 
 
-def test_mesh_caps_follow_the_unequal_offsets() -> None:
-    layout = LLPLayout(L=90.0, l=30.0, rc=RC, lf=LF, lr=LR, n_front_rows=5)
+def test_mesh_caps_follow_the_unequal_offsets(lopsided_layout: LLPLayout) -> None:
+    layout = lopsided_layout
     m = llp_mesh(layout, 4.0)
     inside = np.flatnonzero(layout.wholly_inside)
     for k in inside[::7]:
