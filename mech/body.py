@@ -39,12 +39,12 @@ def body_stress(F, ea, slot, Cv, E_ref, solid, fluid, ecm, dt, rate_weight, P, A
         if s >= 0:
             Ja = 1.0 + ea[e]
             J, _ = add_neo_hookean(F, e, mu_s, lam_s, 1.0 / Ja, Ja, P, A, tangent)
-            Jf = add_maxwell(F, e, Cv, s, mu_f, K_f, relax, P, Cv_new)
+            add_maxwell(F, e, Cv, s, mu_f, K_f, relax, P, Cv_new)
             if tangent:
                 # the fluid branch is 1 % of the solid's stiffness: its elastic tangent suffices
                 add_neo_hookean(F, e, mu_f, lam_f, 1.0, 1.0, scratch, A, True)
             E_new[e] = 0.0       # the ECM strain is kept for ECM triangles only
-            if J <= 0.0 or Jf <= 0.0:
+            if J <= 0.0:         # J = det F / (1 + ea) has the sign of det F, which the fluid branch checks
                 inverted += 1
         else:
             J, _ = add_neo_hookean(F, e, mu_e, lam_e, 1.0, 1.0, P, A, tangent)

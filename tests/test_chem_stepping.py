@@ -135,3 +135,17 @@ def test_a_failed_linear_solve_shortens_the_step() -> None:
     # at dt_min a failing solve is not hidden
     with pytest.raises(LinearSolveFailed):
         run(StepControl(dt_initial=0.5, dt_min=0.5, dt_max=5.0), fail_above=0.1)
+
+
+def test_default_control_and_its_validation() -> None:
+    """The class's own defaults (case files set theirs on load: 1 s, 10 min, 1e-3; docs/numerics.md)."""
+    import dataclasses
+
+    c = StepControl()
+    assert (c.dt_initial, c.dt_max, c.dt_min, c.tolerance, c.safety, c.bound_tolerance) == (
+        1.0, 600.0, 1e-6, 1e-4, 0.9, 1e-8)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        c.tolerance = 1.0  # type: ignore[misc]
+    for bad in (dict(tolerance=0.0), dict(dt_min=2.0), dict(dt_initial=700.0), dict(safety=float("nan"))):
+        with pytest.raises(ValueError):
+            StepControl(**bad)
