@@ -30,6 +30,7 @@ import os
 from concurrent.futures import ThreadPoolExecutor
 import json
 import shutil
+import signal
 import sqlite3
 import subprocess
 import sys
@@ -101,7 +102,23 @@ def _run_locked(tree: Path, group: str) -> int:
             "--runner", command(every_test, tree / WARM), "--tests-dir", "tests",
             "--disable-mutation-types", "string,fstring,decorator", "--simple-output"]
     with (WORK / f"{group}.log").open("w") as log:
-        return subprocess.run(args, cwd=tree, stdout=log, stderr=subprocess.STDOUT).returncode
+        # its own process group: mutmut's worker processes outlive a killed mutmut and would
+        # go on mutating the tree, so a stop (see _stop) ends the whole group
+        proc = subprocess.Popen(args, cwd=tree, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+        RUNNING.append(proc)
+        return proc.wait()
+
+
+RUNNING: list[subprocess.Popen] = []
+
+
+def _stop(signum: int, _frame: object) -> None:
+    for proc in RUNNING:
+        try:
+            os.killpg(proc.pid, signal.SIGTERM)
+        except ProcessLookupError:
+            pass
+    os._exit(128 + signum)
 
 
 def compiled_lines(tree: Path, group: str) -> dict[str, set[int]]:
@@ -234,6 +251,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="packages at a time")
     args = parser.parse_args(argv)
     if not args.report:
+        signal.signal(signal.SIGTERM, _stop)
+        signal.signal(signal.SIGINT, _stop)
         with ThreadPoolExecutor(max_workers=args.jobs) as pool:
             list(pool.map(run_group, args.group or GROUPS))
     entries = results()
