@@ -24,11 +24,13 @@ tests/mutation/equivalent.toml and left out of the score.
 from __future__ import annotations
 
 import argparse
+import random
 import ast
 import fcntl
 import os
 from concurrent.futures import ThreadPoolExecutor
 import json
+import shlex
 import shutil
 import signal
 import sqlite3
@@ -45,7 +47,7 @@ WORK = ROOT / "runs" / "mutation"
 GROUPS = {"chem": ("chem/",), "mech-material": ("mech/material.py",),
           "mech-kernels": ("mech/body.py", "mech/fem.py"), "coupling": ("coupling/",)}
 sys.path.insert(0, str(HERE))
-from mutmut_config import TESTS, WARM, command  # noqa: E402
+from mutmut_config import TESTS, WARM, command, fresh_cache  # noqa: E402
 
 STATUS = {"ok_killed": "killed", "bad_survived": "survived", "bad_timeout": "timeout",
           "ok_suspicious": "killed (slow)", "skipped": "skipped", "untested": "untested"}
@@ -212,6 +214,10 @@ def report(entries: list[dict]) -> str:
         lines.append(_row(f"`{rel}`", row))
     lines.append(_row("**all**", totals))
     lines += ["", "Score: killed / (mutants run - equivalent); a timeout counts as not killed.", ""]
+    if (WORK / "verify.json").exists():
+        checks = json.loads((WORK / "verify.json").read_text())
+        lines += ["Recorded kills re-run one at a time in a clean tree (`--verify`): " + "; ".join(
+            f"{c['group']} {c['killed_again']} of {c['sampled']} killed again" for c in checks) + ".", ""]
     open_ = [e for e in entries if e["status"] in ("survived", "timeout")]
     if open_:
         lines += ["Not killed and not explained:", ""]
@@ -244,12 +250,59 @@ def write_report(text: str) -> None:
     tmp.replace(doc)
 
 
+def verify(group: str, n: int) -> dict:
+    """Re-run ``n`` mutants recorded as killed (a seeded sample), one at a time in a clean tree:
+    each must fail its tests again.  A check on the recorded kills themselves."""
+    tree = WORK / group
+    with (WORK / f"{group}.lock").open("w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        sync_tree(tree)
+        db = sqlite3.connect(tree / ".mutmut-cache")
+        killed = [pk for pk, f in db.execute(
+            "SELECT m.id, s.filename FROM Mutant m JOIN Line l ON m.line = l.id JOIN SourceFile s "
+            "ON l.sourcefile = s.id WHERE m.status = 'ok_killed'") if f in modules(group)]
+        db.close()
+        sample = sorted(random.Random(0).sample(killed, min(n, len(killed))))
+        again, cwd = [], Path.cwd()
+        os.chdir(tree)
+        try:
+            for pk in sample:
+                rel = mutated_file(pk)
+                subprocess.run([sys.executable, "-m", "mutmut", "apply", str(pk)], check=True,
+                               capture_output=True)
+                try:
+                    cmd = command(TESTS[rel], fresh_cache(rel))
+                    failed = subprocess.run(shlex.split(cmd), capture_output=True).returncode != 0
+                finally:
+                    shutil.copy2(ROOT / rel, rel)
+                again.append(failed)
+        finally:
+            os.chdir(cwd)
+        return {"group": group, "sampled": len(sample), "killed_again": sum(again),
+                "not_killed_again": [pk for pk, ok in zip(sample, again) if not ok]}
+
+
+def mutated_file(pk: int) -> str:
+    db = sqlite3.connect(".mutmut-cache")
+    (filename,) = db.execute("SELECT s.filename FROM Mutant m JOIN Line l ON m.line = l.id JOIN SourceFile s "
+                             "ON l.sourcefile = s.id WHERE m.id = ?", (pk,)).fetchone()
+    db.close()
+    return filename
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--report", action="store_true", help="only rewrite the report from the last run")
     parser.add_argument("--group", choices=GROUPS, action="append", help="work tree(s) to run (default: all)")
-    parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="packages at a time")
+    parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="work trees at a time")
+    parser.add_argument("--verify", type=int, metavar="N",
+                        help="re-run N recorded kills per work tree in a clean tree (after a run)")
     args = parser.parse_args(argv)
+    if args.verify:
+        checks = [verify(g, args.verify) for g in (args.group or GROUPS) if (WORK / g / ".mutmut-cache").exists()]
+        (WORK / "verify.json").write_text(json.dumps(checks, indent=1))
+        print(json.dumps(checks, indent=1))
+        return 0
     if not args.report:
         signal.signal(signal.SIGTERM, _stop)
         signal.signal(signal.SIGINT, _stop)
