@@ -47,6 +47,9 @@ def test_caps_follow_eq12(layout: LLPLayout) -> None:
     pts = c + np.array([[2.5, 0.0], [-2.5, 0.0], [1.9, 0.0], [0.0, 4.0], [6.0, 0.0], [5.0, 4.9]])
     assert layout.cell_of(pts).tolist() == [50, 50, 50, 50, right, -1]
     assert layout.cap_of(pts).tolist() == [1, -1, 0, 0, -1, 0]
+    # cell 0 (the first of the stern row) has its caps like any other
+    first = layout.centres[0] + np.array([[2.5, 0.0], [-2.5, 0.0]])
+    assert layout.cell_of(first).tolist() == [0, 0] and layout.cap_of(first).tolist() == [1, -1]
 
 
 def test_layout_is_immutable(layout: LLPLayout) -> None:
@@ -64,7 +67,8 @@ def test_layouts_are_values_compared_and_hashed_by_their_parameters(layout: LLPL
     same = LLPLayout(L=90.0, l=30.0, rc=5.0, lf=2.0, lr=2.0, n_front_rows=5)
     assert same == layout and hash(same) == hash(layout)
     assert LLPLayout(L=90.0, l=30.0, rc=5.0, lf=1.0, lr=2.0, n_front_rows=5) != layout
-    assert "centres" not in repr(layout)                 # 106 x 2 numbers kept out of the repr
+    # the 106-long arrays are kept out of the repr
+    assert repr(layout) == "LLPLayout(L=90.0, l=30.0, rc=5.0, lf=2.0, lr=2.0, n_front_rows=5)"
 
 
 def test_the_front_needs_at_least_one_row_and_leaves_a_rear() -> None:
@@ -74,3 +78,4 @@ def test_the_front_needs_at_least_one_row_and_leaves_a_rear() -> None:
         with pytest.raises(ValueError, match=rf"n_front_rows = {n} must lie in 1\.\.17"):
             LLPLayout(L=90.0, l=30.0, rc=5.0, lf=2.0, lr=2.0, n_front_rows=n)
     assert LLPLayout(L=90.0, l=30.0, rc=5.0, lf=2.0, lr=2.0, n_front_rows=17).px0 == -80.0
+    assert LLPLayout(L=90.0, l=30.0, rc=5.0, lf=2.0, lr=2.0, n_front_rows=1).px0 == 80.0
