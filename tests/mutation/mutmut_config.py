@@ -50,9 +50,11 @@ FRESH = Path(".numba-mutant")
 
 def command(tests: list[str], cache: Path) -> str:
     """The test command; any failure exits 1, the only code mutmut 2 counts as a kill
-    (pytest exits 2 when a mutant breaks the import of a test module)."""
+    (pytest exits 2 when a mutant breaks the import of a test module).  A mutant that keeps
+    the tests running past 3 minutes (they take under one) has broken them too: a stalled
+    step loop would otherwise hold the run for mutmut's own limit, ten baselines."""
     paths = " ".join(f"tests/{t}" for t in tests)
-    return (f"sh -c \"env NUMBA_CACHE_DIR={cache.resolve()} {sys.executable} -m pytest -x -q "
+    return (f"sh -c \"env NUMBA_CACHE_DIR={cache.resolve()} timeout 180 {sys.executable} -m pytest -x -q "
             f"-p no:cacheprovider -m 'not slow' {paths} || exit 1\"")
 
 
