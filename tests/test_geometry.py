@@ -1,6 +1,7 @@
 """LLP layout (Eqs 8-14): counts, rows, front/rear split, caps, symmetry."""
 
 import numpy as np
+import pytest
 
 from coupling.geometry import LLPLayout
 
@@ -79,3 +80,19 @@ def test_the_front_needs_at_least_one_row_and_leaves_a_rear() -> None:
             LLPLayout(L=90.0, l=30.0, rc=5.0, lf=2.0, lr=2.0, n_front_rows=n)
     assert LLPLayout(L=90.0, l=30.0, rc=5.0, lf=2.0, lr=2.0, n_front_rows=17).px0 == -80.0
     assert LLPLayout(L=90.0, l=30.0, rc=5.0, lf=2.0, lr=2.0, n_front_rows=1).px0 == 80.0
+
+
+@pytest.mark.parametrize("L, l, rc", [(62.0, 41.0, 4.0), (50.0, 20.0, 3.0)])
+def test_cell_rule_against_a_brute_force_lattice(L: float, l: float, rc: float) -> None:
+    """Other ellipses: every disc of a lattice twice as wide as needed that overlaps the
+    ellipse (distance to 20,000 boundary points < rc, or centre inside) is a cell, and no other."""
+    i = np.arange(-40, 40)
+    grid = np.array([(rc * (2 * a + 1), 2 * rc * b) for a in i for b in i])
+    t = np.linspace(0, 2 * np.pi, 20000, endpoint=False)
+    boundary = np.column_stack([L * np.cos(t), l * np.sin(t)])
+    d = np.sqrt(((grid[:, None, :] - boundary[None]) ** 2).sum(axis=2)).min(axis=1)
+    inside = (grid[:, 0] / L) ** 2 + (grid[:, 1] / l) ** 2 <= 1
+    assert np.all(np.abs(d[~inside] - rc) > 0.01)          # no disc is near tangency here
+    expected = {tuple(c) for c in grid[inside | (d < rc)]}
+    layout = LLPLayout(L=L, l=l, rc=rc, lf=1.0, lr=1.0, n_front_rows=2)
+    assert {tuple(c) for c in layout.centres} == expected

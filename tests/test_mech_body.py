@@ -70,11 +70,11 @@ def test_inverted_triangles_are_counted() -> None:
                              np.zeros((2, 2, 2)), False)
     assert n_inverted == 1
     # det F = 0 exactly (a triangle collapsed onto a line) is inverted too, in a cell and in the ECM
-    flat = np.broadcast_to(np.ones((2, 2)), (3, 2, 2)).copy()
-    assert body_stress(flat, np.zeros(3), np.array([0, 1, -1]), np.broadcast_to(np.eye(3), (2, 3, 3)).copy(),
-                       np.zeros((3, 2, 2)), *constants(p.solid, p.fluid, p.mu_fv, p.ecm, p.mu_ecm), 1.0, 1.0,
-                       np.empty((3, 2, 2)), np.empty((1, 2, 2, 2, 2)), np.empty((2, 3, 3)),
-                       np.zeros((3, 2, 2)), False) == 3
+    flat = np.broadcast_to(np.ones((2, 2)), (4, 2, 2)).copy()
+    assert body_stress(flat, np.zeros(4), np.array([0, 1, -1, -1]), np.broadcast_to(np.eye(3), (2, 3, 3)).copy(),
+                       np.zeros((4, 2, 2)), *constants(p.solid, p.fluid, p.mu_fv, p.ecm, p.mu_ecm), 1.0, 1.0,
+                       np.empty((4, 2, 2)), np.empty((1, 2, 2, 2, 2)), np.empty((2, 3, 3)),
+                       np.zeros((4, 2, 2)), False) == 4
 
 
 def spd_matrix(n: int = 60) -> sp.csr_matrix:
