@@ -49,7 +49,7 @@ GROUPS = {"chem": ("chem/",), "mech-material": ("mech/material.py",),
 sys.path.insert(0, str(HERE))
 from mutmut_config import TESTS, WARM, command, fresh_cache  # noqa: E402
 
-STATUS = {"ok_killed": "killed", "bad_survived": "survived", "bad_timeout": "timeout",
+STATUS = {"ok_killed": "killed", "killed_on_recheck": "killed (on recheck)", "bad_survived": "survived", "bad_timeout": "timeout",
           "ok_suspicious": "killed (slow)", "skipped": "skipped", "untested": "untested"}
 
 
@@ -145,6 +145,9 @@ def mutated_line(tree: Path, pk: int) -> tuple[str, str]:
     return (minus[0] if minus else ""), (plus[0] if plus else "")
 
 
+RECHECK: dict = json.loads((WORK / "recheck.json").read_text()) if (WORK / "recheck.json").exists() else {}
+
+
 def results() -> list[dict]:
     equivalent = tomllib.loads((HERE / "equivalent.toml").read_text()).get("mutant", [])
     out = []
@@ -181,6 +184,8 @@ def _group_results(tree: Path, group: str, equivalent: list[dict]) -> list[dict]
     for pk, filename, line_number, status in rows:
         if filename not in modules(group):
             continue
+        if status == "bad_survived" and RECHECK.get(group, {}).get(str(pk)):
+            status = "killed_on_recheck"
         entry = {"id": pk, "file": filename, "line": line_number + 1, "status": STATUS[status],
                  "compiled": line_number + 1 in compiled[filename]}
         if status in ("bad_survived", "bad_timeout"):
@@ -250,36 +255,46 @@ def write_report(text: str) -> None:
     tmp.replace(doc)
 
 
-def verify(group: str, n: int) -> dict:
-    """Re-run ``n`` mutants recorded as killed (a seeded sample), one at a time in a clean tree:
-    each must fail its tests again.  A check on the recorded kills themselves."""
+def statuses(tree: Path, group: str, status: str) -> list[int]:
+    db = sqlite3.connect(tree / ".mutmut-cache")
+    pks = [pk for pk, f in db.execute(
+        "SELECT m.id, s.filename FROM Mutant m JOIN Line l ON m.line = l.id JOIN SourceFile s "
+        "ON l.sourcefile = s.id WHERE m.status = ?", (status,)) if f in modules(group)]
+    db.close()
+    return pks
+
+
+def rerun(group: str, pks: list[int]) -> dict[int, bool]:
+    """Apply each mutant alone to a clean tree and run its tests: True where they fail."""
     tree = WORK / group
+    failed, cwd = {}, Path.cwd()
     with (WORK / f"{group}.lock").open("w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         sync_tree(tree)
-        db = sqlite3.connect(tree / ".mutmut-cache")
-        killed = [pk for pk, f in db.execute(
-            "SELECT m.id, s.filename FROM Mutant m JOIN Line l ON m.line = l.id JOIN SourceFile s "
-            "ON l.sourcefile = s.id WHERE m.status = 'ok_killed'") if f in modules(group)]
-        db.close()
-        sample = sorted(random.Random(0).sample(killed, min(n, len(killed))))
-        again, cwd = [], Path.cwd()
         os.chdir(tree)
         try:
-            for pk in sample:
+            for pk in pks:
                 rel = mutated_file(pk)
                 subprocess.run([sys.executable, "-m", "mutmut", "apply", str(pk)], check=True,
                                capture_output=True)
                 try:
                     cmd = command(TESTS[rel], fresh_cache(rel))
-                    failed = subprocess.run(shlex.split(cmd), capture_output=True).returncode != 0
+                    failed[pk] = subprocess.run(shlex.split(cmd), capture_output=True).returncode != 0
                 finally:
                     shutil.copy2(ROOT / rel, rel)
-                again.append(failed)
         finally:
             os.chdir(cwd)
-        return {"group": group, "sampled": len(sample), "killed_again": sum(again),
-                "not_killed_again": [pk for pk, ok in zip(sample, again) if not ok]}
+    return failed
+
+
+def verify(group: str, n: int) -> dict:
+    """Re-run ``n`` mutants recorded as killed (a seeded sample), one at a time in a clean tree:
+    each must fail its tests again.  A check on the recorded kills themselves."""
+    killed = statuses(WORK / group, group, "ok_killed")
+    sample = sorted(random.Random(0).sample(killed, min(n, len(killed))))
+    again = rerun(group, sample)
+    return {"group": group, "sampled": len(sample), "killed_again": sum(again.values()),
+            "not_killed_again": [pk for pk, ok in again.items() if not ok]}
 
 
 def mutated_file(pk: int) -> str:
@@ -295,9 +310,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--report", action="store_true", help="only rewrite the report from the last run")
     parser.add_argument("--group", choices=GROUPS, action="append", help="work tree(s) to run (default: all)")
     parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="work trees at a time")
+    parser.add_argument("--recheck", action="store_true",
+                        help="re-run the recorded survivors against the current tests, one at a time")
     parser.add_argument("--verify", type=int, metavar="N",
                         help="re-run N recorded kills per work tree in a clean tree (after a run)")
     args = parser.parse_args(argv)
+    if args.recheck:
+        # survivors recorded against older tests, re-run against the current ones
+        done = {}
+        for g in (args.group or GROUPS):
+            if (WORK / g / ".mutmut-cache").exists():
+                done[g] = {str(pk): ok for pk, ok in rerun(g, statuses(WORK / g, g, "bad_survived")).items()}
+        (WORK / "recheck.json").write_text(json.dumps(done, indent=1))
+        print(json.dumps(done, indent=1))
+        return 0
     if args.verify:
         checks = [verify(g, args.verify) for g in (args.group or GROUPS) if (WORK / g / ".mutmut-cache").exists()]
         (WORK / "verify.json").write_text(json.dumps(checks, indent=1))
