@@ -126,11 +126,6 @@ def test_the_case_file_maps_frontal_and_rear_keys(tmp_path: Path) -> None:
     assert case.params.mu_front == pytest.approx(3e-7) and case.params.mu_rear == pytest.approx(5e-8)
 
 
-def rotation(theta: float) -> np.ndarray:
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[c, -s], [s, c]])
-
-
 def test_output_stress_of_a_rotated_homogeneous_stretch(lopsided: LLPMesh) -> None:
     """F = diag(1.1, 1) turned by 0.3 rad: sigma = R diag(s11, s22) R^T with the plane-strain
     neo-Hookean closed form s11 = (mu (1.21 - 1) + lambda ln 1.1) / 1.1, s22 = lambda ln 1.1 / 1.1."""

@@ -61,20 +61,26 @@ def test_fused_loop_equals_the_laws_one_by_one() -> None:
             assert np.allclose((out[0] - out[1]) / (2 * h), A[~cell][:, :, :, i, J], rtol=1e-6, atol=1e-7)
 
 
+def body_loop(F: np.ndarray, slots: np.ndarray, params=PARAMS, dt: float = 1.0, rate_weight: float = 1.0,
+              E_ref: np.ndarray | None = None, tangent: bool = False
+              ) -> tuple[np.ndarray, np.ndarray, int]:
+    """body_stress on triangles from rest (fluid state I): P, A and the count of inverted triangles."""
+    n, cells = F.shape[0], max(int((slots >= 0).sum()), 1)
+    P, A = np.empty((n, 2, 2)), np.empty((n if tangent else 1, 2, 2, 2, 2))
+    Cv = np.broadcast_to(np.eye(3), (cells, 3, 3)).copy()
+    E_ref = np.zeros((n, 2, 2)) if E_ref is None else E_ref
+    p = params
+    inverted = body_stress(F, np.zeros(n), slots, Cv, E_ref, *constants(p.solid, p.fluid, p.mu_fv, p.ecm, p.mu_ecm),
+                           dt, rate_weight, P, A, np.empty_like(Cv), np.zeros((n, 2, 2)), tangent)
+    return P, A, inverted
+
+
 def test_inverted_triangles_are_counted() -> None:
     F = np.array([[[-1.0, 0.0], [0.0, 1.0]], [[1.0, 0.0], [0.0, 1.0]]])
-    p = PARAMS
-    n_inverted = body_stress(F, np.zeros(2), np.array([0, -1]), np.broadcast_to(np.eye(3), (1, 3, 3)).copy(),
-                             np.zeros((2, 2, 2)), *constants(p.solid, p.fluid, p.mu_fv, p.ecm, p.mu_ecm), 1.0, 1.0,
-                             np.empty((2, 2, 2)), np.empty((1, 2, 2, 2, 2)), np.empty((1, 3, 3)),
-                             np.zeros((2, 2, 2)), False)
-    assert n_inverted == 1
+    assert body_loop(F, np.array([0, -1]))[2] == 1
     # det F = 0 exactly (a triangle collapsed onto a line) is inverted too, in a cell and in the ECM
     flat = np.broadcast_to(np.ones((2, 2)), (4, 2, 2)).copy()
-    assert body_stress(flat, np.zeros(4), np.array([0, 1, -1, -1]), np.broadcast_to(np.eye(3), (2, 3, 3)).copy(),
-                       np.zeros((4, 2, 2)), *constants(p.solid, p.fluid, p.mu_fv, p.ecm, p.mu_ecm), 1.0, 1.0,
-                       np.empty((4, 2, 2)), np.empty((1, 2, 2, 2, 2)), np.empty((2, 3, 3)),
-                       np.zeros((4, 2, 2)), False) == 4
+    assert body_loop(flat, np.array([0, 1, -1, -1]))[2] == 4
 
 
 def spd_matrix(n: int = 60) -> sp.csr_matrix:

@@ -20,10 +20,10 @@ import numpy as np
 import pytest
 
 from coupling.mechcase import load_mech_case
-from mech.body import body_stress, constants
 from mech.material import Elastic, cauchy, maxwell_update, neo_hookean
 
 from .conftest import CASES
+from .test_mech_body import body_loop
 
 EPS = 1e-6          # small strain: the closed forms below hold to O(EPS)
 CASE = load_mech_case(CASES / "mech" / "coordinated.toml")
@@ -84,12 +84,9 @@ def test_fluid_branch_instantaneous_and_relaxed_responses() -> None:
 
 
 def one_triangle(F: np.ndarray, cell: bool, dt: float, rate_weight: float = 1.0, params=CASE.params):
-    P = np.empty((1, 2, 2))
-    Cv = np.eye(3)[None].copy()
-    assert body_stress(F, np.zeros(1), np.array([0 if cell else -1]), Cv, np.zeros((1, 2, 2)),
-                       *constants(params.solid, params.fluid, params.mu_fv, params.ecm, params.mu_ecm),
-                       dt, rate_weight, P, np.empty((1, 2, 2, 2, 2)), np.empty_like(Cv),
-                       np.zeros((1, 2, 2)), True) == 0
+    """Cauchy stress of one cell or ECM triangle from rest, through the body loop."""
+    P, _, inverted = body_loop(F, np.array([0 if cell else -1]), params, dt, rate_weight, tangent=True)
+    assert inverted == 0
     return cauchy(F, P)[0]
 
 

@@ -8,9 +8,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from mech.body import body_stress, constants
 from mech.material import Elastic, cauchy, maxwell_update, solid_stress
 
+from .test_mech_body import body_loop
+from .test_mech_material import rotation
 from .test_mech_quasistatic import PARAMS
 
 SOLID, FLUID = PARAMS.solid, PARAMS.fluid
@@ -24,11 +25,6 @@ def deformation(a: np.ndarray) -> np.ndarray:
     return (np.eye(2) + a.reshape(2, 2))[None]
 
 
-def rotation(theta: float) -> np.ndarray:
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[c, -s], [s, c]])
-
-
 def viscous_metric(a: np.ndarray) -> np.ndarray:
     """An inverse viscous metric Cv^-1 = exp(2 e_v) with a traceless, block-diagonal e_v (det 1)."""
     e = np.zeros((3, 3))
@@ -39,11 +35,8 @@ def viscous_metric(a: np.ndarray) -> np.ndarray:
     return (v * np.exp(2 * w)) @ v.T
 
 
-def ecm_state(F: np.ndarray, E_ref: np.ndarray, dt: float, tangent: bool = True):
-    P, A = np.empty((1, 2, 2)), np.empty((1, 2, 2, 2, 2))
-    Cv = np.eye(3)[None].copy()
-    body_stress(F, np.zeros(1), np.array([-1]), Cv, E_ref, *constants(SOLID, FLUID, PARAMS.mu_fv,
-                PARAMS.ecm, PARAMS.mu_ecm), dt, 1.0, P, A, np.empty_like(Cv), np.zeros((1, 2, 2)), tangent)
+def ecm_state(F: np.ndarray, E_ref: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    P, A, _ = body_loop(F, np.array([-1]), dt=dt, E_ref=E_ref, tangent=True)
     return P, A
 
 

@@ -2,6 +2,8 @@
 
     python tests/mutation/run.py                 # mutate, test, write docs/testing.md's table
     python tests/mutation/run.py --group chem    # one work tree only (chem, mech-material, mech-kernels, coupling)
+    python tests/mutation/run.py --recheck       # re-run the recorded survivors against today's tests
+    python tests/mutation/run.py --verify 40     # re-run 40 recorded kills per tree, one at a time
     python tests/mutation/run.py --report        # only rewrite the report from the last results
 
 mutmut 2 mutates the source file on disk, one mutant at a time, and runs a
@@ -11,8 +13,9 @@ modules (chem, mech-material, mech-kernels, coupling) runs in its own copy of
 the tree under runs/mutation/<group> (your checkout is never mutated), two at a time by
 default (--jobs), and keeps mutmut's cache there: a rerun retests only the mutants
 that survived, or all of them when the tests changed, and keeps the killed.
-Each module runs only the tests that pin it, with a fresh numba cache per
-mutant (tests/mutation/mutmut_config.py).
+Each module runs only the tests that pin it, on a numba cache cleared of the
+mutated module and of the modules that compile it in
+(tests/mutation/mutmut_config.py).
 
 Mutant kinds not run: string literals (error-message text and labels, not
 physics; labels are validated on construction, so a mutated gate name fails
@@ -24,12 +27,11 @@ tests/mutation/equivalent.toml and left out of the score.
 from __future__ import annotations
 
 import argparse
-import random
 import ast
 import fcntl
-import os
-from concurrent.futures import ThreadPoolExecutor
 import json
+import os
+import random
 import shlex
 import shutil
 import signal
@@ -38,6 +40,8 @@ import subprocess
 import sys
 import tempfile
 import tomllib
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -49,8 +53,8 @@ GROUPS = {"chem": ("chem/",), "mech-material": ("mech/material.py",),
 sys.path.insert(0, str(HERE))
 from mutmut_config import TESTS, WARM, command, fresh_cache  # noqa: E402
 
-STATUS = {"ok_killed": "killed", "killed_on_recheck": "killed (on recheck)", "bad_survived": "survived", "bad_timeout": "timeout",
-          "ok_suspicious": "killed (slow)", "skipped": "skipped", "untested": "untested"}
+STATUS = {"ok_killed": "killed", "killed_on_recheck": "killed (on recheck)", "bad_survived": "survived",
+          "bad_timeout": "timeout", "ok_suspicious": "killed (slow)", "skipped": "skipped", "untested": "untested"}
 
 
 def sync_tree(tree: Path) -> None:
@@ -81,7 +85,9 @@ def modules(group: str) -> list[str]:
     return [rel for rel in TESTS if rel.startswith(GROUPS[group])]
 
 
-def run_group(group: str) -> int:
+@contextmanager
+def locked(group: str):
+    """The group's work tree, held for this process alone and synced with the checkout."""
     tree = WORK / group
     tree.mkdir(parents=True, exist_ok=True)
     with (WORK / f"{group}.lock").open("w") as lock:
@@ -90,11 +96,16 @@ def run_group(group: str) -> int:
         except BlockingIOError:
             # two mutmut runs in one tree would restore each other's mutated files
             raise SystemExit(f"{tree}: another mutation run is using this tree") from None
+        sync_tree(tree)
+        yield tree
+
+
+def run_group(group: str) -> int:
+    with locked(group) as tree:
         return _run_locked(tree, group)
 
 
 def _run_locked(tree: Path, group: str) -> int:
-    sync_tree(tree)
     check_isolation(tree)
     # the baseline runs every test of the group on the unmutated tree and fills the warm numba cache
     shutil.rmtree(tree / WARM, ignore_errors=True)
@@ -145,16 +156,26 @@ def mutated_line(tree: Path, pk: int) -> tuple[str, str]:
     return (minus[0] if minus else ""), (plus[0] if plus else "")
 
 
-RECHECK: dict = json.loads((WORK / "recheck.json").read_text()) if (WORK / "recheck.json").exists() else {}
+def mutants(tree: Path, group: str) -> list[tuple[int, str, int, str]]:
+    """(id, module, 0-based line, status) of the group's mutants in mutmut's cache, in source order."""
+    db = sqlite3.connect(tree / ".mutmut-cache")
+    try:
+        rows = db.execute("SELECT m.id, s.filename, l.line_number, m.status FROM Mutant m "
+                          "JOIN Line l ON m.line = l.id JOIN SourceFile s ON l.sourcefile = s.id "
+                          "ORDER BY s.filename, l.line_number, m.\"index\"").fetchall()
+    finally:
+        db.close()
+    return [row for row in rows if row[1] in modules(group)]
 
 
 def results() -> list[dict]:
     equivalent = tomllib.loads((HERE / "equivalent.toml").read_text()).get("mutant", [])
+    recheck = json.loads((WORK / "recheck.json").read_text()) if (WORK / "recheck.json").exists() else {}
     out = []
     for group in GROUPS:
         tree = WORK / group
         if (tree / ".mutmut-cache").exists():
-            out += group_results(tree, group, equivalent)
+            out += group_results(tree, group, equivalent, recheck.get(group, {}))
     return out
 
 
@@ -169,22 +190,16 @@ def snapshot(tree: Path, group: str, into: Path) -> Path:
     return into
 
 
-def group_results(tree: Path, group: str, equivalent: list[dict]) -> list[dict]:
+def group_results(tree: Path, group: str, equivalent: list[dict], recheck: dict[str, bool]) -> list[dict]:
     with tempfile.TemporaryDirectory() as tmp:
-        return _group_results(snapshot(tree, group, Path(tmp)), group, equivalent)
+        return _group_results(snapshot(tree, group, Path(tmp)), group, equivalent, recheck)
 
 
-def _group_results(tree: Path, group: str, equivalent: list[dict]) -> list[dict]:
-    db = sqlite3.connect(tree / ".mutmut-cache")
-    rows = db.execute("SELECT m.id, s.filename, l.line_number, m.status FROM Mutant m "
-                      "JOIN Line l ON m.line = l.id JOIN SourceFile s ON l.sourcefile = s.id "
-                      "ORDER BY s.filename, l.line_number, m.\"index\"").fetchall()
+def _group_results(tree: Path, group: str, equivalent: list[dict], recheck: dict[str, bool]) -> list[dict]:
     compiled = compiled_lines(tree, group)
     out = []
-    for pk, filename, line_number, status in rows:
-        if filename not in modules(group):
-            continue
-        if status == "bad_survived" and RECHECK.get(group, {}).get(str(pk)):
+    for pk, filename, line_number, status in mutants(tree, group):
+        if status == "bad_survived" and recheck.get(str(pk)):
             status = "killed_on_recheck"
         entry = {"id": pk, "file": filename, "line": line_number + 1, "status": STATUS[status],
                  "compiled": line_number + 1 in compiled[filename]}
@@ -255,26 +270,15 @@ def write_report(text: str) -> None:
     tmp.replace(doc)
 
 
-def statuses(tree: Path, group: str, status: str) -> list[int]:
-    db = sqlite3.connect(tree / ".mutmut-cache")
-    pks = [pk for pk, f in db.execute(
-        "SELECT m.id, s.filename FROM Mutant m JOIN Line l ON m.line = l.id JOIN SourceFile s "
-        "ON l.sourcefile = s.id WHERE m.status = ?", (status,)) if f in modules(group)]
-    db.close()
-    return pks
-
-
-def rerun(group: str, pks: list[int]) -> dict[int, bool]:
-    """Apply each mutant alone to a clean tree and run its tests: True where they fail."""
-    tree = WORK / group
+def rerun(group: str, status: str, pick=lambda pks: pks) -> dict[int, bool]:
+    """Apply each chosen mutant of ``status`` alone to a clean tree and run its tests: True where they fail."""
     failed, cwd = {}, Path.cwd()
-    with (WORK / f"{group}.lock").open("w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        sync_tree(tree)
+    with locked(group) as tree:
+        chosen = {pk: rel for pk, rel, _, st in mutants(tree, group) if st == status}
         os.chdir(tree)
         try:
-            for pk in pks:
-                rel = mutated_file(pk)
+            for pk in pick(sorted(chosen)):
+                rel = chosen[pk]
                 subprocess.run([sys.executable, "-m", "mutmut", "apply", str(pk)], check=True,
                                capture_output=True)
                 try:
@@ -290,19 +294,9 @@ def rerun(group: str, pks: list[int]) -> dict[int, bool]:
 def verify(group: str, n: int) -> dict:
     """Re-run ``n`` mutants recorded as killed (a seeded sample), one at a time in a clean tree:
     each must fail its tests again.  A check on the recorded kills themselves."""
-    killed = statuses(WORK / group, group, "ok_killed")
-    sample = sorted(random.Random(0).sample(killed, min(n, len(killed))))
-    again = rerun(group, sample)
-    return {"group": group, "sampled": len(sample), "killed_again": sum(again.values()),
+    again = rerun(group, "ok_killed", lambda pks: sorted(random.Random(0).sample(pks, min(n, len(pks)))))
+    return {"group": group, "sampled": len(again), "killed_again": sum(again.values()),
             "not_killed_again": [pk for pk, ok in again.items() if not ok]}
-
-
-def mutated_file(pk: int) -> str:
-    db = sqlite3.connect(".mutmut-cache")
-    (filename,) = db.execute("SELECT s.filename FROM Mutant m JOIN Line l ON m.line = l.id JOIN SourceFile s "
-                             "ON l.sourcefile = s.id WHERE m.id = ?", (pk,)).fetchone()
-    db.close()
-    return filename
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -320,7 +314,7 @@ def main(argv: list[str] | None = None) -> int:
         done = {}
         for g in (args.group or GROUPS):
             if (WORK / g / ".mutmut-cache").exists():
-                done[g] = {str(pk): ok for pk, ok in rerun(g, statuses(WORK / g, g, "bad_survived")).items()}
+                done[g] = {str(pk): ok for pk, ok in rerun(g, "bad_survived").items()}
         (WORK / "recheck.json").write_text(json.dumps(done, indent=1))
         print(json.dumps(done, indent=1))
         return 0
