@@ -6,7 +6,7 @@ indicator per triangle and the coefficients.
 
 from chem.model import SPECIES, VARIANTS, Coefficients, Gates
 from chem.solver import ReactionDiffusion
-from chem.stepping import StepControl, integrate
+from chem.stepping import StepControl, Stepper, integrate
 
 __all__ = ["SPECIES", "VARIANTS", "Coefficients", "Gates", "ReactionDiffusion",
-           "StepControl", "integrate"]
+           "StepControl", "Stepper", "integrate"]

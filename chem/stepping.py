@@ -64,14 +64,38 @@ def integrate(system: ReactionDiffusion, t_start: float, t_end: float,
 
     ``on_step(t, system)`` is called after every accepted step.
     """
-    stats = StepStats()
-    targets = sorted({float(s) for s in stops if t_start < s < t_end} | {float(t_end)})
-    t = float(t_start)
-    dt = control.dt_initial
-    previous: dict[str, np.ndarray] | None = None
-    dt_previous = 0.0
-    current = system.state()
-    for target in targets:
+    stepper = Stepper(system, t_start, control, on_step)
+    for target in sorted({float(s) for s in stops if t_start < s < t_end} | {float(t_end)}):
+        stepper.advance_to(target)
+    return stepper.stats
+
+
+class Stepper:
+    """The controller of :func:`integrate`, resumable: :meth:`advance_to` one target after another.
+
+    The step size and the predictor's history carry over from one target to
+    the next, so a caller that needs the solution at many times (a coupled
+    run's synchronisation points) gets the same error control as one long
+    :func:`integrate`; only the steps are cut to land on each target.
+    """
+
+    def __init__(self, system: ReactionDiffusion, t_start: float, control: StepControl,
+                 on_step: Callable[[float, ReactionDiffusion], None] | None = None) -> None:
+        self.system = system
+        self.control = control
+        self.on_step = on_step
+        self.stats = StepStats()
+        self.t = float(t_start)
+        self.dt = control.dt_initial
+        self._previous: dict[str, np.ndarray] | None = None
+        self._dt_previous = 0.0
+        self._current = system.state()
+
+    def advance_to(self, target: float) -> None:
+        """Take accepted steps until ``t`` equals ``target`` (s)."""
+        control, system, stats = self.control, self.system, self.stats
+        t, dt = self.t, self.dt
+        previous, current, dt_previous = self._previous, self._current, self._dt_previous
         while t < target - 1e-9 * max(1.0, abs(target)):
             step = min(dt, control.dt_max, target - t)
             try:
@@ -108,8 +132,10 @@ def integrate(system: ReactionDiffusion, t_start: float, t_end: float,
             stats.dt_largest = max(stats.dt_largest, step)
             previous, current, dt_previous = current, new, step
             growth = 2.0 if error == 0.0 else min(2.0, control.safety * np.sqrt(control.tolerance / error))
-            # A step cut short to land on a stop must not shrink the next one.
+            # A step cut short to land on a target must not shrink the next one.
             dt = max(dt, step) * growth if step < dt else step * growth
-            if on_step is not None:
-                on_step(t, system)
-    return stats
+            self.t, self.dt = t, dt
+            self._previous, self._current, self._dt_previous = previous, current, dt_previous
+            if self.on_step is not None:
+                self.on_step(t, system)
+        self.t, self.dt = t, dt

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from chem.solver import LinearSolveFailed
-from chem.stepping import StepControl, integrate
+from chem.stepping import StepControl, Stepper, integrate
 
 R = np.array([0.5, 2.0])     # two growth rates (1/s): the fast one sets the steps
 
@@ -149,3 +149,19 @@ def test_default_control_and_its_validation() -> None:
     for bad in (dict(tolerance=0.0), dict(dt_min=2.0), dict(dt_initial=700.0), dict(safety=float("nan"))):
         with pytest.raises(ValueError):
             StepControl(**bad)
+
+
+def test_the_resumable_stepper_takes_the_same_steps_as_one_integrate_with_stops() -> None:
+    """Advancing target by target (a coupled run's synchronisation points) changes nothing."""
+    control = StepControl(dt_initial=0.01, dt_max=5.0, tolerance=1e-3)
+    stops = [0.7, 2.0, 2.05, 6.0, 9.5]
+    one, stats_one, times_one, states_one = run(control, stops=stops)
+    system = Logistic(np.array((1e-3, 1e-3)))
+    times = [0.0]
+    stepper = Stepper(system, 0.0, control, on_step=lambda t, s: times.append(t))
+    for target in [*stops, 12.0]:
+        stepper.advance_to(target)
+        assert stepper.t == pytest.approx(target, abs=1e-12)
+    assert np.array_equal(np.array(times), times_one)
+    assert np.array_equal(system.u, one.u)
+    assert (stepper.stats.accepted, stepper.stats.rejected) == (stats_one.accepted, stats_one.rejected)
