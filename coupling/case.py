@@ -115,7 +115,7 @@ class Reader:
     names the sections that may be absent.
     """
 
-    def __init__(self, path: Path, data: dict[str, Any], sections: dict[str, set[str]],
+    def __init__(self, path: Path | str, data: dict[str, Any], sections: dict[str, set[str]],
                  optional: set[str]) -> None:
         self.path = path
         self.data = data
@@ -204,10 +204,14 @@ def read_geometry(r: Reader) -> GeometryConfig:
     )
 
 
-def load_case(path: str | Path) -> Case:
-    """Read and validate one chemistry case file."""
+def load_case(path: str | Path, data: dict[str, Any] | None = None, where: str | None = None) -> Case:
+    """Read and validate one chemistry case file.
+
+    ``data``: the file's parsed content with overrides merged in (a coupled
+    case's base); ``where`` then names it in error messages.
+    """
     path = Path(path)
-    r = Reader(path, read_toml(path), _SECTIONS, _OPTIONAL_SECTIONS)
+    r = Reader(where or path, read_toml(path) if data is None else data, _SECTIONS, _OPTIONAL_SECTIONS)
 
     description = r.get("case", "description", "")
     if not isinstance(description, str):

@@ -2,10 +2,12 @@
 
     llp chem [CASE ...] [--out DIR] [--mesh-size H] [--hours T] [--no-progress]
     llp mech [CASE] [--out DIR] [--cycles N] [--mesh-size H] [--no-progress]
+    llp run  [CASE ...] [--out DIR] [--hours T] [--mesh-size H] [--no-progress] [--no-cache]
 
 CASE is a case file, a folder of case files, or the name of a case in the
-project's ``cases/`` folder (``wt``, ``apc``, ``su5402``, ``dkk1``); with no
-CASE the wild type runs.  Bad input ends with one line on stderr and exit
+project's ``cases/`` folder (``wt``, ``apc``, ``su5402``, ``dkk1``; for
+``llp mech`` in ``cases/mech``, for ``llp run`` in ``cases/run``); with no
+CASE the wild type runs (``llp run``: coupled, one day).  Bad input ends with one line on stderr and exit
 status 2, leaving no output folder behind.
 """
 
@@ -18,8 +20,7 @@ import sys
 from pathlib import Path
 
 from coupling.case import Case, CaseError, load_case
-
-CASES_DIR = Path(os.environ.get("LLP_CASES_DIR", Path(__file__).resolve().parent.parent / "cases"))
+from coupling.runcase import CASES_DIR
 
 
 def _mech(args: argparse.Namespace) -> int:
@@ -44,8 +45,29 @@ def _mech(args: argparse.Namespace) -> int:
     return 0
 
 
-def resolve_cases(names: list[str]) -> list[Path]:
-    """Case files for the command-line arguments (files, folders or case names)."""
+def _run(args: argparse.Namespace) -> int:
+    from coupling.runcase import load_run_case
+
+    try:
+        cases = [load_run_case(p).with_overrides(args.hours, args.mesh_size)
+                 for p in resolve_cases(args.cases, CASES_DIR / "run")]
+    except CaseError as err:
+        sys.stderr.write(f"llp: error: {err}\n")
+        return 2
+    from coupling.coupledrun import run_coupled
+
+    for case in cases:
+        result = run_coupled(case, args.out, progress=not args.no_progress, use_cache=not args.no_cache)
+        s = result.summary
+        when = s["polarity"]["time_h"]
+        print(f"{case.name}: bow {s['bow_displacement_um']:.1f} µm in {case.duration / 3600:g} h; polarity "
+              f"{'never' if when is None else f'{when:.2f} h'} ({s['polarity']['source']}); mean stress "
+              f"{s['stress_readings']['von_mises_llp']['run_mean_pa']:.0f} Pa; {s['wall_s']:.0f} s -> {result.folder}")
+    return 0
+
+
+def resolve_cases(names: list[str], folder: Path = CASES_DIR) -> list[Path]:
+    """Case files for the command-line arguments (files, folders or case names in ``folder``)."""
     paths: list[Path] = []
     for name in names or ["wt"]:
         p = Path(name)
@@ -56,11 +78,11 @@ def resolve_cases(names: list[str]) -> list[Path]:
             paths.extend(found)
         elif p.suffix == ".toml" or p.exists() or os.sep in name:
             paths.append(p)
-        elif (CASES_DIR / f"{name}.toml").exists():
-            paths.append(CASES_DIR / f"{name}.toml")
+        elif (folder / f"{name}.toml").exists():
+            paths.append(folder / f"{name}.toml")
         else:
-            known = ", ".join(sorted(q.stem for q in CASES_DIR.glob("*.toml")))
-            raise CaseError(f"{name}: no such case file, and no case of that name in {CASES_DIR} "
+            known = ", ".join(sorted(q.stem for q in folder.glob("*.toml")))
+            raise CaseError(f"{name}: no such case file, and no case of that name in {folder} "
                             f"(known: {known})")
     return paths
 
@@ -108,6 +130,16 @@ def parser() -> argparse.ArgumentParser:
     mech.add_argument("--cycles", type=_positive_int, metavar="N", help="number of 60-s cycles (overrides the case)")
     mech.add_argument("--mesh-size", type=_positive_float, metavar="H", help="target triangle size in µm")
     mech.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run = sub.add_parser("run", help="the coupled run: chemistry drives the mechanics (default: wt, one day)")
+    run.add_argument("cases", nargs="*", metavar="CASE",
+                     help="case file, folder of case files, or name in cases/run (default: wt)")
+    run.add_argument("--out", type=Path, default=Path("runs"), help="parent of the run folders (default: runs)")
+    run.add_argument("--hours", type=_positive_float, metavar="T", help="simulated hours (overrides the case)")
+    run.add_argument("--mesh-size", type=_positive_float, metavar="H",
+                     help="mechanics triangle size in µm (overrides the case)")
+    run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.add_argument("--no-cache", action="store_true",
+                     help="compute the chemistry even when a recording of it is cached")
     return top
 
 
@@ -115,6 +147,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     if args.command == "mech":
         return _mech(args)
+    if args.command == "run":
+        return _run(args)
     try:
         cases: list[Case] = [load_case(p).with_overrides(args.mesh_size, args.hours)
                              for p in resolve_cases(args.cases)]

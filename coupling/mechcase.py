@@ -77,10 +77,10 @@ def _elastic(r: Reader, E: str, nu: str) -> Elastic:
     return Elastic(modulus, ratio)
 
 
-def load_mech_case(path: str | Path) -> MechCase:
-    """Read and validate one mechanics case file."""
+def load_mech_case(path: str | Path, data: dict[str, Any] | None = None, where: str | None = None) -> MechCase:
+    """Read and validate one mechanics case file (``data``, ``where``: as :func:`coupling.case.load_case`)."""
     path = Path(path)
-    r = Reader(path, read_toml(path), _SECTIONS, {"solver"})
+    r = Reader(where or path, read_toml(path) if data is None else data, _SECTIONS, {"solver"})
     geometry = read_geometry(r)
     params = MechParams(
         solid=_elastic(r, "E_se", "nu_se"),

@@ -1,0 +1,108 @@
+"""The coupled run: chemistry and mechanics advanced together (co-simulation).
+
+Both solvers meet at synchronisation times t_0 = 0, t_1, ... (default: every
+activation period).  Before the mechanics crosses the window [t_k, t_k+1]
+the chemistry is advanced to t_k+1 with its own error-controlled steps
+(:class:`chem.stepping.Stepper`; they land on the synchronisation times,
+never on the mechanics' 3-s steps).  Inside the window, per-cell c4 is
+interpolated linearly in time between the two synchronisation states, and
+at every mechanics step the coupling evaluates:
+
+1. the latched polarity (Eq. 30, the case's reading, ledger P2) -> hc / huc:
+   its time t_p, or the case's counterfactual time;
+2. the wave's start time t0 = t_p (the wave starts at the leading row: the
+   bow, or the stern for reversed polarity, ledger A4); before t0 every cell
+   is uncoordinated, and an embryo that never polarises stays so all day;
+3. each cell's active strain, Eq. 31, scaled by the case's c4 reading
+   (ledger A5), and its rates at both ends of the step (Eq. 6's grips).
+
+Trackers see every mechanics step (:class:`StepView`) and own all output.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from chem.model import SPECIES
+from coupling.activation import ActiveStrain
+from coupling.c4reading import C4_READINGS
+from coupling.chemsource import ChemistrySource
+from coupling.runcase import RunCase
+from mech.material import von_mises
+from mech.quasistatic import QuasiStatic, StepInfo
+
+C4 = SPECIES.index("c4")
+
+
+@dataclass(frozen=True)
+class CellWeights:
+    """Per-cell area (µm², on the mechanics mesh) and front mask, for the LLP- and front-mean readings."""
+
+    areas: np.ndarray
+    front: np.ndarray
+
+
+@dataclass
+class StepView:
+    """The state after mechanics step ``k`` (time ``t``, s), as trackers see it."""
+
+    k: int
+    t: float
+    qs: QuasiStatic
+    info: StepInfo
+    sigma: np.ndarray              # Cauchy stress per triangle (kPa)
+    von_mises: np.ndarray          # per triangle (kPa)
+    c4: np.ndarray                 # the c4 that scaled each cell's strain (after the reading)
+    coordinated: np.ndarray        # cells moving by the coordinated law at t
+    polarity_time: float | None    # t0 of the wave (s), None while not (yet) polarised
+    end_of_cycle: bool
+    end_of_window: bool            # a synchronisation time: the chemistry is exactly at t
+
+
+class StepTracker(Protocol):
+    def handle(self, view: StepView) -> None: ...
+
+    def finalize(self) -> None: ...
+
+
+def co_simulate(case: RunCase, chemistry: ChemistrySource, qs: QuasiStatic, act: ActiveStrain,
+                weights: CellWeights, trackers: Sequence[StepTracker]) -> None:
+    """Advance both solvers over the case's duration; every tracker sees every mechanics step."""
+    period = case.mech.activation.period
+    n = case.mech.run.steps_per_cycle
+    dt = period / n
+    window = round(case.coupling.sync_interval / period) * n          # mechanics steps per window
+    total = case.cycles * n
+    reading = C4_READINGS[case.coupling.c4_reading]
+    fixed = case.coupling.polarity_time
+
+    def c4_at(t: float) -> np.ndarray:
+        tau = (t - t_start) / case.coupling.sync_interval
+        return reading((1.0 - tau) * c_start + tau * c_end, weights.areas, weights.front)
+
+    c_end = chemistry.advance_to(0.0)[C4]
+    t_start = 0.0
+    try:
+        for k in range(1, total + 1):
+            t, t1 = (k - 1) * dt, k * dt
+            if (k - 1) % window == 0:
+                t_start, c_start = t, c_end
+                c_end = chemistry.advance_to(t + case.coupling.sync_interval)[C4]
+                t0 = fixed if fixed is not None else chemistry.polarity_time()
+            c0, c1 = c4_at(t), c4_at(t1)
+            ea = act.strain(t1, c1, t0)
+            info = qs.step(dt, ea, np.stack([act.rate(t, c0, t0), act.rate(t1, c1, t0)]))
+            sigma = qs.sigma
+            coordinated = (act.coordinated & act.reached(t1, t0) if t0 is not None
+                           else np.zeros_like(act.coordinated))
+            view = StepView(k, t1, qs, info, sigma, von_mises(sigma), c1, coordinated, t0,
+                            k % n == 0, k % window == 0)
+            for tracker in trackers:
+                tracker.handle(view)
+    finally:
+        for tracker in trackers:
+            tracker.finalize()

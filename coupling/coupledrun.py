@@ -1,0 +1,152 @@
+"""A coupled run of one case (``llp run``): its run folder, summary, fields, figures and movie.
+
+Writes ``case.toml``, ``config.json`` (resolved), ``versions.json``,
+``summary.json``, ``fields.xdmf`` + ``.h5`` (mechanics mesh: displacement,
+stress, the four species, the c4 that scaled each cell), ``bow.png``,
+``deformed_c4.png``, ``deformed_stress.png``, ``alignment.png``,
+``region_means.png`` and ``movie.mp4`` (GIF where ffmpeg is missing).
+"""
+
+from __future__ import annotations
+
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from coupling import figures_run
+from coupling.activation import ActiveStrain
+from coupling.chemrun import layout_of
+from coupling.chemsource import LiveChemistry, Recording, Replay, code_version, recording_path
+from coupling.coupled import CellWeights, co_simulate
+from coupling.mesh import llp_mesh
+from coupling.output import run_folder, versions, write_json
+from coupling.runcase import RunCase
+from coupling.steptrackers import MovieFrames, Progress, Series, Snapshots, StressReadings
+from coupling.transfer import P0Transfer
+from mech.quasistatic import QuasiStatic
+
+#: frames of the movie over a run (one per cycle in runs shorter than this many cycles)
+MOVIE_FRAMES = 96
+
+
+@dataclass
+class RunResult:
+    case: RunCase
+    summary: dict[str, Any]
+    folder: Path | None
+
+
+def schedule(case: RunCase) -> tuple[np.ndarray, np.ndarray, set[int]]:
+    """Synchronisation times, snapshot times (s) and the mechanics steps at the snapshots."""
+    sync = case.coupling.sync_interval
+    n_sync = round(case.duration / sync)
+    sync_times = np.arange(n_sync + 1) * sync
+    picks = np.unique(np.linspace(0, n_sync, case.snapshots + 1).round().astype(int)[1:])
+    steps_per_sync = round(sync / case.mech.activation.period) * case.mech.run.steps_per_cycle
+    return sync_times, sync_times[picks], {int(p * steps_per_sync) for p in picks}
+
+
+def run_coupled(case: RunCase, out_root: Path | None, progress: bool = True, use_cache: bool = True
+                ) -> RunResult:
+    """Run one coupled case; with ``out_root`` write its folder ``out_root/<case name>``."""
+    if out_root is None:
+        return RunResult(case, _simulate(case, None, progress, use_cache)[0], None)
+    target = Path(out_root) / case.name
+    with run_folder(target) as folder:
+        shutil.copyfile(case.source, folder / "case.toml")
+        write_json(folder / "config.json", case.resolved())
+        write_json(folder / "versions.json", versions() | {"chemistry_code": code_version()})
+        summary, _ = _simulate(case, folder, progress, use_cache)
+        write_json(folder / "summary.json", summary)
+    return RunResult(case, summary, target)
+
+
+def _simulate(case: RunCase, folder: Path | None, progress: bool, use_cache: bool
+              ) -> tuple[dict[str, Any], Snapshots]:
+    start = time.perf_counter()
+    layout = layout_of(case.mech)
+    chem_mesh = llp_mesh(layout, case.chem.geometry.mesh_size)
+    mech_mesh = llp_mesh(layout, case.mech.geometry.mesh_size)
+    sync_times, snap_times, snap_steps = schedule(case)
+    cached = recording_path(case.chem, chem_mesh, sync_times, snap_times)
+    replayed = use_cache and cached.exists()
+    if replayed:
+        chemistry = Replay(Recording.load(cached), case.chem.polarity.reading)
+    else:
+        chemistry = LiveChemistry(case.chem, chem_mesh, layout.n_cells, sync_times, snap_times)
+    qs = QuasiStatic(mech_mesh.points, mech_mesh.triangles, mech_mesh.cell_id, mech_mesh.cap,
+                     case.mech.params, du_tol=case.mech.du_tol)
+    act = ActiveStrain(layout, case.mech.activation)
+    areas = mech_mesh.areas
+    cell_areas = np.bincount(mech_mesh.cell_id[mech_mesh.cell_id >= 0],
+                             weights=areas[mech_mesh.cell_id >= 0], minlength=layout.n_cells)
+    weights = CellWeights(cell_areas, np.isin(layout.rows, list(layout.front_rows)))
+    bow = qs.body.axis_tips()[1]
+    series = Series(bow, qs.body.X, areas, float(qs.centroid[0]))
+    n = case.mech.run.steps_per_cycle
+    stress = StressReadings(areas, mech_mesh.cell_id >= 0, n)
+    transfer = P0Transfer(chem_mesh.points, chem_mesh.triangles, mech_mesh.points, mech_mesh.triangles)
+    snapshots = Snapshots(None if folder is None else folder / "fields.xdmf", mech_mesh.points,
+                          mech_mesh.triangles, mech_mesh.cell_id, snap_steps, chemistry, transfer)
+    movie = MovieFrames(max(1, round(case.cycles / MOVIE_FRAMES)) * n)
+    bar = Progress(case.duration, case.name, progress)
+    co_simulate(case, chemistry, qs, act, weights, [series, stress, snapshots, movie, bar])
+    if not replayed:
+        recording = chemistry.recording()
+        if use_cache:
+            recording.save(cached)
+    else:
+        recording = chemistry.recording
+    summary = _summary(case, series, stress, qs, recording, replayed, mech_mesh, chem_mesh)
+    if folder is not None:
+        title = f"{case.name}: {case.description}" if case.description else case.name
+        figures_run.bow_png(folder / "bow.png", summary, title)
+        figures_run.deformed_png(folder / "deformed_c4.png", mech_mesh, snapshots.frames, "c4", title)
+        figures_run.deformed_png(folder / "deformed_stress.png", mech_mesh, snapshots.frames, "von_mises", title)
+        figures_run.alignment_png(folder / "alignment.png", summary, title)
+        figures_run.region_means_png(folder / "region_means.png", recording.region_means,
+                                     summary["polarity"]["time_h"], title)
+        summary["movie"] = figures_run.movie(folder / "movie.mp4", mech_mesh, movie.frames, title)
+    summary["wall_s"] = time.perf_counter() - start
+    return summary, snapshots
+
+
+def _summary(case: RunCase, series: Series, stress: StressReadings, qs: QuasiStatic, rec: Recording,
+             replayed: bool, mech_mesh, chem_mesh) -> dict[str, Any]:
+    n = case.mech.run.steps_per_cycle
+    bow_x = np.asarray(series.data["bow_x_um"])
+    centroid = np.asarray(series.data["centroid_x_um"])
+    reading = case.chem.polarity.reading
+    t_p = case.coupling.polarity_time if case.counterfactual else rec.polarity_s[reading]
+    return {
+        "case": case.name,
+        "embryo": case.chem.embryo,
+        "cycles": case.cycles,
+        "steps": case.cycles * n,
+        "dt_s": case.mech.activation.period / n,
+        **series.data,
+        "per_cycle_bow_um": np.diff(bow_x[::n]).tolist(),
+        "bow_displacement_um": float(bow_x[-1] - bow_x[0]),
+        "centroid_displacement_um": float(centroid[-1] - centroid[0]),
+        "mean_stress_last_cycle_pa": stress.per_cycle["von_mises_llp"][-1],
+        "polarity": {"reading": reading, "time_h": None if t_p is None else t_p / 3600.0,
+                     "source": "counterfactual (case file)" if case.counterfactual else "chemistry",
+                     "chemistry_time_h": (None if rec.polarity_s[reading] is None
+                                          else rec.polarity_s[reading] / 3600.0),
+                     "by_reading_h": {k: None if v is None else v / 3600.0 for k, v in rec.polarity_s.items()}},
+        "c4_reading": case.coupling.c4_reading,
+        "stress_readings": stress.summary(),
+        "per_cycle": stress.per_cycle,
+        "newton": {"iterations_mean": float(np.mean(series.iterations)),
+                   "iterations_max": int(np.max(series.iterations)),
+                   "residual_max": float(np.max(series.residuals)), "factorisations": qs.factorisations,
+                   "retries": qs.retries},
+        "chemistry": {"replayed_from_cache": replayed, "steps": rec.stats,
+                      "final_region_means": {k: v[-1] for k, v in rec.region_means.items() if k != "t_h"}},
+        "mesh": {"mechanics": {"mesh_size_um": mech_mesh.mesh_size, "triangles": mech_mesh.n_triangles},
+                 "chemistry": {"mesh_size_um": chem_mesh.mesh_size, "triangles": chem_mesh.n_triangles}},
+    }

@@ -1,0 +1,197 @@
+"""Trackers of a coupled run, one idea each: series, stress readings, snapshots, movie frames, progress.
+
+Each sees every mechanics step through :class:`coupling.coupled.StepView`
+(``handle``) and closes what it holds in ``finalize``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from chem.model import SPECIES
+from coupling.chemsource import ChemistrySource
+from coupling.coupled import StepView
+from coupling.output import open_time_series
+from coupling.transfer import P0Transfer
+
+
+def on_triangles(per_cell: np.ndarray, cell_id: np.ndarray, ecm: float = np.nan) -> np.ndarray:
+    return np.where(cell_id >= 0, np.asarray(per_cell)[np.maximum(cell_id, 0)], ecm)
+
+
+class Series:
+    """Per step: bow and centroid x (µm), area-mean von Mises (Pa); counts of Newton iterations."""
+
+    def __init__(self, bow_node: int, X: np.ndarray, areas: np.ndarray, centroid_x: float) -> None:
+        self.bow, self.X, self.areas = bow_node, X, areas
+        self.data: dict[str, list[float]] = {"t_s": [0.0], "bow_x_um": [float(X[bow_node, 0])],
+                                             "centroid_x_um": [centroid_x], "mean_stress_pa": [0.0]}
+        self.iterations: list[int] = []
+        self.residuals: list[float] = []
+
+    def handle(self, v: StepView) -> None:
+        d = self.data
+        d["t_s"].append(v.t)
+        d["bow_x_um"].append(float(self.X[self.bow, 0] + v.qs.u[2 * self.bow]))
+        d["centroid_x_um"].append(float(v.qs.centroid[0]))
+        d["mean_stress_pa"].append(1e3 * float(v.von_mises @ self.areas) / self.areas.sum())
+        self.iterations.append(v.info.iterations)
+        self.residuals.append(v.info.residual)
+
+    def finalize(self) -> None:
+        pass
+
+
+class StressReadings:
+    """The named readings of "average stress" (ledger S1), in Pa.
+
+    Area means over the LLP, the cells or the ECM of the in-plane von Mises
+    Cauchy stress, and of the in-plane pressure -(σxx + σyy)/2; each as its
+    time mean over the run, over the last cycle, and at the end.  Per cycle
+    also the alignment of the principal stresses with the migration axis:
+    ``alignment_axis`` = Σ a |σxx - σyy| / Σ a (σ1 - σ2) (1: principal axes
+    along x and y, 0: at 45°) and ``alignment_x`` = Σ a (σxx - σyy) / Σ a (σ1 - σ2)
+    (+1: the largest principal stress along x everywhere, -1: along y).
+    """
+
+    NAMES = ("von_mises_llp", "von_mises_cells", "von_mises_ecm", "pressure_llp")
+
+    def __init__(self, areas: np.ndarray, is_cell: np.ndarray, steps_per_cycle: int) -> None:
+        self.masks = {"llp": np.ones_like(is_cell, bool), "cells": is_cell, "ecm": ~is_cell}
+        self.areas = areas
+        self.n = steps_per_cycle
+        self.sums = {name: 0.0 for name in self.NAMES}
+        self.cycle = {name: 0.0 for name in self.NAMES}
+        self.steps = 0
+        self.per_cycle: dict[str, list[float]] = {"t_s": [], **{name: [] for name in self.NAMES},
+                                                  "alignment_axis": [], "alignment_x": [],
+                                                  "coordinated_fraction": [], "c4_mean": []}
+        self.last: dict[str, float] = {}
+
+    def _mean(self, values: np.ndarray, where: str) -> float:
+        m = self.masks[where]
+        return 1e3 * float(values[m] @ self.areas[m] / self.areas[m].sum())
+
+    def handle(self, v: StepView) -> None:
+        s = v.sigma
+        now = {"von_mises_llp": self._mean(v.von_mises, "llp"),
+               "von_mises_cells": self._mean(v.von_mises, "cells"),
+               "von_mises_ecm": self._mean(v.von_mises, "ecm"),
+               "pressure_llp": self._mean(-0.5 * (s[:, 0, 0] + s[:, 1, 1]), "llp")}
+        for name, value in now.items():
+            self.sums[name] += value
+            self.cycle[name] += value
+        self.steps += 1
+        self.last = now
+        if v.end_of_cycle:
+            pc = self.per_cycle
+            pc["t_s"].append(v.t)
+            for name in self.NAMES:
+                pc[name].append(self.cycle[name] / self.n)
+                self.cycle[name] = 0.0
+            diff = s[:, 0, 0] - s[:, 1, 1]
+            spread = np.sqrt(diff**2 + 4.0 * s[:, 0, 1] ** 2) @ self.areas
+            pc["alignment_axis"].append(float(np.abs(diff) @ self.areas / spread) if spread > 0 else 0.0)
+            pc["alignment_x"].append(float(diff @ self.areas / spread) if spread > 0 else 0.0)
+            pc["coordinated_fraction"].append(float(v.coordinated.mean()))
+            pc["c4_mean"].append(float(v.c4.mean()))
+
+    def summary(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for name in self.NAMES:
+            out[name] = {"run_mean_pa": self.sums[name] / max(self.steps, 1),
+                         "last_cycle_pa": self.per_cycle[name][-1] if self.per_cycle[name] else None,
+                         "end_pa": self.last.get(name)}
+        return out
+
+    def finalize(self) -> None:
+        pass
+
+
+class Snapshots:
+    """Fields on the mechanics mesh at the snapshot times: XDMF (ParaView) and frames for the figures.
+
+    The four species are carried from the chemistry mesh by the conservative
+    P0 transfer, on the reference configuration; as the material triangles
+    move, they carry their values onto the deformed configuration
+    (ledger X1), which is where the figures draw them.
+    """
+
+    def __init__(self, path: Path | None, points: np.ndarray, triangles: np.ndarray, cell_id: np.ndarray,
+                 steps: set[int], chemistry: ChemistrySource, transfer: P0Transfer) -> None:
+        self.steps = steps
+        self.cell_id = cell_id
+        self.chemistry = chemistry
+        self.transfer = transfer
+        self.frames: list[dict[str, Any]] = []
+        self.writer = None if path is None else open_time_series(path, points, triangles)
+        self.n_points = len(points)
+
+    def handle(self, v: StepView) -> None:
+        if v.k not in self.steps:
+            return
+        species = self.chemistry.fields(v.t)
+        on_mech = {name: self.transfer(species[i]) for i, name in enumerate(SPECIES)}
+        s = v.sigma
+        angle = 0.5 * np.arctan2(2.0 * s[:, 0, 1], s[:, 0, 0] - s[:, 1, 1])
+        frame = {"t_s": v.t, "x": v.qs.x.copy(), "von_mises": v.von_mises.copy(), "angle": angle,
+                 "c4_cell": v.c4.copy(), "polarity_time": v.polarity_time, **on_mech}
+        self.frames.append(frame)
+        if self.writer is not None:
+            self.writer.write_data(v.t, point_data={
+                "displacement_um": np.column_stack([v.qs.u.reshape(-1, 2), np.zeros(self.n_points)])},
+                cell_data={"sigma_xx_kPa": [s[:, 0, 0]], "sigma_yy_kPa": [s[:, 1, 1]],
+                           "sigma_xy_kPa": [s[:, 0, 1]], "von_mises_kPa": [v.von_mises],
+                           "principal_direction": [np.column_stack([np.cos(angle), np.sin(angle),
+                                                                    np.zeros_like(angle)])],
+                           "cell_id": [self.cell_id.astype(float)],
+                           "c4_active": [on_triangles(v.c4, self.cell_id, 0.0)],
+                           **{name: [values] for name, values in on_mech.items()}})
+
+    def finalize(self) -> None:
+        if self.writer is not None:
+            self.writer.__exit__(None, None, None)
+            self.writer = None
+
+
+class MovieFrames:
+    """Node positions and per-cell c4 every ``every`` steps, for the movie."""
+
+    def __init__(self, every: int) -> None:
+        self.every = every
+        self.frames: list[tuple[float, np.ndarray, np.ndarray, float | None]] = []
+
+    def handle(self, v: StepView) -> None:
+        if v.k % self.every == 0:
+            self.frames.append((v.t, v.qs.x.astype(np.float32), v.c4.copy(), v.polarity_time))
+
+    def finalize(self) -> None:
+        pass
+
+
+class Progress:
+    """A bar in simulated hours; shows the polarity time once it is known."""
+
+    def __init__(self, duration: float, label: str, enabled: bool) -> None:
+        self.bar = tqdm(total=round(duration / 3600.0, 4), unit="h", desc=label, disable=not enabled,
+                        leave=False, bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.1f} h "
+                                                "[{elapsed}<{remaining}{postfix}]")
+        self.shown: float | None = None
+        self.last = 0.0
+
+    def handle(self, v: StepView) -> None:
+        if not v.end_of_cycle:
+            return
+        h = v.t / 3600.0
+        self.bar.update(h - self.last)
+        self.last = h
+        if v.polarity_time is not None and self.shown is None and v.polarity_time <= v.t:
+            self.shown = v.polarity_time
+            self.bar.set_postfix_str(f"polarity at {v.polarity_time / 3600:.2f} h")
+
+    def finalize(self) -> None:
+        self.bar.close()
