@@ -29,14 +29,14 @@ from chem.solver import ReactionDiffusion
 from chem.stepping import Stepper
 from coupling.case import Case
 from coupling.mesh import LLPMesh, cache_dir
+from coupling.output import source_version
 from coupling.polarity import Regions
 from coupling.trackers import PolarityTimes, RegionMeans
 from coupling.transfer import cell_mean_matrix
 
 #: files whose source decides a recording's numbers (part of the cache key)
-_CODE = ("chem/model.py", "chem/solver.py", "chem/stepping.py", "chem/fvmesh.py", "coupling/polarity.py",
-         "coupling/transfer.py", "coupling/chemsource.py", "coupling/trackers.py", "coupling/mesh.py")
-_ROOT = Path(__file__).resolve().parent.parent
+_CODE = ("chem/*.py", "coupling/polarity.py", "coupling/transfer.py", "coupling/chemsource.py",
+         "coupling/trackers.py", "coupling/mesh.py", "coupling/case.py", "coupling/units.py")
 
 
 class ChemistrySource(Protocol):
@@ -82,10 +82,7 @@ class Recording:
 
 
 def code_version() -> str:
-    digest = hashlib.sha256()
-    for rel in _CODE:
-        digest.update((_ROOT / rel).read_bytes())
-    return digest.hexdigest()[:16]
+    return source_version(_CODE)
 
 
 def recording_path(case: Case, mesh: LLPMesh, sync_times: np.ndarray, snapshot_times: np.ndarray) -> Path:

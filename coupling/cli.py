@@ -3,6 +3,7 @@
     llp chem [CASE ...] [--out DIR] [--mesh-size H] [--hours T] [--no-progress]
     llp mech [CASE] [--out DIR] [--cycles N] [--mesh-size H] [--no-progress]
     llp run  [CASE ...] [--out DIR] [--hours T] [--mesh-size H] [--no-progress] [--no-cache]
+    llp report [--runs DIR] [-j N] [--hours T]
 
 CASE is a case file, a folder of case files, or the name of a case in the
 project's ``cases/`` folder (``wt``, ``apc``, ``su5402``, ``dkk1``; for
@@ -140,6 +141,13 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument("--no-cache", action="store_true",
                      help="compute the chemistry even when a recording of it is cached")
+    report = sub.add_parser("report", help="run the paper's 12 experiments and write docs/reproduction.md")
+    report.add_argument("--runs", type=Path, default=Path("runs/report"),
+                        help="folder of the runs, reused where complete and current (default: runs/report)")
+    report.add_argument("-j", "--jobs", type=_positive_int, default=1, metavar="N", help="runs at a time")
+    report.add_argument("--hours", type=_positive_float, metavar="T",
+                        help="simulated hours per run (default: each case's 24 h); for trying the report out")
+    report.add_argument("--docs", type=Path, default=None, help="where to write reproduction.md (default: docs/)")
     return top
 
 
@@ -149,6 +157,16 @@ def main(argv: list[str] | None = None) -> int:
         return _mech(args)
     if args.command == "run":
         return _run(args)
+    if args.command == "report":
+        from coupling import report
+
+        try:
+            path = report.main(args.runs, args.jobs, args.hours, **({"docs": args.docs} if args.docs else {}))
+        except CaseError as err:
+            sys.stderr.write(f"llp: error: {err}\n")
+            return 2
+        print(f"report: {path}")
+        return 0
     try:
         cases: list[Case] = [load_case(p).with_overrides(args.mesh_size, args.hours)
                              for p in resolve_cases(args.cases)]

@@ -23,7 +23,7 @@ from coupling.chemrun import layout_of
 from coupling.chemsource import LiveChemistry, Recording, Replay, code_version, recording_path
 from coupling.coupled import CellWeights, co_simulate
 from coupling.mesh import llp_mesh
-from coupling.output import run_folder, versions, write_json
+from coupling.output import run_folder, source_version, versions, write_json
 from coupling.runcase import RunCase
 from coupling.steptrackers import MovieFrames, Progress, Series, Snapshots, StressReadings
 from coupling.transfer import P0Transfer
@@ -50,6 +50,20 @@ def schedule(case: RunCase) -> tuple[np.ndarray, np.ndarray, set[int]]:
     return sync_times, sync_times[picks], {int(p * steps_per_sync) for p in picks}
 
 
+def prepare_chemistry(case: RunCase) -> Path:
+    """Compute and cache the case's chemistry recording unless cached already; its path."""
+    layout = layout_of(case.mech)
+    mesh = llp_mesh(layout, case.chem.geometry.mesh_size)
+    sync_times, snap_times, _ = schedule(case)
+    path = recording_path(case.chem, mesh, sync_times, snap_times)
+    if not path.exists():
+        live = LiveChemistry(case.chem, mesh, layout.n_cells, sync_times, snap_times)
+        for t in sync_times:
+            live.advance_to(float(t))
+        live.recording().save(path)
+    return path
+
+
 def run_coupled(case: RunCase, out_root: Path | None, progress: bool = True, use_cache: bool = True
                 ) -> RunResult:
     """Run one coupled case; with ``out_root`` write its folder ``out_root/<case name>``."""
@@ -59,7 +73,8 @@ def run_coupled(case: RunCase, out_root: Path | None, progress: bool = True, use
     with run_folder(target) as folder:
         shutil.copyfile(case.source, folder / "case.toml")
         write_json(folder / "config.json", case.resolved())
-        write_json(folder / "versions.json", versions() | {"chemistry_code": code_version()})
+        write_json(folder / "versions.json", versions() | {"chemistry_code": code_version(),
+                                                                  "physics_code": source_version()})
         summary, _ = _simulate(case, folder, progress, use_cache)
         write_json(folder / "summary.json", summary)
     return RunResult(case, summary, target)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import platform
 import shutil
@@ -18,6 +19,21 @@ import meshio
 import numpy as np
 
 PACKAGES = ("llp", "fipy", "numpy", "scipy", "gmsh", "meshio", "h5py", "matplotlib", "scikit-fem")
+_ROOT = Path(__file__).resolve().parent.parent
+#: the modules whose source decides a coupled run's numbers (figures and reports do not)
+PHYSICS = ("chem/*.py", "mech/*.py", "coupling/activation.py", "coupling/c4reading.py", "coupling/case.py",
+           "coupling/chemsource.py", "coupling/coupled.py", "coupling/geometry.py", "coupling/mechcase.py",
+           "coupling/mesh.py", "coupling/polarity.py", "coupling/runcase.py", "coupling/steptrackers.py",
+           "coupling/trackers.py", "coupling/transfer.py", "coupling/units.py")
+
+
+def source_version(patterns: tuple[str, ...] = PHYSICS) -> str:
+    """A hash of the source files matching ``patterns`` (relative to the project root)."""
+    digest = hashlib.sha256()
+    for path in sorted({p for pattern in patterns for p in _ROOT.glob(pattern)}):
+        digest.update(path.relative_to(_ROOT).as_posix().encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
 
 
 def versions() -> dict[str, str | None]:

@@ -1,0 +1,124 @@
+"""``llp report``: the paper's twelve experiments, coupled, beside the paper's numbers.
+
+Runs (or reuses) the 12 cases of ``cases/run`` and, for the c4-reading
+table, the four Fig. 4 cases under each reading of Eq. 31's c4 at a stated
+shorter fidelity; then writes ``docs/reproduction.md`` and its figures.  A
+run folder is reused when its ``config.json`` equals the case's resolved
+configuration and its ``versions.json`` has today's physics code version.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from coupling.c4reading import C4_READINGS
+from coupling.output import source_version
+from coupling.runcase import CASES_DIR, RunCase, load_run_case
+
+FIG4 = ("wt", "apc", "su5402", "dkk1")
+FIG5 = ("leaders_r18", "leaders_r17_r18", "leaders_r16_r18", "leaders_front",
+        "reversed_r1", "reversed_r1_r2", "reversed_r1_r3", "reversed_r1_r5")
+#: Sec. 3.2: bow displacement after one day (µm) and mean stress (Pa), as the paper prints them
+PAPER = {"wt": (2480.0, 583.0), "apc": (193.0, 1236.0), "su5402": (415.0, 1068.0), "dkk1": (3170.0, 781.0)}
+#: simulated hours of the c4-reading runs (a screening fidelity, stated in the report)
+C4_HOURS = 6.0
+DOCS = Path(__file__).resolve().parent.parent / "docs"
+
+
+def plan(runs: Path, hours: float | None = None) -> list[tuple[RunCase, Path]]:
+    """Every (case, parent folder) the report needs."""
+    jobs = []
+    for name in FIG4 + FIG5:
+        case = load_run_case(CASES_DIR / "run" / f"{name}.toml").with_overrides(hours=hours)
+        jobs.append((case, runs))
+    for reading in C4_READINGS:
+        for name in FIG4:
+            case = load_run_case(CASES_DIR / "run" / f"{name}.toml").with_overrides(hours=hours or C4_HOURS)
+            case = replace(case, coupling=replace(case.coupling, c4_reading=reading))
+            jobs.append((case, runs / "c4_readings" / reading))
+    return jobs
+
+
+def reusable(case: RunCase, parent: Path) -> bool:
+    folder = parent / case.name
+    try:
+        config = json.loads((folder / "config.json").read_text())
+        versions = json.loads((folder / "versions.json").read_text())
+        json.loads((folder / "summary.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return config == json.loads(json.dumps(case.resolved())) and versions.get("physics_code") == source_version()
+
+
+def _single_threaded() -> None:
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+        os.environ[var] = "1"
+
+
+def _run_one(job: tuple[RunCase, Path]) -> tuple[str, str, float]:
+    from coupling.coupledrun import run_coupled
+
+    case, parent = job
+    start = time.perf_counter()
+    run_coupled(case, parent, progress=False)
+    return case.name, str(parent), time.perf_counter() - start
+
+
+def _chemistry(case: RunCase) -> str:
+    from coupling.coupledrun import prepare_chemistry
+
+    return str(prepare_chemistry(case))
+
+
+def run_all(runs: Path, jobs_at_once: int, hours: float | None = None, log=print) -> dict[str, Any]:
+    """Run what is not reusable, ``jobs_at_once`` at a time; the wall times."""
+    jobs = plan(runs, hours)
+    todo = [j for j in jobs if not reusable(*j)]
+    log(f"report: {len(jobs) - len(todo)} of {len(jobs)} runs reusable, {len(todo)} to run, {jobs_at_once} at a time")
+    _single_threaded()
+    start = time.perf_counter()
+    walls: dict[str, float] = {}
+    with ProcessPoolExecutor(max_workers=jobs_at_once, initializer=_single_threaded) as pool:
+        # distinct chemistries first, each computed once (the leader runs share the wild type's)
+        distinct = {json.dumps(j[0].chem.resolved() | {"name": None, "source": None, "description": None},
+                               sort_keys=True, default=str): j[0] for j in todo}
+        list(pool.map(_chemistry, distinct.values()))
+        log(f"report: {len(distinct)} chemistries ready after {time.perf_counter() - start:.0f} s")
+        # the long runs first, so the pool is not left with one long run at the end
+        todo.sort(key=lambda j: -j[0].duration)
+        for name, parent, wall in pool.map(_run_one, todo):
+            walls[f"{Path(parent).relative_to(runs)}/{name}".lstrip("./")] = wall
+            log(f"report: {Path(parent).relative_to(runs) / name} done in {wall:.0f} s "
+                f"({time.perf_counter() - start:.0f} s so far)")
+    return {"total_s": time.perf_counter() - start, "runs_s": walls, "ran": len(todo), "reused": len(jobs) - len(todo)}
+
+
+def load_summaries(runs: Path, hours: float | None = None) -> dict[str, dict[str, Any]]:
+    out = {}
+    for case, parent in plan(runs, hours):
+        key = case.name if parent == runs else f"{parent.name}/{case.name}"
+        out[key] = json.loads((parent / case.name / "summary.json").read_text())
+    return out
+
+
+def main(runs: Path, jobs_at_once: int, hours: float | None = None, docs: Path = DOCS) -> Path:
+    from coupling import figures_report
+
+    timing = run_all(runs, jobs_at_once, hours)
+    summaries = load_summaries(runs, hours)
+    docs.mkdir(parents=True, exist_ok=True)
+    figures_report.fig4_png(docs / "reproduction_fig4.png", summaries, PAPER)
+    figures_report.fig5_png(docs / "reproduction_fig5.png", summaries, FIG5)
+    text = figures_report.markdown(summaries, PAPER, FIG4, FIG5, tuple(C4_READINGS), C4_HOURS, timing,
+                                   hours, runs)
+    path = docs / "reproduction.md"
+    tmp = path.with_suffix(".md.partial")
+    tmp.write_text(text)
+    tmp.replace(path)
+    return path
