@@ -132,8 +132,9 @@ class Stepper:
             stats.dt_largest = max(stats.dt_largest, step)
             previous, current, dt_previous = current, new, step
             growth = 2.0 if error == 0.0 else min(2.0, control.safety * np.sqrt(control.tolerance / error))
-            # A step cut short to land on a target must not shrink the next one.
-            dt = max(dt, step) * growth if step < dt else step * growth
+            # A step cut short to land on a target must not shrink the next one, nor
+            # grow the proposal it did not test (repeated cuts would inflate it without bound).
+            dt = min(control.dt_max, max(dt, step * growth) if step < dt else step * growth)
             self.t, self.dt = t, dt
             self._previous, self._current, self._dt_previous = previous, current, dt_previous
             if self.on_step is not None:

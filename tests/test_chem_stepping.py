@@ -165,3 +165,15 @@ def test_the_resumable_stepper_takes_the_same_steps_as_one_integrate_with_stops(
     assert np.array_equal(np.array(times), times_one)
     assert np.array_equal(system.u, one.u)
     assert (stepper.stats.accepted, stepper.stats.rejected) == (stats_one.accepted, stats_one.rejected)
+
+
+def test_many_stops_do_not_inflate_the_proposed_step() -> None:
+    """A coupled run stops the chemistry every 60 s: steps cut to each stop must not keep
+    doubling the untested proposal (1,200 cuts would overflow it; RuntimeWarnings are errors here)."""
+    control = StepControl(dt_initial=0.001, dt_max=5.0, tolerance=1e-3)
+    system = Logistic(np.array((1e-3, 1e-3)))
+    stepper = Stepper(system, 0.0, control)
+    for k in range(1, 1201):
+        stepper.advance_to(0.01 * k)
+        assert stepper.dt <= control.dt_max
+    assert np.allclose(system.u, exact(12.0, np.array((1e-3, 1e-3))), atol=0.02)
