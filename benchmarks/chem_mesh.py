@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from coupling.case import load_case
-from coupling.chemrun import layout_of, simulate
+from coupling.chemrun import simulate
 from coupling.mesh import llp_mesh
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
@@ -35,7 +35,7 @@ def means_at(series: dict[str, list[float]], hours: float) -> np.ndarray:
 
 def run(path: Path, mesh_size: float, hours: float) -> tuple[float, int, np.ndarray, np.ndarray]:
     case = load_case(path).with_overrides(mesh_size=mesh_size, hours=hours)
-    mesh = llp_mesh(layout_of(case), case.geometry.mesh_size)   # cached: not timed
+    mesh = llp_mesh(case.geometry.layout(), case.geometry.mesh_size)   # cached: not timed
     start = time.perf_counter()
     _, _, means, _ = simulate(case, mesh)
     wall = time.perf_counter() - start
@@ -54,9 +54,9 @@ def main() -> None:
         path = CASES / f"{name}.toml"
         case = load_case(path)
         h = case.geometry.mesh_size
-        n_default = llp_mesh(layout_of(case), h).n_triangles
+        n_default = llp_mesh(case.geometry.layout(), h).n_triangles
         fine = h / 2
-        while llp_mesh(layout_of(case), fine).n_triangles < args.factor * n_default:
+        while llp_mesh(case.geometry.layout(), fine).n_triangles < args.factor * n_default:
             fine *= 0.9
         w0, n0, a0, b0 = run(path, h, args.hours)
         w1, n1, a1, b1 = run(path, fine, args.hours)

@@ -11,7 +11,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from coupling.case import load_case
-from coupling.chemrun import layout_of, simulate
+from coupling.chemrun import simulate
 from coupling.mesh import llp_mesh
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
@@ -22,7 +22,7 @@ def main() -> None:
         for seed in (0.01, 0.1, 1.0):
             case = load_case(CASES / f"{embryo}.toml").with_overrides(hours=12)
             case = replace(case, initial=replace(case.initial, front={**case.initial.front, "W": seed}))
-            _, _, _, polarity = simulate(case, llp_mesh(layout_of(case), case.geometry.mesh_size))
+            _, _, _, polarity = simulate(case, llp_mesh(case.geometry.layout(), case.geometry.mesh_size))
             times = {k: (None if v is None else round(v, 2)) for k, v in polarity.by_reading().items()}
             print(embryo, seed, times, flush=True)
 

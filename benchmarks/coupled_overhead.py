@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 from coupling.mechcase import load_mech_case
 from coupling.mechrun import run_mech

@@ -30,7 +30,6 @@ from pathlib import Path
 import numpy as np
 
 from coupling.activation import ActiveStrain
-from coupling.chemrun import layout_of
 from coupling.mechcase import load_mech_case
 from coupling.mesh import llp_mesh
 from mech.quasistatic import QuasiStatic
@@ -41,7 +40,7 @@ CASE = Path(__file__).resolve().parent.parent / "cases" / "mech" / "coordinated.
 
 def per_cycle(case, h: float, cycles: int, steps: int = 0, **activation) -> tuple[float, float, int, float]:
     """Bow displacement per cycle (mean and spread of the last 4), triangles, wall time per step."""
-    layout = layout_of(case)
+    layout = case.geometry.layout()
     mesh = llp_mesh(layout, h)
     qs = QuasiStatic(mesh.points, mesh.triangles, mesh.cell_id, mesh.cap, case.params, du_tol=case.du_tol)
     act = ActiveStrain(layout, replace(case.activation, rows_per_period=1e9, **activation))
@@ -63,7 +62,7 @@ def per_cycle(case, h: float, cycles: int, steps: int = 0, **activation) -> tupl
 
 def first_steps(case, h: float, steps: int) -> tuple[float, float, int]:
     """Seconds per step of ours and of the reference on the first steps of the case from rest."""
-    layout = layout_of(case)
+    layout = case.geometry.layout()
     mesh = llp_mesh(layout, h)
     act = ActiveStrain(layout, case.activation)
     c4 = np.full(layout.n_cells, case.c4)

@@ -57,7 +57,7 @@ class ReactionDiffusion:
     linear_tolerance : residual tolerance of each linear solve, relative to
         the right-hand side.  FiPy skips the solve when the old value already
         meets the tolerance; with FiPy's default (1e-5) the slow c4/c7
-        dynamics freeze (MODEL.md §6), so this must be tight.
+        dynamics freeze (docs/numerics.md, linear solves), so this must be tight.
     """
 
     def __init__(self, mesh: Mesh2D, h_front: np.ndarray, coefficients: Coefficients,

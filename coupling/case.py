@@ -16,6 +16,7 @@ from typing import Any
 
 from chem.model import SPECIES, VARIANTS, Coefficients
 from chem.stepping import StepControl
+from coupling.geometry import LLPLayout
 from coupling.polarity import READINGS, PolarityConfig
 from coupling.units import parse_quantity
 
@@ -35,6 +36,10 @@ class GeometryConfig:
     lr: float
     front_rows: int
     mesh_size: float
+
+    def layout(self) -> LLPLayout:
+        """The cells, rows, front and caps these lengths describe."""
+        return LLPLayout(L=self.L, l=self.l, rc=self.rc, lf=self.lf, lr=self.lr, n_front_rows=self.front_rows)
 
     def with_mesh_size(self, mesh_size: float) -> GeometryConfig:
         """The same geometry with the command line's mesh size (µm)."""

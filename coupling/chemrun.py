@@ -8,7 +8,6 @@ given), ``config.json`` (resolved, internal units), ``versions.json``,
 
 from __future__ import annotations
 
-import shutil
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -25,7 +24,7 @@ from coupling import figures
 from coupling.case import Case
 from coupling.geometry import LLPLayout
 from coupling.mesh import LLPMesh, llp_mesh
-from coupling.output import run_folder, versions, write_json
+from coupling.output import open_run, write_json
 from coupling.polarity import Regions
 from coupling.trackers import FieldWriter, PolarityTimes, Progress, RegionMeans
 
@@ -40,11 +39,6 @@ class ChemResult:
     state: dict[str, np.ndarray]
     summary: dict[str, Any]
     folder: Path | None
-
-
-def layout_of(case: Case) -> LLPLayout:
-    g = case.geometry
-    return LLPLayout(L=g.L, l=g.l, rc=g.rc, lf=g.lf, lr=g.lr, n_front_rows=g.front_rows)
 
 
 def initial_fields(case: Case, front: np.ndarray) -> dict[str, np.ndarray]:
@@ -91,17 +85,14 @@ def output_times(case: Case) -> list[float]:
 def run_chem(case: Case, out_root: Path | None, progress: bool = True) -> ChemResult:
     """Run one case; with ``out_root`` write its folder ``out_root/<case name>``."""
     start = time.perf_counter()
-    layout = layout_of(case)
+    layout = case.geometry.layout()
     mesh = llp_mesh(layout, case.geometry.mesh_size)
     if out_root is None:
         system, stats, means, polarity = simulate(case, mesh, progress=progress)
         summary = _summary(case, mesh, system, stats, means, polarity, time.perf_counter() - start)
         return ChemResult(case, layout, mesh, system.state(), summary, None)
     target = Path(out_root) / case.name
-    with run_folder(target) as folder:
-        shutil.copyfile(case.source, folder / "case.toml")
-        write_json(folder / "config.json", case.resolved())
-        write_json(folder / "versions.json", versions())
+    with open_run(target, case.source, case.resolved()) as folder:
         writer = FieldWriter(folder / "fields.xdmf", mesh.points, mesh.triangles, output_times(case))
         system, stats, means, polarity = simulate(case, mesh, [writer], progress)
         state = system.state()

@@ -155,6 +155,28 @@ class LiveChemistry:
                          self.means.series, stats)
 
 
+class FixedChemistry:
+    """No chemistry: c4 held at given per-cell values and a polarity time set beforehand.
+
+    What ``llp mech`` runs on (prescribed activation): the coupled loop with
+    this source is the mechanics under Eq. 31 with constant c4.
+    """
+
+    def __init__(self, c4: np.ndarray, polarity_time: float | None) -> None:
+        self.cells = np.zeros((len(SPECIES), len(c4)))
+        self.cells[SPECIES.index("c4")] = c4
+        self.t = polarity_time
+
+    def advance_to(self, t: float) -> np.ndarray:
+        return self.cells
+
+    def polarity_time(self) -> float | None:
+        return self.t
+
+    def fields(self, t: float) -> np.ndarray:
+        raise LookupError("prescribed activation has no chemistry fields")
+
+
 class Replay:
     """A :class:`Recording` played back: the same numbers as the live chemistry that made it."""
 

@@ -151,22 +151,19 @@ def parser() -> argparse.ArgumentParser:
     return top
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = parser().parse_args(argv)
-    if args.command == "mech":
-        return _mech(args)
-    if args.command == "run":
-        return _run(args)
-    if args.command == "report":
-        from coupling import report
+def _report(args: argparse.Namespace) -> int:
+    from coupling import report
 
-        try:
-            path = report.main(args.runs, args.jobs, args.hours, **({"docs": args.docs} if args.docs else {}))
-        except CaseError as err:
-            sys.stderr.write(f"llp: error: {err}\n")
-            return 2
-        print(f"report: {path}")
-        return 0
+    try:
+        path = report.main(args.runs, args.jobs, args.hours, **({"docs": args.docs} if args.docs else {}))
+    except CaseError as err:
+        sys.stderr.write(f"llp: error: {err}\n")
+        return 2
+    print(f"report: {path}")
+    return 0
+
+
+def _chem(args: argparse.Namespace) -> int:
     try:
         cases: list[Case] = [load_case(p).with_overrides(args.mesh_size, args.hours)
                              for p in resolve_cases(args.cases)]
@@ -194,6 +191,15 @@ def main(argv: list[str] | None = None) -> int:
         path = write_comparison(results, args.out)
         print(f"comparison: {path}")
     return 0
+
+
+#: the commands, by name
+COMMANDS = {"chem": _chem, "mech": _mech, "run": _run, "report": _report}
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    return COMMANDS[args.command](args)
 
 
 if __name__ == "__main__":

@@ -31,11 +31,23 @@ from chem.model import SPECIES
 from coupling.activation import ActiveStrain
 from coupling.c4reading import C4_READINGS
 from coupling.chemsource import ChemistrySource
-from coupling.runcase import RunCase
 from mech.material import von_mises
 from mech.quasistatic import QuasiStatic, StepInfo
 
 C4 = SPECIES.index("c4")
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """The loop's clock (s) and its coupling choices."""
+
+    period: float
+    steps_per_cycle: int
+    cycles: int
+    sync_interval: float
+    c4_reading: str = "per_cell"
+    #: counterfactual polarity time; None: the chemistry's latch
+    polarity_time: float | None = None
 
 
 @dataclass(frozen=True)
@@ -69,20 +81,21 @@ class StepTracker(Protocol):
     def finalize(self) -> None: ...
 
 
-def co_simulate(case: RunCase, chemistry: ChemistrySource, qs: QuasiStatic, act: ActiveStrain,
+def co_simulate(clock: Schedule, chemistry: ChemistrySource, qs: QuasiStatic, act: ActiveStrain,
                 weights: CellWeights, trackers: Sequence[StepTracker]) -> None:
-    """Advance both solvers over the case's duration; every tracker sees every mechanics step."""
-    period = case.mech.activation.period
-    n = case.mech.run.steps_per_cycle
-    dt = period / n
-    window = round(case.coupling.sync_interval / period) * n          # mechanics steps per window
-    total = case.cycles * n
-    reading = C4_READINGS[case.coupling.c4_reading]
-    fixed = case.coupling.polarity_time
+    """Advance both solvers over ``clock``'s cycles; every tracker sees every mechanics step."""
+    n = clock.steps_per_cycle
+    dt = clock.period / n
+    window = round(clock.sync_interval / clock.period) * n          # mechanics steps per window
+    total = clock.cycles * n
+    reading = C4_READINGS[clock.c4_reading]
+    fixed = clock.polarity_time
 
     def c4_at(t: float) -> np.ndarray:
-        tau = (t - t_start) / case.coupling.sync_interval
-        return reading((1.0 - tau) * c_start + tau * c_end, weights.areas, weights.front)
+        tau = (t - t_start) / clock.sync_interval
+        # a cell whose c4 did not change keeps exactly it (the interpolation would round it)
+        c4 = np.where(c_start == c_end, c_start, (1.0 - tau) * c_start + tau * c_end)
+        return reading(c4, weights.areas, weights.front)
 
     c_end = chemistry.advance_to(0.0)[C4]
     t_start = 0.0
@@ -91,7 +104,7 @@ def co_simulate(case: RunCase, chemistry: ChemistrySource, qs: QuasiStatic, act:
             t, t1 = (k - 1) * dt, k * dt
             if (k - 1) % window == 0:
                 t_start, c_start = t, c_end
-                c_end = chemistry.advance_to(t + case.coupling.sync_interval)[C4]
+                c_end = chemistry.advance_to(t + clock.sync_interval)[C4]
                 t0 = fixed if fixed is not None else chemistry.polarity_time()
             c0, c1 = c4_at(t), c4_at(t1)
             ea = act.strain(t1, c1, t0)

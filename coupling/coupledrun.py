@@ -9,7 +9,6 @@ stress, the four species, the c4 that scaled each cell), ``bow.png``,
 
 from __future__ import annotations
 
-import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,11 +18,10 @@ import numpy as np
 
 from coupling import figures_run
 from coupling.activation import ActiveStrain
-from coupling.chemrun import layout_of
 from coupling.chemsource import LiveChemistry, Recording, Replay, code_version, recording_path
 from coupling.coupled import CellWeights, co_simulate
 from coupling.mesh import llp_mesh
-from coupling.output import run_folder, source_version, versions, write_json
+from coupling.output import open_run, write_json
 from coupling.runcase import RunCase
 from coupling.steptrackers import MovieFrames, Progress, Series, Snapshots, StressReadings
 from coupling.transfer import P0Transfer
@@ -40,7 +38,7 @@ class RunResult:
     folder: Path | None
 
 
-def schedule(case: RunCase) -> tuple[np.ndarray, np.ndarray, set[int]]:
+def output_times(case: RunCase) -> tuple[np.ndarray, np.ndarray, set[int]]:
     """Synchronisation times, snapshot times (s) and the mechanics steps at the snapshots."""
     sync = case.coupling.sync_interval
     n_sync = round(case.duration / sync)
@@ -52,9 +50,9 @@ def schedule(case: RunCase) -> tuple[np.ndarray, np.ndarray, set[int]]:
 
 def prepare_chemistry(case: RunCase) -> Path:
     """Compute and cache the case's chemistry recording unless cached already; its path."""
-    layout = layout_of(case.mech)
+    layout = case.mech.geometry.layout()
     mesh = llp_mesh(layout, case.chem.geometry.mesh_size)
-    sync_times, snap_times, _ = schedule(case)
+    sync_times, snap_times, _ = output_times(case)
     path = recording_path(case.chem, mesh, sync_times, snap_times)
     if not path.exists():
         live = LiveChemistry(case.chem, mesh, layout.n_cells, sync_times, snap_times)
@@ -70,11 +68,7 @@ def run_coupled(case: RunCase, out_root: Path | None, progress: bool = True, use
     if out_root is None:
         return RunResult(case, _simulate(case, None, progress, use_cache)[0], None)
     target = Path(out_root) / case.name
-    with run_folder(target) as folder:
-        shutil.copyfile(case.source, folder / "case.toml")
-        write_json(folder / "config.json", case.resolved())
-        write_json(folder / "versions.json", versions() | {"chemistry_code": code_version(),
-                                                                  "physics_code": source_version()})
+    with open_run(target, case.source, case.resolved(), {"chemistry_code": code_version()}) as folder:
         summary, _ = _simulate(case, folder, progress, use_cache)
         write_json(folder / "summary.json", summary)
     return RunResult(case, summary, target)
@@ -83,10 +77,10 @@ def run_coupled(case: RunCase, out_root: Path | None, progress: bool = True, use
 def _simulate(case: RunCase, folder: Path | None, progress: bool, use_cache: bool
               ) -> tuple[dict[str, Any], Snapshots]:
     start = time.perf_counter()
-    layout = layout_of(case.mech)
+    layout = case.mech.geometry.layout()
     chem_mesh = llp_mesh(layout, case.chem.geometry.mesh_size)
     mech_mesh = llp_mesh(layout, case.mech.geometry.mesh_size)
-    sync_times, snap_times, snap_steps = schedule(case)
+    sync_times, snap_times, snap_steps = output_times(case)
     cached = recording_path(case.chem, chem_mesh, sync_times, snap_times)
     replayed = use_cache and cached.exists()
     if replayed:
@@ -109,7 +103,7 @@ def _simulate(case: RunCase, folder: Path | None, progress: bool, use_cache: boo
                           mech_mesh.triangles, mech_mesh.cell_id, snap_steps, chemistry, transfer)
     movie = MovieFrames(max(1, round(case.cycles / MOVIE_FRAMES)) * n)
     bar = Progress(case.duration, case.name, progress)
-    co_simulate(case, chemistry, qs, act, weights, [series, stress, snapshots, movie, bar])
+    co_simulate(case.schedule(), chemistry, qs, act, weights, [series, stress, snapshots, movie, bar])
     if not replayed:
         recording = chemistry.recording()
         if use_cache:

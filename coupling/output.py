@@ -22,7 +22,8 @@ PACKAGES = ("llp", "fipy", "numpy", "scipy", "gmsh", "meshio", "h5py", "matplotl
 _ROOT = Path(__file__).resolve().parent.parent
 #: the modules whose source decides a coupled run's numbers (figures and reports do not)
 PHYSICS = ("chem/*.py", "mech/*.py", "coupling/activation.py", "coupling/c4reading.py", "coupling/case.py",
-           "coupling/chemsource.py", "coupling/coupled.py", "coupling/geometry.py", "coupling/mechcase.py",
+           "coupling/chemsource.py", "coupling/coupled.py", "coupling/coupledrun.py", "coupling/geometry.py",
+           "coupling/mechcase.py",
            "coupling/mesh.py", "coupling/polarity.py", "coupling/runcase.py", "coupling/steptrackers.py",
            "coupling/trackers.py", "coupling/transfer.py", "coupling/units.py")
 
@@ -95,3 +96,20 @@ def run_folder(target: Path) -> Iterator[Path]:
         shutil.rmtree(old, ignore_errors=True)
     else:
         tmp.rename(target)
+
+
+@contextmanager
+def open_run(target: Path, case_file: str | Path, resolved: dict[str, Any],
+             extra_versions: dict[str, Any] | None = None) -> Iterator[Path]:
+    """A run folder (see :func:`run_folder`) that already holds the run's preamble.
+
+    ``case.toml`` (the case file as given), ``config.json`` (the resolved
+    configuration) and ``versions.json`` (packages, git commit, the physics
+    source hash and ``extra_versions``): every run type writes the same three.
+    """
+    with run_folder(target) as folder:
+        shutil.copyfile(case_file, folder / "case.toml")
+        write_json(folder / "config.json", resolved)
+        write_json(folder / "versions.json", versions() | {"physics_code": source_version()}
+                   | (extra_versions or {}))
+        yield folder

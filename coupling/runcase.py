@@ -34,6 +34,7 @@ from typing import Any
 
 from coupling.c4reading import C4_READINGS
 from coupling.case import Case, CaseError, Reader, load_case, read_integer, read_toml
+from coupling.coupled import Schedule
 from coupling.mechcase import MechCase, load_mech_case
 
 CASES_DIR = Path(os.environ.get("LLP_CASES_DIR", Path(__file__).resolve().parent.parent / "cases"))
@@ -74,6 +75,10 @@ class RunCase:
     @property
     def cycles(self) -> int:
         return round(self.duration / self.mech.activation.period)
+
+    def schedule(self) -> Schedule:
+        return Schedule(self.mech.activation.period, self.mech.run.steps_per_cycle, self.cycles,
+                        self.coupling.sync_interval, self.coupling.c4_reading, self.coupling.polarity_time)
 
     @property
     def counterfactual(self) -> bool:

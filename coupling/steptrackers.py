@@ -115,6 +115,8 @@ class StressReadings:
 class Snapshots:
     """Fields on the mechanics mesh at the snapshot times: XDMF (ParaView) and frames for the figures.
 
+    Without a chemistry (``llp mech``): displacement and stress only.
+
     The four species are carried from the chemistry mesh by the conservative
     P0 transfer, on the reference configuration; as the material triangles
     move, they carry their values onto the deformed configuration
@@ -122,7 +124,8 @@ class Snapshots:
     """
 
     def __init__(self, path: Path | None, points: np.ndarray, triangles: np.ndarray, cell_id: np.ndarray,
-                 steps: set[int], chemistry: ChemistrySource, transfer: P0Transfer) -> None:
+                 steps: set[int], chemistry: ChemistrySource | None = None,
+                 transfer: P0Transfer | None = None) -> None:
         self.steps = steps
         self.cell_id = cell_id
         self.chemistry = chemistry
@@ -134,8 +137,10 @@ class Snapshots:
     def handle(self, v: StepView) -> None:
         if v.k not in self.steps:
             return
-        species = self.chemistry.fields(v.t)
-        on_mech = {name: self.transfer(species[i]) for i, name in enumerate(SPECIES)}
+        on_mech = {}
+        if self.chemistry is not None:      # prescribed activation (llp mech) has no species
+            species = self.chemistry.fields(v.t)
+            on_mech = {name: self.transfer(species[i]) for i, name in enumerate(SPECIES)}
         s = v.sigma
         angle = 0.5 * np.arctan2(2.0 * s[:, 0, 1], s[:, 0, 0] - s[:, 1, 1])
         frame = {"t_s": v.t, "x": v.qs.x.copy(), "von_mises": v.von_mises.copy(), "angle": angle,

@@ -1,6 +1,6 @@
 """One quasi-static step of the cell/ECM body with switching adhesion (Eqs 5-7).
 
-Inertia is dropped (MODEL.md §6: inertial force density 5.5e-6 against
+Inertia is dropped (docs/mechanics.md; earlier measurements: inertial force density 5.5e-6 against
 friction 5.2 and elastic 2e8 N/m³ at amplitude 0.1).  Friction is then 1e-8
 of the elastic forces, which has two consequences this solver is built on:
 

@@ -127,7 +127,7 @@ def test_species_stay_in_unit_interval_from_random_states(coarse_mesh: LLPMesh, 
 
 
 def test_default_fipy_tolerance_freezes_slow_dynamics_and_ours_does_not(coarse_mesh: LLPMesh) -> None:
-    """MODEL.md §6: FiPy skips a solve whose old value already meets the tolerance.
+    """docs/numerics.md: FiPy skips a solve whose old value already meets the tolerance.
 
     A faint W pattern relaxing by diffusion changes by ~1e-6 per step relative
     to the right-hand side; with FiPy's default tolerance (1e-5) it barely

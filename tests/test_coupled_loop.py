@@ -98,7 +98,7 @@ def run(case, layout, t_p, reading="per_cell"):
     chem, mech, views = Chemistry(layout.n_cells, t_p), Mechanics(), Views()
     act = ActiveStrain(layout, case.mech.activation)
     weights = CellWeights(np.ones(layout.n_cells), np.isin(layout.rows, list(layout.front_rows)))
-    co_simulate(case, chem, mech, act, weights, [views])
+    co_simulate(case.schedule(), chem, mech, act, weights, [views])
     return chem, mech, views, act
 
 

@@ -1,4 +1,4 @@
-"""Each embryo's pattern after one day on a coarse mesh (Sec. 3.1, MODEL.md §2, §6).
+"""Each embryo's pattern after one day on a coarse mesh (Sec. 3.1; docs/interpretation.md, patterns at 24 h).
 
 Expected values are derived here from the equations (fixed points, closed
 forms), not copied from the paper.
@@ -66,7 +66,7 @@ def test_su5402_wnt_everywhere_no_fgf(day: dict[str, ChemResult]) -> None:
 
 
 def test_dkk1_as_printed_reaches_no_polarity(day: dict[str, ChemResult]) -> None:
-    """MODEL.md §6: W dies wherever F > Sa/Ra, F freezes, c4/c7 end uniform."""
+    """docs/interpretation.md C3: W dies wherever F > Sa/Ra, F freezes, c4/c7 end uniform."""
     r = day["dkk1"]
     assert r.state["W"].max() < 1e-6
     for name in ("F", "c4", "c7"):
