@@ -24,6 +24,13 @@ def _bow_at(s: dict[str, Any], hours: float) -> float:
     return float(np.interp(hours * 3600.0, t, bow) - bow[0])
 
 
+def _same_start(summaries: dict[str, dict[str, Any]], hours: float) -> bool:
+    """The wild type's short per_cell run against the first hours of its day run."""
+    short, day = summaries["per_cell/wt"], summaries["wt"]
+    n = len(short["bow_x_um"])
+    return short is not day and short["bow_x_um"] == day["bow_x_um"][:n]
+
+
 def _h(value: float | None) -> str:
     return "never" if value is None else f"{value:.2f} h"
 
@@ -80,7 +87,7 @@ def fig5_png(path: Path, summaries: dict[str, dict[str, Any]], fig5: tuple[str, 
 
 def markdown(summaries: dict[str, dict[str, Any]], paper: dict[str, tuple[float, float]],
              fig4: tuple[str, ...], fig5: tuple[str, ...], readings: tuple[str, ...], c4_hours: float,
-             timing: dict[str, Any], hours: float | None, runs: Path) -> str:
+             timing: dict[str, Any], hours: float | None, runs: Path, versions: dict[str, Any]) -> str:
     day = hours or 24.0
     out = [
         "# Reproduction report: the coupled model against Allena & Maini (2014)",
@@ -89,7 +96,8 @@ def markdown(summaries: dict[str, dict[str, Any]], paper: dict[str, tuple[float,
         f"{timing['ran']} runs made, {timing['reused']} reused, {timing['total_s'] / 60:.0f} min of wall time; "
         f"simulated time {day:g} h per run). Every number on our side is computed by the runs named; the "
         "paper's are as printed in its Sec. 3.2 (the leader-row distances of Sec. 3.3 are not in our copy of "
-        "the paper and are not quoted). Choices behind the numbers: docs/interpretation.md.",
+        "the paper and are not quoted). Choices behind the numbers: docs/interpretation.md. The runs were made "
+        f"at git commit `{versions.get('git_commit')}` (physics code `{versions.get('physics_code')}`).",
         "",
         "## Fig. 4: the four embryos",
         "",
@@ -115,8 +123,10 @@ def markdown(summaries: dict[str, dict[str, Any]], paper: dict[str, tuple[float,
     out.append(f"| all (wt) | {summaries['wt']['bow_displacement_um']:.0f} | | |")
     out += ["", "![Fig. 5](reproduction_fig5.png)", "",
             f"## The c4 reading of Eq. 31 (ledger A5): bow displacement after {c4_hours:g} h (µm)", "",
-            f"Each Fig. 4 case under each reading, {c4_hours:g}-hour runs (a screening fidelity: the same "
-            "numerics as the day runs, which agree with them over their first hours bit for bit).", "",
+            f"Each Fig. 4 case under each reading, {c4_hours:g}-hour runs (a screening fidelity). The "
+            f"default reading's column is read off the day runs at {c4_hours:g} h; for the wild type a "
+            f"{c4_hours:g}-hour run was made as well, and the two agree "
+            + ("bit for bit." if _same_start(summaries, c4_hours) else "**not** bit for bit (see the runs)."), "",
             "| case | " + " | ".join(readings) + " |", "|---|" + "---|" * len(readings)]
     for name in fig4:
         cells = [f"{_bow_at(summaries[f'{r}/{name}'], c4_hours):.0f}" for r in readings]
@@ -135,16 +145,18 @@ def markdown(summaries: dict[str, dict[str, Any]], paper: dict[str, tuple[float,
             orderings[(reading, when)] = holds
             out.append(f"| {reading} | {when.removesuffix('_pa')} | " + " | ".join(f"{v[n]:.0f}" for n in fig4)
                        + f" | {'yes' if holds else 'no'} |")
-    wt_only = max(summaries["wt"]["stress_readings"]["von_mises_llp"]["run_mean_pa"], 0)
     out += ["", "## What does not reproduce, and why", ""]
-    out += _findings(summaries, paper, orderings, wt_only)
-    out += ["", "## Wall time", "", "| run | wall (min) |", "|---|---|"]
-    for name, wall in sorted(timing["runs_s"].items()):
-        out.append(f"| {name} | {wall / 60:.1f} |")
+    out += _findings(summaries, paper, orderings)
+    out += ["", "## Wall time", "", "Each run's own `wall_s` (runs made two at a time on 2 cores, so each "
+            "shared the machine with another).", "", "| run | wall (min) |", "|---|---|"]
+    for name, s in summaries.items():
+        if name.startswith("per_cell/") and name != "per_cell/wt":
+            continue           # the day run itself
+        out.append(f"| {name} | {s['wall_s'] / 60:.1f} |")
     return "\n".join(out) + "\n"
 
 
-def _findings(summaries, paper, orderings, _wt) -> list[str]:
+def _findings(summaries, paper, orderings) -> list[str]:
     out = []
     wt, dk = summaries["wt"], summaries["dkk1"]
     if dk["polarity"]["time_h"] is None:

@@ -27,7 +27,10 @@ FIG5 = ("leaders_r18", "leaders_r17_r18", "leaders_r16_r18", "leaders_front",
 #: Sec. 3.2: bow displacement after one day (µm) and mean stress (Pa), as the paper prints them
 PAPER = {"wt": (2480.0, 583.0), "apc": (193.0, 1236.0), "su5402": (415.0, 1068.0), "dkk1": (3170.0, 781.0)}
 #: simulated hours of the c4-reading runs (a screening fidelity, stated in the report)
-C4_HOURS = 6.0
+C4_HOURS = 4.0
+#: the default reading, whose short runs are the first hours of the day runs; the wild type's is
+#: run anyway, to check that claim bit for bit
+DEFAULT_C4 = "per_cell"
 DOCS = Path(__file__).resolve().parent.parent / "docs"
 
 
@@ -39,6 +42,8 @@ def plan(runs: Path, hours: float | None = None) -> list[tuple[RunCase, Path]]:
         jobs.append((case, runs))
     for reading in C4_READINGS:
         for name in FIG4:
+            if reading == DEFAULT_C4 and name != "wt":
+                continue
             case = load_run_case(CASES_DIR / "run" / f"{name}.toml").with_overrides(hours=hours or C4_HOURS)
             case = replace(case, coupling=replace(case.coupling, c4_reading=reading))
             jobs.append((case, runs / "c4_readings" / reading))
@@ -104,6 +109,8 @@ def load_summaries(runs: Path, hours: float | None = None) -> dict[str, dict[str
     for case, parent in plan(runs, hours):
         key = case.name if parent == runs else f"{parent.name}/{case.name}"
         out[key] = json.loads((parent / case.name / "summary.json").read_text())
+    for name in FIG4:
+        out.setdefault(f"{DEFAULT_C4}/{name}", out[name])
     return out
 
 
@@ -115,8 +122,9 @@ def main(runs: Path, jobs_at_once: int, hours: float | None = None, docs: Path =
     docs.mkdir(parents=True, exist_ok=True)
     figures_report.fig4_png(docs / "reproduction_fig4.png", summaries, PAPER)
     figures_report.fig5_png(docs / "reproduction_fig5.png", summaries, FIG5)
+    versions = json.loads((runs / "wt" / "versions.json").read_text())
     text = figures_report.markdown(summaries, PAPER, FIG4, FIG5, tuple(C4_READINGS), C4_HOURS, timing,
-                                   hours, runs)
+                                   hours, runs, versions)
     path = docs / "reproduction.md"
     tmp = path.with_suffix(".md.partial")
     tmp.write_text(text)
