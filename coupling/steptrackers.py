@@ -61,7 +61,9 @@ class StressReadings:
     NAMES = ("von_mises_llp", "von_mises_cells", "von_mises_ecm", "pressure_llp")
 
     def __init__(self, areas: np.ndarray, is_cell: np.ndarray, steps_per_cycle: int) -> None:
-        self.masks = {"llp": np.ones_like(is_cell, bool), "cells": is_cell, "ecm": ~is_cell}
+        # area weights of the LLP, the cells and the ECM, rows summing to one: a mean is one product
+        weights = np.stack([areas, areas * is_cell, areas * ~is_cell])
+        self.weights = 1e3 * weights / weights.sum(axis=1, keepdims=True)        # kPa -> Pa
         self.areas = areas
         self.n = steps_per_cycle
         self.sums = {name: 0.0 for name in self.NAMES}
@@ -72,16 +74,11 @@ class StressReadings:
                                                   "coordinated_fraction": [], "c4_mean": []}
         self.last: dict[str, float] = {}
 
-    def _mean(self, values: np.ndarray, where: str) -> float:
-        m = self.masks[where]
-        return 1e3 * float(values[m] @ self.areas[m] / self.areas[m].sum())
-
     def handle(self, v: StepView) -> None:
         s = v.sigma
-        now = {"von_mises_llp": self._mean(v.von_mises, "llp"),
-               "von_mises_cells": self._mean(v.von_mises, "cells"),
-               "von_mises_ecm": self._mean(v.von_mises, "ecm"),
-               "pressure_llp": self._mean(-0.5 * (s[:, 0, 0] + s[:, 1, 1]), "llp")}
+        llp, cells, ecm = (self.weights @ v.von_mises).tolist()
+        now = {"von_mises_llp": llp, "von_mises_cells": cells, "von_mises_ecm": ecm,
+               "pressure_llp": -0.5 * float(self.weights[0] @ (s[:, 0, 0] + s[:, 1, 1]))}
         for name, value in now.items():
             self.sums[name] += value
             self.cycle[name] += value

@@ -110,9 +110,15 @@ class QuasiStatic:
     def sigma(self) -> np.ndarray:
         """Cauchy stress per triangle (kPa) at the end of the last step."""
         c, s = np.cos(self._rotation), np.sin(self._rotation)
-        R = np.array([[c, -s], [s, c]])
-        # the stress rotates with the superposed rigid motion: sigma' = R sigma R^T
-        return R @ cauchy(self._F, self._P) @ R.T
+        sig = cauchy(self._F, self._P)
+        xx, yy, xy = sig[:, 0, 0], sig[:, 1, 1], sig[:, 0, 1]
+        # the stress rotates with the superposed rigid motion, sigma' = R sigma R^T, written out
+        # component by component (a stacked 2x2 matmul costs 3.5 ms a step at h = 1 µm)
+        out = np.empty_like(sig)
+        out[:, 0, 0] = c * c * xx - 2.0 * c * s * xy + s * s * yy
+        out[:, 1, 1] = s * s * xx + 2.0 * c * s * xy + c * c * yy
+        out[:, 0, 1] = out[:, 1, 0] = c * s * (xx - yy) + (c * c - s * s) * xy
+        return out
 
     @property
     def von_mises(self) -> np.ndarray:
