@@ -3,7 +3,7 @@
     llp chem [CASE ...] [--out DIR] [--mesh-size H] [--hours T] [--no-progress]
     llp mech [CASE] [--out DIR] [--cycles N] [--mesh-size H] [--no-progress]
     llp run  [CASE ...] [--out DIR] [--hours T] [--mesh-size H] [--no-progress] [--no-cache]
-    llp report [--runs DIR] [-j N] [--hours T]
+    llp report [--runs DIR] [-j N] [--hours T] [--leader-hours T]
 
 CASE is a case file, a folder of case files, or the name of a case in the
 project's ``cases/`` folder (``wt``, ``apc``, ``su5402``, ``dkk1``; for
@@ -148,6 +148,8 @@ def parser() -> argparse.ArgumentParser:
     report.add_argument("--hours", type=_positive_float, metavar="T",
                         help="simulated hours per run (default: each case's 24 h); for trying the report out")
     report.add_argument("--docs", type=Path, default=None, help="where to write reproduction.md (default: docs/)")
+    report.add_argument("--leader-hours", type=_positive_float, metavar="T",
+                        help="simulated hours of the 8 Fig. 5 leader runs (a screening fidelity, labelled)")
     return top
 
 
@@ -155,7 +157,8 @@ def _report(args: argparse.Namespace) -> int:
     from coupling import report
 
     try:
-        path = report.main(args.runs, args.jobs, args.hours, **({"docs": args.docs} if args.docs else {}))
+        path = report.main(args.runs, args.jobs, args.hours, leader_hours=args.leader_hours,
+                           **({"docs": args.docs} if args.docs else {}))
     except CaseError as err:
         sys.stderr.write(f"llp: error: {err}\n")
         return 2

@@ -87,7 +87,8 @@ def fig5_png(path: Path, summaries: dict[str, dict[str, Any]], fig5: tuple[str, 
 
 def markdown(summaries: dict[str, dict[str, Any]], paper: dict[str, tuple[float, float]],
              fig4: tuple[str, ...], fig5: tuple[str, ...], readings: tuple[str, ...], c4_hours: float,
-             timing: dict[str, Any], hours: float | None, runs: Path, versions: dict[str, Any]) -> str:
+             timing: dict[str, Any], hours: float | None, runs: Path, versions: dict[str, Any],
+             leader_hours: float | None = None) -> str:
     day = hours or 24.0
     out = [
         "# Reproduction report: the coupled model against Allena & Maini (2014)",
@@ -112,6 +113,9 @@ def markdown(summaries: dict[str, dict[str, Any]], paper: dict[str, tuple[float,
                    f"{paper[name][0]:.0f} | {d / paper[name][0]:.2f} | {st:.0f} | {paper[name][1]:.0f} |")
     out += ["", "![Fig. 4](reproduction_fig4.png)", "",
             "## Fig. 5: leader rows (wild-type chemistry)", "",
+            *([f"**Screening fidelity: these runs are {leader_hours:g} h long, not a day** (`--leader-hours`); "
+               f"the distances are after {leader_hours:g} h and the all-rows row is the wild type's bow at "
+               f"{leader_hours:g} h. Compare them with each other, not with a day.", ""] if leader_hours else []),
             "| coordinated rows | normal: bow displacement (µm) | reversed | reversed / normal |",
             "|---|---|---|---|"]
     pairs = (("r18 / r1", "leaders_r18", "reversed_r1"), ("r17-r18 / r1-r2", "leaders_r17_r18", "reversed_r1_r2"),
@@ -120,7 +124,8 @@ def markdown(summaries: dict[str, dict[str, Any]], paper: dict[str, tuple[float,
     for label, a, b in pairs:
         da, db = summaries[a]["bow_displacement_um"], summaries[b]["bow_displacement_um"]
         out.append(f"| {label} | {da:.0f} | {db:.0f} | {db / da:.2f} |")
-    out.append(f"| all (wt) | {summaries['wt']['bow_displacement_um']:.0f} | | |")
+    wt_at = _bow_at(summaries["wt"], leader_hours) if leader_hours else summaries["wt"]["bow_displacement_um"]
+    out.append(f"| all (wt) | {wt_at:.0f} | | |")
     out += ["", "![Fig. 5](reproduction_fig5.png)", "",
             f"## The c4 reading of Eq. 31 (ledger A5): bow displacement after {c4_hours:g} h (µm)", "",
             f"Each Fig. 4 case under each reading, {c4_hours:g}-hour runs (a screening fidelity). The "

@@ -34,12 +34,14 @@ DEFAULT_C4 = "per_cell"
 DOCS = Path(__file__).resolve().parent.parent / "docs"
 
 
-def plan(runs: Path, hours: float | None = None) -> list[tuple[RunCase, Path]]:
-    """Every (case, parent folder) the report needs."""
+def plan(runs: Path, hours: float | None = None, leader_hours: float | None = None
+         ) -> list[tuple[RunCase, Path]]:
+    """Every (case, parent folder) the report needs; ``leader_hours``: a shorter run for Fig. 5."""
     jobs = []
     for name in FIG4 + FIG5:
-        case = load_run_case(CASES_DIR / "run" / f"{name}.toml").with_overrides(hours=hours)
-        jobs.append((case, runs))
+        length = leader_hours if name in FIG5 and leader_hours else hours
+        case = load_run_case(CASES_DIR / "run" / f"{name}.toml").with_overrides(hours=length)
+        jobs.append((case, runs if length == hours else runs / f"{length:g}h"))
     for reading in C4_READINGS:
         for name in FIG4:
             if reading == DEFAULT_C4 and name != "wt":
@@ -81,9 +83,10 @@ def _chemistry(case: RunCase) -> str:
     return str(prepare_chemistry(case))
 
 
-def run_all(runs: Path, jobs_at_once: int, hours: float | None = None, log=print) -> dict[str, Any]:
+def run_all(runs: Path, jobs_at_once: int, hours: float | None = None, leader_hours: float | None = None,
+            log=print) -> dict[str, Any]:
     """Run what is not reusable, ``jobs_at_once`` at a time; the wall times."""
-    jobs = plan(runs, hours)
+    jobs = plan(runs, hours, leader_hours)
     todo = [j for j in jobs if not reusable(*j)]
     log(f"report: {len(jobs) - len(todo)} of {len(jobs)} runs reusable, {len(todo)} to run, {jobs_at_once} at a time")
     _single_threaded()
@@ -104,27 +107,29 @@ def run_all(runs: Path, jobs_at_once: int, hours: float | None = None, log=print
     return {"total_s": time.perf_counter() - start, "runs_s": walls, "ran": len(todo), "reused": len(jobs) - len(todo)}
 
 
-def load_summaries(runs: Path, hours: float | None = None) -> dict[str, dict[str, Any]]:
+def load_summaries(runs: Path, hours: float | None = None, leader_hours: float | None = None
+                   ) -> dict[str, dict[str, Any]]:
     out = {}
-    for case, parent in plan(runs, hours):
-        key = case.name if parent == runs else f"{parent.name}/{case.name}"
+    for case, parent in plan(runs, hours, leader_hours):
+        key = case.name if parent == runs or case.name in FIG5 else f"{parent.name}/{case.name}"
         out[key] = json.loads((parent / case.name / "summary.json").read_text())
     for name in FIG4:
         out.setdefault(f"{DEFAULT_C4}/{name}", out[name])
     return out
 
 
-def main(runs: Path, jobs_at_once: int, hours: float | None = None, docs: Path = DOCS) -> Path:
+def main(runs: Path, jobs_at_once: int, hours: float | None = None, docs: Path = DOCS,
+         leader_hours: float | None = None) -> Path:
     from coupling import figures_report
 
-    timing = run_all(runs, jobs_at_once, hours)
-    summaries = load_summaries(runs, hours)
+    timing = run_all(runs, jobs_at_once, hours, leader_hours)
+    summaries = load_summaries(runs, hours, leader_hours)
     docs.mkdir(parents=True, exist_ok=True)
     figures_report.fig4_png(docs / "reproduction_fig4.png", summaries, PAPER)
     figures_report.fig5_png(docs / "reproduction_fig5.png", summaries, FIG5)
     versions = json.loads((runs / "wt" / "versions.json").read_text())
     text = figures_report.markdown(summaries, PAPER, FIG4, FIG5, tuple(C4_READINGS), C4_HOURS, timing,
-                                   hours, runs, versions)
+                                   hours, runs, versions, leader_hours)
     path = docs / "reproduction.md"
     tmp = path.with_suffix(".md.partial")
     tmp.write_text(text)

@@ -6,7 +6,7 @@
     mechanics = "coupled"       # cases/mech/coupled.toml (or a path)
     [coupling]
     c4_reading = "per_cell"     # per_cell, llp_mean, front_mean, none (Eq. 31; ledger A5)
-    sync_interval = "60 s"      # both solvers meet every this often (a whole number of cycles)
+    sync_interval = "600 s"     # both solvers meet this often (a whole number of cycles; ledger X2)
     polarity_time = "2 h"       # optional counterfactual: polarity at this time, not the chemistry's
     [run]
     duration = "24 h"           # a whole number of activation periods
@@ -56,7 +56,7 @@ class CouplingConfig:
     """How the chemistry drives the mechanics; times in s."""
 
     c4_reading: str = "per_cell"
-    sync_interval: float = 60.0
+    sync_interval: float = 600.0
     #: counterfactual polarity time (s); None: the chemistry's own
     polarity_time: float | None = None
 

@@ -76,8 +76,9 @@ def base():
 
 
 def short(case, minutes: int, **coupling):
-    case = replace(case, coupling=replace(case.coupling, **coupling), duration=60.0 * minutes)
-    return case
+    """``minutes`` cycles, the solvers meeting every cycle unless ``coupling`` says otherwise."""
+    coupling = {"sync_interval": 60.0} | coupling
+    return replace(case, coupling=replace(case.coupling, **coupling), duration=60.0 * minutes)
 
 
 def expected_strain(layout: LLPLayout, act: ActiveStrain, t: float, c4: np.ndarray, t0: float | None,
@@ -178,4 +179,4 @@ def test_c4_readings_by_hand() -> None:
 
 def test_coupling_defaults() -> None:
     c = CouplingConfig()
-    assert (c.c4_reading, c.sync_interval, c.polarity_time) == ("per_cell", 60.0, None)
+    assert (c.c4_reading, c.sync_interval, c.polarity_time) == ("per_cell", 600.0, None)

@@ -21,7 +21,12 @@ FILES = {"case.toml", "config.json", "versions.json", "summary.json", "fields.xd
 def short_runs(tmp_path_factory: pytest.TempPathFactory):
     """Three cycles of the coupled wild type at h = 2 µm, twice: live, then replayed from the cache."""
     out = tmp_path_factory.mktemp("runs")
-    args = ["run", "wt", "--hours", "0.05", "--mesh-size", "2", "--no-progress"]
+    case = out / "wt.toml"       # the shipped wild type, meeting every cycle so that 3 cycles are whole
+    case.write_text((CASES / "run" / "wt.toml").read_text()
+                    .replace('chemistry = "wt"', f'chemistry = "{CASES / "wt.toml"}"')
+                    .replace('mechanics = "coordinated"', f'mechanics = "{CASES / "mech" / "coordinated.toml"}"')
+                    .replace('sync_interval = "600 s"', 'sync_interval = "60 s"'))
+    args = ["run", str(case), "--hours", "0.05", "--mesh-size", "2", "--no-progress"]
     assert main([*args, "--out", str(out / "live")]) == 0
     assert main([*args, "--out", str(out / "replay")]) == 0
     return out
@@ -83,7 +88,7 @@ BAD = {
     "polarity past the run": (GOOD.replace('[run]', 'polarity_time = "30 h"\n[run]'), "past the end of the run"),
     "unknown override key": (GOOD + "\n[mech.mechanics]\nE_cell = \"1 kPa\"\n", "mechanics.E_cell"),
     "unknown section": (GOOD + "\n[chemistry]\nSa = 1\n", "unknown section"),
-    "sync not whole cycles": (GOOD.replace('"60 s"', '"90 s"'), "whole number of activation periods"),
+    "sync not whole cycles": (GOOD.replace('"600 s"', '"90 s"'), "whole number of activation periods"),
     "geometry mismatch": (GOOD + '\n[chem.geometry]\nL = "80 um"\n', "one geometry"),
 }
 
