@@ -1,7 +1,7 @@
 """The coupled run: chemistry and mechanics advanced together (co-simulation).
 
 Both solvers meet at synchronisation times t_0 = 0, t_1, ... (default: every
-activation period).  Before the mechanics crosses the window [t_k, t_k+1]
+10 min, ledger X2).  Before the mechanics crosses the window [t_k, t_k+1]
 the chemistry is advanced to t_k+1 with its own error-controlled steps
 (:class:`chem.stepping.Stepper`; they land on the synchronisation times,
 never on the mechanics' 3-s steps).  Inside the window, per-cell c4 is

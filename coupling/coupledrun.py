@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from coupling import figures_run
 from coupling.activation import ActiveStrain
@@ -103,7 +104,10 @@ def _simulate(case: RunCase, folder: Path | None, progress: bool, use_cache: boo
                           mech_mesh.triangles, mech_mesh.cell_id, snap_steps, chemistry, transfer)
     movie = MovieFrames(max(1, round(case.cycles / MOVIE_FRAMES)) * n)
     bar = Progress(case.duration, case.name, progress)
-    co_simulate(case.schedule(), chemistry, qs, act, weights, [series, stress, snapshots, movie, bar])
+    # BLAS on one thread for the whole loop: the trackers' products would otherwise leave
+    # OpenBLAS's workers spinning between steps, on the core the mechanics needs (QuasiStatic.step)
+    with threadpool_limits(limits=1, user_api="blas"):
+        co_simulate(case.schedule(), chemistry, qs, act, weights, [series, stress, snapshots, movie, bar])
     if not replayed:
         recording = chemistry.recording()
         if use_cache:

@@ -27,7 +27,7 @@ FIG5 = ("leaders_r18", "leaders_r17_r18", "leaders_r16_r18", "leaders_front",
 #: Sec. 3.2: bow displacement after one day (µm) and mean stress (Pa), as the paper prints them
 PAPER = {"wt": (2480.0, 583.0), "apc": (193.0, 1236.0), "su5402": (415.0, 1068.0), "dkk1": (3170.0, 781.0)}
 #: simulated hours of the c4-reading runs (a screening fidelity, stated in the report)
-C4_HOURS = 4.0
+C4_HOURS = 3.0
 #: the default reading, whose short runs are the first hours of the day runs; the wild type's is
 #: run anyway, to check that claim bit for bit
 DEFAULT_C4 = "per_cell"
@@ -64,8 +64,13 @@ def reusable(case: RunCase, parent: Path) -> bool:
 
 
 def _single_threaded() -> None:
+    """One thread per run: environment for the libraries a worker loads, and a limit for those
+    already loaded before the fork (numpy's OpenBLAS)."""
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
         os.environ[var] = "1"
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)
 
 
 def _run_one(job: tuple[RunCase, Path]) -> tuple[str, str, float]:
