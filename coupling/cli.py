@@ -150,6 +150,8 @@ def parser() -> argparse.ArgumentParser:
     report.add_argument("--docs", type=Path, default=None, help="where to write reproduction.md (default: docs/)")
     report.add_argument("--leader-hours", type=_positive_float, metavar="T",
                         help="simulated hours of the 8 Fig. 5 leader runs (a screening fidelity, labelled)")
+    report.add_argument("--no-run", action="store_true",
+                        help="write the report from the runs already in DIR (c4-reading runs may be missing)")
     return top
 
 
@@ -157,7 +159,7 @@ def _report(args: argparse.Namespace) -> int:
     from coupling import report
 
     try:
-        path = report.main(args.runs, args.jobs, args.hours, leader_hours=args.leader_hours,
+        path = report.main(args.runs, args.jobs, args.hours, leader_hours=args.leader_hours, run=not args.no_run,
                            **({"docs": args.docs} if args.docs else {}))
     except CaseError as err:
         sys.stderr.write(f"llp: error: {err}\n")

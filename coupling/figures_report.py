@@ -26,6 +26,8 @@ def _bow_at(s: dict[str, Any], hours: float) -> float:
 
 def _same_start(summaries: dict[str, dict[str, Any]], hours: float) -> bool:
     """The wild type's short per_cell run against the first hours of its day run."""
+    if "per_cell/wt" not in summaries:
+        return False
     short, day = summaries["per_cell/wt"], summaries["wt"]
     n = len(short["bow_x_um"])
     return short is not day and short["bow_x_um"] == day["bow_x_um"][:n]
@@ -131,10 +133,12 @@ def markdown(summaries: dict[str, dict[str, Any]], paper: dict[str, tuple[float,
             f"Each Fig. 4 case under each reading, {c4_hours:g}-hour runs (a screening fidelity). The "
             f"default reading's column is read off the day runs at {c4_hours:g} h; for the wild type a "
             f"{c4_hours:g}-hour run was made as well, and the two agree "
-            + ("bit for bit." if _same_start(summaries, c4_hours) else "**not** bit for bit (see the runs)."), "",
+            + ("bit for bit." if _same_start(summaries, c4_hours) else "**not** bit for bit, or the check run "
+               "was not made (see the runs)."), "",
             "| case | " + " | ".join(readings) + " |", "|---|" + "---|" * len(readings)]
     for name in fig4:
-        cells = [f"{_bow_at(summaries[f'{r}/{name}'], c4_hours):.0f}" for r in readings]
+        cells = [f"{_bow_at(summaries[f'{r}/{name}'], c4_hours):.0f}" if f"{r}/{name}" in summaries
+                 else "not run" for r in readings]
         out.append(f"| {LABEL[name]} | " + " | ".join(cells) + " |")
     out += ["", "## What \"average stress\" means (ledger S1): every reading, every Fig. 4 case (Pa)", "",
             "The paper: coordinated migration at low stress (wt 583, dkk1 781 Pa), uncoordinated at high "

@@ -117,17 +117,21 @@ def load_summaries(runs: Path, hours: float | None = None, leader_hours: float |
     out = {}
     for case, parent in plan(runs, hours, leader_hours):
         key = case.name if parent == runs or case.name in FIG5 else f"{parent.name}/{case.name}"
-        out[key] = json.loads((parent / case.name / "summary.json").read_text())
+        path = parent / case.name / "summary.json"
+        if path.exists() or "/" not in key:          # the c4-reading runs may be missing (--no-run)
+            out[key] = json.loads(path.read_text())
     for name in FIG4:
         out.setdefault(f"{DEFAULT_C4}/{name}", out[name])
     return out
 
 
 def main(runs: Path, jobs_at_once: int, hours: float | None = None, docs: Path = DOCS,
-         leader_hours: float | None = None) -> Path:
+         leader_hours: float | None = None, run: bool = True) -> Path:
+    """Run what is missing (unless not ``run``) and write the report from the runs in ``runs``."""
     from coupling import figures_report
 
-    timing = run_all(runs, jobs_at_once, hours, leader_hours)
+    timing = (run_all(runs, jobs_at_once, hours, leader_hours) if run
+              else {"total_s": 0.0, "runs_s": {}, "ran": 0, "reused": len(plan(runs, hours, leader_hours))})
     summaries = load_summaries(runs, hours, leader_hours)
     docs.mkdir(parents=True, exist_ok=True)
     figures_report.fig4_png(docs / "reproduction_fig4.png", summaries, PAPER)
