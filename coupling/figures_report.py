@@ -65,8 +65,12 @@ def fig4_png(path: Path, summaries: dict[str, dict[str, Any]], paper: dict[str, 
     plt.close(fig)
 
 
-def fig5_png(path: Path, summaries: dict[str, dict[str, Any]], fig5: tuple[str, ...]) -> None:
-    """Distance against the number of coordinated leader rows, normal and reversed polarity."""
+def fig5_png(path: Path, summaries: dict[str, dict[str, Any]], fig5: tuple[str, ...],
+             hours: float | None = None) -> None:
+    """Distance against the number of coordinated leader rows, normal and reversed polarity.
+
+    ``hours``: the leader runs' length when shorter than a day; the references are then read at it.
+    """
     fig, ax = plt.subplots(figsize=(6, 3.8), constrained_layout=True)
     normal = [n for n in fig5 if n.startswith("leaders")]
     rev = [n for n in fig5 if n.startswith("reversed")]
@@ -78,10 +82,11 @@ def fig5_png(path: Path, summaries: dict[str, dict[str, Any]], fig5: tuple[str, 
                 marker=marker, label=label)
     for ref, style in (("wt", "--"), ("apc", ":")):
         if ref in summaries:
-            ax.axhline(summaries[ref]["bow_displacement_um"], color="k", ls=style, lw=0.8,
-                       label=f"{ref} (all rows / never coordinated)" if ref == "wt" else "apc (uncoordinated)")
+            at = _bow_at(summaries[ref], hours) if hours else summaries[ref]["bow_displacement_um"]
+            ax.axhline(at, color="k", ls=style, lw=0.8,
+                       label="wt (all rows coordinated)" if ref == "wt" else "apc (never coordinated)")
     ax.set_xlabel("coordinated rows")
-    ax.set_ylabel("bow displacement after 1 day (µm)")
+    ax.set_ylabel(f"bow displacement after {hours:g} h (µm)" if hours else "bow displacement after 1 day (µm)")
     ax.legend(fontsize=7)
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -177,8 +182,19 @@ def _findings(summaries, paper, orderings) -> list[str]:
         d = summaries[name]["bow_displacement_um"]
         ratio = d / paper[name][0]
         if not 0.75 <= ratio <= 1.33 and not (name == "dkk1" and dk["polarity"]["time_h"] is None):
+            s = summaries[name]
+            why = ""
+            if s["polarity"]["time_h"] is not None:
+                steady = float(np.mean(s["per_cycle_bow_um"][-60:]))
+                why = (f" The wave runs at {steady:.2f} µm per cycle at the end, with the c4 that scales the "
+                       f"cells averaging {s['per_cycle']['c4_mean'][-1]:.2f}: each cell's own c4 (ledger A5) "
+                       "slows the rear, where c4 falls to about 0.3; the c4-reading table says what the other "
+                       "readings do.")
+            else:
+                why = (" It moves uncoordinated all day: each cell's random amplitude in [0, 0.1] strain and "
+                       "period in [60, 120] s (ledger A1) set this; its spread over seeds is not measured yet.")
             out.append(f"- **{LABEL[name]} distance** {d:.0f} µm against the paper's {paper[name][0]:.0f} "
-                       f"(ratio {ratio:.2f}).")
+                       f"(ratio {ratio:.2f}).{why}")
     default = orderings[("von_mises_llp", "run_mean_pa")]
     holding = [f"{r} ({w.removesuffix('_pa')})" for (r, w), ok in orderings.items() if ok]
     if not default:
@@ -186,6 +202,13 @@ def _findings(summaries, paper, orderings) -> list[str]:
                    f"carries {wt['stress_readings']['von_mises_llp']['run_mean_pa']:.0f} Pa, not less than the "
                    "uncoordinated apc and SU5402 (table above); readings that give the paper's ordering: "
                    + (", ".join(holding) if holding else "none") + ". The model was not changed to force it.")
+    ratios = [summaries[b]["bow_displacement_um"] / summaries[a]["bow_displacement_um"]
+              for a, b in (("leaders_r18", "reversed_r1"), ("leaders_r17_r18", "reversed_r1_r2"),
+                           ("leaders_r16_r18", "reversed_r1_r3"), ("leaders_front", "reversed_r1_r5"))]
+    if min(ratios) < 0.9:
+        out.append(f"- **Reversed polarity** moves {min(ratios):.2f}-{max(ratios):.2f} of the normal "
+                   "configuration with the same number of leader rows (paper: about as efficient); the "
+                   "gap widens with the number of leader rows.")
     pol = wt["polarity"]["time_h"]
     if pol is not None:
         out.append(f"- Wild-type polarity at {pol:.2f} h (paper: about 2 h) under the `contrast` reading; "

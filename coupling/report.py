@@ -135,7 +135,7 @@ def main(runs: Path, jobs_at_once: int, hours: float | None = None, docs: Path =
     summaries = load_summaries(runs, hours, leader_hours)
     docs.mkdir(parents=True, exist_ok=True)
     figures_report.fig4_png(docs / "reproduction_fig4.png", summaries, PAPER)
-    figures_report.fig5_png(docs / "reproduction_fig5.png", summaries, FIG5)
+    figures_report.fig5_png(docs / "reproduction_fig5.png", summaries, FIG5, leader_hours)
     versions = json.loads((runs / "wt" / "versions.json").read_text())
     text = figures_report.markdown(summaries, PAPER, FIG4, FIG5, tuple(C4_READINGS), C4_HOURS, timing,
                                    hours, runs, versions, leader_hours)
