@@ -67,16 +67,15 @@ def run_coupled(case: RunCase, out_root: Path | None, progress: bool = True, use
                 ) -> RunResult:
     """Run one coupled case; with ``out_root`` write its folder ``out_root/<case name>``."""
     if out_root is None:
-        return RunResult(case, _simulate(case, None, progress, use_cache)[0], None)
+        return RunResult(case, _simulate(case, None, progress, use_cache), None)
     target = Path(out_root) / case.name
     with open_run(target, case.source, case.resolved(), {"chemistry_code": code_version()}) as folder:
-        summary, _ = _simulate(case, folder, progress, use_cache)
+        summary = _simulate(case, folder, progress, use_cache)
         write_json(folder / "summary.json", summary)
     return RunResult(case, summary, target)
 
 
-def _simulate(case: RunCase, folder: Path | None, progress: bool, use_cache: bool
-              ) -> tuple[dict[str, Any], Snapshots]:
+def _simulate(case: RunCase, folder: Path | None, progress: bool, use_cache: bool) -> dict[str, Any]:
     start = time.perf_counter()
     layout = case.mech.geometry.layout()
     chem_mesh = llp_mesh(layout, case.chem.geometry.mesh_size)
@@ -125,7 +124,7 @@ def _simulate(case: RunCase, folder: Path | None, progress: bool, use_cache: boo
                                      summary["polarity"]["time_h"], title)
         summary["movie"] = figures_run.movie(folder / "movie.mp4", mech_mesh, movie.frames, title)
     summary["wall_s"] = time.perf_counter() - start
-    return summary, snapshots
+    return summary
 
 
 def _summary(case: RunCase, series: Series, stress: StressReadings, qs: QuasiStatic, rec: Recording,

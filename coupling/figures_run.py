@@ -62,11 +62,14 @@ def deformed_png(path: Path, mesh: LLPMesh, frames: list[dict[str, Any]], kind: 
     cells = mesh.cell_id >= 0
     for ax, f, v in zip(axes[:, 0], pick, values):
         x = f["x"]
-        tri = Triangulation(x[:, 0], x[:, 1], mesh.triangles)
-        ax.tripcolor(Triangulation(x[:, 0], x[:, 1], mesh.triangles[~cells]), facecolors=np.ones((~cells).sum()),
-                     cmap="Greys", vmin=0, vmax=4) if kind == "c4" else None
-        image = ax.tripcolor(Triangulation(x[:, 0], x[:, 1], mesh.triangles[cells]) if kind == "c4" else tri,
-                             facecolors=v[cells] if kind == "c4" else v, vmin=vmin, vmax=vmax, cmap=cmap)
+        if kind == "c4":        # cells coloured by their c4, the ECM (which has none) light grey
+            ax.tripcolor(Triangulation(x[:, 0], x[:, 1], mesh.triangles[~cells]),
+                         facecolors=np.ones((~cells).sum()), cmap="Greys", vmin=0, vmax=4)
+            shown, colours = mesh.triangles[cells], v[cells]
+        else:
+            shown, colours = mesh.triangles, v
+        image = ax.tripcolor(Triangulation(x[:, 0], x[:, 1], shown), facecolors=colours,
+                             vmin=vmin, vmax=vmax, cmap=cmap)
         centre = x[mesh.triangles].mean(axis=1)
         per_cell = np.bincount(mesh.cell_id[cells], minlength=mesh.cell_id.max() + 1)
         cx = np.bincount(mesh.cell_id[cells], weights=centre[cells, 0]) / per_cell
