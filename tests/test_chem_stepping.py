@@ -28,14 +28,18 @@ def exact(t: float, u0: np.ndarray) -> np.ndarray:
 class Logistic:
     """u' = r u (1 - u), backward Euler: dt r u_new² + (1 - dt r) u_new - u = 0."""
 
-    def __init__(self, u0: np.ndarray, fail_above: float = np.inf, explicit: bool = False) -> None:
+    def __init__(self, u0: np.ndarray, fail_above: float = np.inf, explicit: bool = False,
+                 max_calls: int = 100_000) -> None:
         self.u = np.array(u0, dtype=float)
         self.calls: list[float] = []
         self.fail_above = fail_above
         self.explicit = explicit
+        self.max_calls = max_calls
 
     def step(self, dt: float) -> float:
         self.calls.append(dt)
+        if len(self.calls) > self.max_calls:       # a controller that retries forever fails, not hangs
+            raise RuntimeError(f"{len(self.calls)} step attempts")
         if dt > self.fail_above:
             raise LinearSolveFailed("too long a step for this stand-in")
         u = self.u
@@ -126,6 +130,17 @@ def test_a_step_that_leaves_the_unit_interval_is_halved_not_kept() -> None:
     assert rejected, "the test must provoke overshooting steps"
 
 
+def test_at_dt_min_an_overshooting_step_is_clipped_and_kept() -> None:
+    """Halving stops at dt_min: there the step is kept, clipped to [0, 1], and its excursion recorded."""
+    control = StepControl(dt_initial=1.0, dt_min=1.0, dt_max=1.0, tolerance=10.0)
+    system, stats, times, states = run(control, u0=(0.6, 0.6), t_end=4.0, explicit=True, max_calls=50)
+    # forward Euler from 0.6 with r dt = 2: 0.6 + 2 * 0.6 * 0.4 = 1.08, clipped to 1 (a fixed point)
+    assert stats.bound_rejections == 0 and stats.accepted == 4 and len(system.calls) == 4
+    assert stats.max_excursion == pytest.approx(0.08, abs=1e-12)
+    assert np.array_equal(times, [0.0, 1.0, 2.0, 3.0, 4.0])
+    assert states[1, 1] == 1.0 and states[1, 0] == pytest.approx(0.6 + 0.5 * 0.6 * 0.4)
+
+
 def test_a_failed_linear_solve_shortens_the_step() -> None:
     control = StepControl(dt_initial=0.5, dt_max=5.0, tolerance=1e-1)
     system, stats, times, _ = run(control, fail_above=0.8)
@@ -149,6 +164,9 @@ def test_default_control_and_its_validation() -> None:
     for bad in (dict(tolerance=0.0), dict(dt_min=2.0), dict(dt_initial=700.0), dict(safety=float("nan"))):
         with pytest.raises(ValueError):
             StepControl(**bad)
+    # the bounds are inclusive: a fixed step (dt_min = dt_initial = dt_max) is a valid control
+    fixed = StepControl(dt_initial=600.0, dt_max=600.0, dt_min=600.0)
+    assert fixed.dt_min == fixed.dt_initial == fixed.dt_max == 600.0
 
 
 def test_the_resumable_stepper_takes_the_same_steps_as_one_integrate_with_stops() -> None:

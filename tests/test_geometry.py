@@ -82,12 +82,15 @@ def test_the_front_needs_at_least_one_row_and_leaves_a_rear() -> None:
     assert LLPLayout(L=90.0, l=30.0, rc=5.0, lf=2.0, lr=2.0, n_front_rows=1).px0 == 80.0
 
 
-@pytest.mark.parametrize("L, l, rc", [(62.0, 41.0, 4.0), (50.0, 20.0, 3.0)])
+@pytest.mark.parametrize("L, l, rc", [(62.0, 41.0, 4.0), (50.0, 20.0, 3.0), (3.1, 7.9, 0.3)])
 def test_cell_rule_against_a_brute_force_lattice(L: float, l: float, rc: float) -> None:
-    """Other ellipses: every disc of a lattice twice as wide as needed that overlaps the
-    ellipse (distance to 20,000 boundary points < rc, or centre inside) is a cell, and no other."""
+    """Other ellipses (the last one upright, its discs under 1 µm across and 27 deep):
+    every disc of a lattice wider than needed that overlaps the ellipse (distance to 20,000
+    boundary points < rc, or centre inside) is a cell, and no other."""
     i = np.arange(-40, 40)
     grid = np.array([(rc * (2 * a + 1), 2 * rc * b) for a in i for b in i])
+    assert grid[:, 0].max() > L + rc and grid[:, 1].max() > l + rc      # wider than any overlapping disc
+    grid = grid[(np.abs(grid[:, 0]) < L + 2 * rc) & (np.abs(grid[:, 1]) < l + 2 * rc)]
     t = np.linspace(0, 2 * np.pi, 20000, endpoint=False)
     boundary = np.column_stack([L * np.cos(t), l * np.sin(t)])
     d = np.sqrt(((grid[:, None, :] - boundary[None]) ** 2).sum(axis=2)).min(axis=1)

@@ -32,7 +32,8 @@ def test_fused_loop_equals_the_laws_one_by_one() -> None:
     E_prev = 0.5 * (E_prev + np.swapaxes(E_prev, 1, 2))
     dt, p = 3.0, PARAMS
     P, A = np.empty((n, 2, 2)), np.empty((n, 2, 2, 2, 2))
-    Cv_new, E = np.empty_like(Cv), np.zeros((n, 2, 2))
+    # NaN-filled: every entry of the new fluid state (the off-plane zeros too) must be written
+    Cv_new, E = np.full_like(Cv, np.nan), np.zeros((n, 2, 2))
     assert body_stress(F, ea, row, Cv, E_prev, *constants(p.solid, p.fluid, p.mu_fv, p.ecm, p.mu_ecm),
                        dt, 1.0, P, A, Cv_new, E, True) == 0
     Ps, As, _ = solid_stress(F[cell], ea[cell], p.solid)
