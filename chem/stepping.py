@@ -18,8 +18,10 @@ size reported.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+import dataclasses
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -90,6 +92,17 @@ class Stepper:
         self._previous: dict[str, np.ndarray] | None = None
         self._dt_previous = 0.0
         self._current = system.state()
+
+    def state(self) -> dict[str, Any]:
+        """What the next steps depend on besides the system's fields (for a checkpoint)."""
+        return {"t": self.t, "dt": self.dt, "previous": self._previous, "current": self._current,
+                "dt_previous": self._dt_previous, "stats": dataclasses.asdict(self.stats)}
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        """Continue from :meth:`state`; the system must hold the fields it had then."""
+        self.t, self.dt, self._dt_previous = state["t"], state["dt"], state["dt_previous"]
+        self._previous, self._current = state["previous"], state["current"]
+        self.stats = StepStats(**state["stats"])
 
     def advance_to(self, target: float) -> None:
         """Take accepted steps until ``t`` equals ``target`` (s)."""

@@ -13,10 +13,12 @@ deforming domain) would be a third source with the same two methods.
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import os
 import tempfile
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -43,11 +45,20 @@ class ChemistrySource(Protocol):
     def advance_to(self, t: float) -> np.ndarray:
         """Per-cell means (species x cells, in SPECIES order) at time ``t`` (s), a synchronisation time."""
 
+    def latest(self) -> np.ndarray:
+        """The per-cell means of the last :meth:`advance_to` (what a resumed loop starts from)."""
+
     def polarity_time(self) -> float | None:
         """When the case's polarity reading first held (s), as far as the chemistry has run."""
 
     def fields(self, t: float) -> np.ndarray:
         """The species (species x chemistry triangles) at a snapshot time ``t`` already reached."""
+
+    def state(self) -> dict[str, Any]:
+        """Everything the next :meth:`advance_to` depends on (a checkpoint, coupling/checkpoint.py)."""
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        """Continue from :meth:`state`."""
 
 
 @dataclass
@@ -141,16 +152,36 @@ class LiveChemistry:
     def fields(self, t: float) -> np.ndarray:
         return next(v for k, v in self._fields.items() if abs(k - t) <= 1e-6)
 
+    def latest(self) -> np.ndarray:
+        return self._cells[-1]
+
     def polarity_time(self) -> float | None:
         return self.polarity.switches[self.case.polarity.reading].time
+
+    def state(self) -> dict[str, Any]:
+        return {"kind": "live", "species": self.system.state(), "stepper": self.stepper.state(),
+                "region_means": copy.deepcopy(self.means.series),
+                "polarity_s": {name: sw.time for name, sw in self.polarity.switches.items()},
+                "cells": list(self._cells), "fields": dict(self._fields)}
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        self.system.set_state(state["species"])
+        self.stepper.restore(state["stepper"])
+        self.means.series = copy.deepcopy(state["region_means"])
+        for name, t in state["polarity_s"].items():
+            self.polarity.switches[name].time = t
+        self._cells, self._fields = list(state["cells"]), dict(state["fields"])
 
     def recording(self) -> Recording:
         s = self.stepper.stats
         stats = {"accepted": s.accepted, "rejected": s.rejected, "dt_min_s": float(s.dt_smallest),
                  "dt_max_s": float(s.dt_largest), "max_local_error": float(s.max_error),
                  "bound_rejections": s.bound_rejections, "max_clipped_excursion": s.max_excursion}
-        return Recording(self.sync_times[:len(self._cells)], np.stack(self._cells), self.snapshot_times,
-                         np.stack([self.fields(t) for t in self.snapshot_times]),
+        reached = np.array([t for t in self.snapshot_times if t <= self.stepper.t + 1e-6])
+        n_species, n_triangles = len(SPECIES), self.system.state()["W"].size
+        return Recording(self.sync_times[:len(self._cells)], np.stack(self._cells), reached,
+                         np.stack([self.fields(t) for t in reached]) if reached.size
+                         else np.empty((0, n_species, n_triangles)),
                          {k: self.polarity.switches[k].time for k in self.polarity.switches},
                          self.means.series, stats)
 
@@ -170,8 +201,17 @@ class FixedChemistry:
     def advance_to(self, t: float) -> np.ndarray:
         return self.cells
 
+    def latest(self) -> np.ndarray:
+        return self.cells
+
     def polarity_time(self) -> float | None:
         return self.t
+
+    def state(self) -> dict[str, Any]:
+        return {"kind": "fixed"}
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        pass
 
     def fields(self, t: float) -> np.ndarray:
         raise LookupError("prescribed activation has no chemistry fields")
@@ -192,6 +232,15 @@ class Replay:
                              f"{self.recording.sync_times[k]} s, not {t} s")
         self._next += 1
         return self.recording.cell_means[k]
+
+    def latest(self) -> np.ndarray:
+        return self.recording.cell_means[self._next - 1]
+
+    def state(self) -> dict[str, Any]:
+        return {"kind": "replay", "next": self._next}
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        self._next = int(state["next"])
 
     def polarity_time(self) -> float | None:
         """The latch, known only once the replay has reached it (as with the live chemistry)."""

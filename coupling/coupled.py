@@ -82,8 +82,12 @@ class StepTracker(Protocol):
 
 
 def co_simulate(clock: Schedule, chemistry: ChemistrySource, qs: QuasiStatic, act: ActiveStrain,
-                weights: CellWeights, trackers: Sequence[StepTracker]) -> None:
-    """Advance both solvers over ``clock``'s cycles; every tracker sees every mechanics step."""
+                weights: CellWeights, trackers: Sequence[StepTracker], start: int = 0) -> None:
+    """Advance both solvers over ``clock``'s cycles; every tracker sees every mechanics step.
+
+    ``start``: the mechanics steps already taken, at a synchronisation time (a run resumed
+    from a checkpoint, :mod:`coupling.checkpoint`, whose parts are restored to that step).
+    """
     n = clock.steps_per_cycle
     dt = clock.period / n
     window = round(clock.sync_interval / clock.period) * n          # mechanics steps per window
@@ -97,10 +101,12 @@ def co_simulate(clock: Schedule, chemistry: ChemistrySource, qs: QuasiStatic, ac
         c4 = np.where(c_start == c_end, c_start, (1.0 - tau) * c_start + tau * c_end)
         return reading(c4, weights.areas, weights.front)
 
-    c_end = chemistry.advance_to(0.0)[C4]
+    if start % window:
+        raise ValueError(f"a run resumes at a synchronisation time, not at step {start}")
+    c_end = (chemistry.advance_to(0.0) if start == 0 else chemistry.latest())[C4]
     t_start = 0.0
     try:
-        for k in range(1, total + 1):
+        for k in range(start + 1, total + 1):
             t, t1 = (k - 1) * dt, k * dt
             if (k - 1) % window == 0:
                 t_start, c_start = t, c_end

@@ -10,6 +10,7 @@ stress, the four species, the c4 that scaled each cell), ``bow.png``,
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,14 +20,15 @@ from threadpoolctl import threadpool_limits
 
 from coupling import figures_run
 from coupling.activation import ActiveStrain
+from coupling.checkpoint import Checkpointing, checkpoint_path, restore, run_key
 from coupling.chemsource import LiveChemistry, Recording, Replay, code_version, recording_path
-from coupling.coupled import CellWeights, co_simulate
+from coupling.coupled import CellWeights, StepTracker, co_simulate
 from coupling.mesh import llp_mesh
-from coupling.output import open_run, write_json
+from coupling.output import RunFailed, failure_line, open_run, source_version, write_json
 from coupling.runcase import RunCase
 from coupling.steptrackers import MovieFrames, Progress, Series, Snapshots, StressReadings
 from coupling.transfer import P0Transfer
-from mech.quasistatic import QuasiStatic
+from mech.quasistatic import QuasiStatic, StepFailed
 
 #: frames of the movie over a run (one per cycle in runs shorter than this many cycles)
 MOVIE_FRAMES = 96
@@ -63,26 +65,43 @@ def prepare_chemistry(case: RunCase) -> Path:
     return path
 
 
-def run_coupled(case: RunCase, out_root: Path | None, progress: bool = True, use_cache: bool = True
-                ) -> RunResult:
-    """Run one coupled case; with ``out_root`` write its folder ``out_root/<case name>``."""
+def run_coupled(case: RunCase, out_root: Path | None, progress: bool = True, use_cache: bool = True,
+                checkpoint_every: int | None = None, resume: bool = False,
+                trackers: Sequence[StepTracker] = ()) -> RunResult:
+    """Run one coupled case; with ``out_root`` write its folder ``out_root/<case name>``.
+
+    With ``out_root`` the run also checkpoints beside its folder (every ``checkpoint_every``
+    cycles, or every few minutes of wall time; :mod:`coupling.checkpoint`), and ``resume``
+    continues from that checkpoint.  ``trackers`` see every step after the run's own.
+    """
     if out_root is None:
-        return RunResult(case, _simulate(case, None, progress, use_cache), None)
+        return RunResult(case, _simulate(case, None, progress, use_cache, Checkpointing(), trackers), None)
     target = Path(out_root) / case.name
+    every = checkpoint_every if checkpoint_every is not None else case.checkpoint_every
+    plan = Checkpointing(checkpoint_path(Path(out_root), case.name), every, resume)
     with open_run(target, case.source, case.resolved(), {"chemistry_code": code_version()}) as folder:
-        summary = _simulate(case, folder, progress, use_cache)
+        summary = _simulate(case, folder, progress, use_cache, plan, trackers)
         write_json(folder / "summary.json", summary)
+    plan.done()
+    if summary["status"] == "failed":
+        raise RunFailed(f"{case.name}: {summary['error']}; what was computed is in {target} (status failed)",
+                        target)
     return RunResult(case, summary, target)
 
 
-def _simulate(case: RunCase, folder: Path | None, progress: bool, use_cache: bool) -> dict[str, Any]:
+def _simulate(case: RunCase, folder: Path | None, progress: bool, use_cache: bool, plan: Checkpointing,
+              extra: Sequence[StepTracker]) -> dict[str, Any]:
     start = time.perf_counter()
+    key = run_key(case.resolved() | {"checkpoint_every": None}, source_version())
+    saved = plan.saved(key)
     layout = case.mech.geometry.layout()
     chem_mesh = llp_mesh(layout, case.chem.geometry.mesh_size)
     mech_mesh = llp_mesh(layout, case.mech.geometry.mesh_size)
     sync_times, snap_times, snap_steps = output_times(case)
     cached = recording_path(case.chem, chem_mesh, sync_times, snap_times)
-    replayed = use_cache and cached.exists()
+    # a resumed run keeps the chemistry source it started with (both give the same numbers)
+    replayed = (saved["parts"]["chemistry"]["kind"] == "replay" if saved is not None
+                else use_cache and cached.exists())
     if replayed:
         chemistry = Replay(Recording.load(cached), case.chem.polarity.reading)
     else:
@@ -103,26 +122,40 @@ def _simulate(case: RunCase, folder: Path | None, progress: bool, use_cache: boo
                           mech_mesh.triangles, mech_mesh.cell_id, snap_steps, chemistry, transfer)
     movie = MovieFrames(max(1, round(case.cycles / MOVIE_FRAMES)) * n)
     bar = Progress(case.duration, case.name, progress)
+    parts = {"mechanics": qs, "chemistry": chemistry, "series": series, "stress": stress,
+             "snapshots": snapshots, "movie": movie, "progress": bar}
+    first = 0 if saved is None else restore(saved, parts)
+    total = case.cycles * n
+    writer = plan.tracker(key, parts, n, total, first)
+    trackers = [series, stress, snapshots, movie, bar, *([writer] if writer else []), *extra]
     # BLAS on one thread for the whole loop: the trackers' products would otherwise leave
     # OpenBLAS's workers spinning between steps, on the core the mechanics needs (QuasiStatic.step)
+    failure = None
     with threadpool_limits(limits=1, user_api="blas"):
-        co_simulate(case.schedule(), chemistry, qs, act, weights, [series, stress, snapshots, movie, bar])
+        try:
+            co_simulate(case.schedule(), chemistry, qs, act, weights, trackers, start=first)
+        except StepFailed as err:
+            failure = failure_line(err, qs, case.mech.activation.period / n)
     if not replayed:
         recording = chemistry.recording()
-        if use_cache:
+        if use_cache and failure is None:
             recording.save(cached)
     else:
         recording = chemistry.recording
     summary = _summary(case, series, stress, qs, recording, replayed, mech_mesh, chem_mesh)
+    summary |= {"status": "complete"} if failure is None else {"status": "failed", "error": failure}
     if folder is not None:
         title = f"{case.name}: {case.description}" if case.description else case.name
         figures_run.bow_png(folder / "bow.png", summary, title)
-        figures_run.deformed_png(folder / "deformed_c4.png", mech_mesh, snapshots.frames, "c4", title)
-        figures_run.deformed_png(folder / "deformed_stress.png", mech_mesh, snapshots.frames, "von_mises", title)
+        if snapshots.frames:      # a run that failed before its first snapshot has none
+            figures_run.deformed_png(folder / "deformed_c4.png", mech_mesh, snapshots.frames, "c4", title)
+            figures_run.deformed_png(folder / "deformed_stress.png", mech_mesh, snapshots.frames, "von_mises",
+                                     title)
         figures_run.alignment_png(folder / "alignment.png", summary, title)
         figures_run.region_means_png(folder / "region_means.png", recording.region_means,
                                      summary["polarity"]["time_h"], title)
-        summary["movie"] = figures_run.movie(folder / "movie.mp4", mech_mesh, movie.frames, title)
+        summary["movie"] = (figures_run.movie(folder / "movie.mp4", mech_mesh, movie.frames, title)
+                            if movie.frames else None)
     summary["wall_s"] = time.perf_counter() - start
     return summary
 
@@ -144,7 +177,7 @@ def _summary(case: RunCase, series: Series, stress: StressReadings, qs: QuasiSta
         "per_cycle_bow_um": np.diff(bow_x[::n]).tolist(),
         "bow_displacement_um": float(bow_x[-1] - bow_x[0]),
         "centroid_displacement_um": float(centroid[-1] - centroid[0]),
-        "mean_stress_last_cycle_pa": stress.per_cycle["von_mises_llp"][-1],
+        "mean_stress_last_cycle_pa": (stress.per_cycle["von_mises_llp"] or [None])[-1],
         "polarity": {"reading": reading, "time_h": None if t_p is None else t_p / 3600.0,
                      "source": "counterfactual (case file)" if case.counterfactual else "chemistry",
                      "chemistry_time_h": (None if rec.polarity_s[reading] is None
@@ -153,10 +186,7 @@ def _summary(case: RunCase, series: Series, stress: StressReadings, qs: QuasiSta
         "c4_reading": case.coupling.c4_reading,
         "stress_readings": stress.summary(),
         "per_cycle": stress.per_cycle,
-        "newton": {"iterations_mean": float(np.mean(series.iterations)),
-                   "iterations_max": int(np.max(series.iterations)),
-                   "residual_max": float(np.max(series.residuals)), "factorisations": qs.factorisations,
-                   "retries": qs.retries},
+        "newton": series.newton(qs),
         "chemistry": {"replayed_from_cache": replayed, "steps": rec.stats,
                       "final_region_means": {k: v[-1] for k, v in rec.region_means.items() if k != "t_h"}},
         "mesh": {"mechanics": {"mesh_size_um": mech_mesh.mesh_size, "triangles": mech_mesh.n_triangles},

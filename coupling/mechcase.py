@@ -27,7 +27,7 @@ _SECTIONS = {
                   "mu_f", "mu_r", "density"},
     "activation": {"mode", "alpha_c", "alpha_uc_max", "period", "period_uc", "phase_lag",
                    "rows_per_period", "coordinated_rows", "reversed", "c4"},
-    "run": {"cycles", "steps_per_cycle", "snapshots"},
+    "run": {"cycles", "steps_per_cycle", "snapshots", "checkpoint_every"},
     "solver": {"du_tol"},
 }
 
@@ -37,6 +37,8 @@ class MechRun:
     cycles: int
     steps_per_cycle: int
     snapshots: int
+    #: cycles between checkpoints (None: every few minutes of wall time; coupling/checkpoint.py)
+    checkpoint_every: int | None = None
 
 
 @dataclass(frozen=True)
@@ -142,6 +144,8 @@ def load_mech_case(path: str | Path, data: dict[str, Any] | None = None, where: 
         c4=r.number("activation", "c4", high=1.0),
         run=MechRun(cycles=read_integer(r, "run", "cycles"),
                     steps_per_cycle=read_integer(r, "run", "steps_per_cycle"),
-                    snapshots=read_integer(r, "run", "snapshots")),
+                    snapshots=read_integer(r, "run", "snapshots"),
+                    checkpoint_every=(read_integer(r, "run", "checkpoint_every")
+                                      if r.get("run", "checkpoint_every", None) is not None else None)),
         du_tol=r.quantity("solver", "du_tol", "length", default="1e-3 um", positive=True),
     )

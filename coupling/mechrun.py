@@ -9,6 +9,7 @@ von Mises stress, principal direction, at the snapshot times),
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -18,13 +19,14 @@ from threadpoolctl import threadpool_limits
 
 from coupling import figures_mech
 from coupling.activation import ActiveStrain
+from coupling.checkpoint import Attributes, Checkpointing, checkpoint_path, restore, run_key
 from coupling.chemsource import FixedChemistry
-from coupling.coupled import CellWeights, Schedule, StepView, co_simulate
+from coupling.coupled import CellWeights, Schedule, StepTracker, StepView, co_simulate
 from coupling.mechcase import MechCase
 from coupling.mesh import LLPMesh, llp_mesh
-from coupling.output import open_run, write_json
+from coupling.output import RunFailed, failure_line, open_run, source_version, write_json
 from coupling.steptrackers import Progress, Series, Snapshots
-from mech.quasistatic import QuasiStatic
+from mech.quasistatic import QuasiStatic, StepFailed
 
 
 @dataclass
@@ -34,25 +36,37 @@ class MechResult:
     folder: Path | None
 
 
-def run_mech(case: MechCase, out_root: Path | None, progress: bool = True) -> MechResult:
+def run_mech(case: MechCase, out_root: Path | None, progress: bool = True, checkpoint_every: int | None = None,
+             resume: bool = False, trackers: Sequence[StepTracker] = ()) -> MechResult:
+    """Run one mechanics case; with ``out_root`` write (and checkpoint) ``out_root/<case name>``
+    (checkpoints and ``trackers`` as in :func:`coupling.coupledrun.run_coupled`)."""
     start = time.perf_counter()
     layout = case.geometry.layout()
     mesh = llp_mesh(layout, case.geometry.mesh_size)
     if out_root is None:
-        summary, _ = _simulate(case, layout, mesh, None, progress, start)
+        summary, _ = _simulate(case, layout, mesh, None, progress, start, Checkpointing(), trackers)
         return MechResult(case, summary, None)
     target = Path(out_root) / case.name
+    every = checkpoint_every if checkpoint_every is not None else case.run.checkpoint_every
+    plan = Checkpointing(checkpoint_path(Path(out_root), case.name), every, resume)
     with open_run(target, case.source, case.resolved()) as folder:
-        summary, frames = _simulate(case, layout, mesh, folder, progress, start)
-        figures_mech.deformed_png(folder / "deformed.png", mesh, frames, case.name)
+        summary, frames = _simulate(case, layout, mesh, folder, progress, start, plan, trackers)
+        if frames:                # a run that failed before its first snapshot has none
+            figures_mech.deformed_png(folder / "deformed.png", mesh, frames, case.name)
         figures_mech.bow_png(folder / "bow.png", summary, case.name)
         summary["wall_s"] = time.perf_counter() - start
         write_json(folder / "summary.json", summary)
+    plan.done()
+    if summary["status"] == "failed":
+        raise RunFailed(f"{case.name}: {summary['error']}; what was computed is in {target} (status failed)",
+                        target)
     return MechResult(case, summary, target)
 
 
-class InertiaRatio:
+class InertiaRatio(Attributes):
     """max rho |a| over max mu |v| per step: the two body forces of Eq. 5 (N/m³), to check dropping inertia."""
+
+    CHECKPOINTED = ("u_old", "v_old", "ratios")
 
     def __init__(self, density: float, mu: float, dt: float) -> None:
         self.density, self.mu, self.dt = density, mu, dt
@@ -77,7 +91,10 @@ class InertiaRatio:
 
 
 def _simulate(case: MechCase, layout, mesh: LLPMesh, folder: Path | None, progress: bool,
-              start: float) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+              start: float, plan: Checkpointing, extra: Sequence[StepTracker]
+              ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    key = run_key(case.resolved() | {"run": case.resolved()["run"] | {"checkpoint_every": None}}, source_version())
+    saved = plan.saved(key)
     qs = QuasiStatic(mesh.points, mesh.triangles, mesh.cell_id, mesh.cap, case.params, du_tol=case.du_tol)
     act = ActiveStrain(layout, case.activation)
     n = case.run.steps_per_cycle
@@ -91,11 +108,20 @@ def _simulate(case: MechCase, layout, mesh: LLPMesh, folder: Path | None, progre
                            case.activation.period / n)
     clock = Schedule(case.activation.period, n, case.run.cycles, case.activation.period)
     weights = CellWeights(np.ones(layout.n_cells), np.zeros(layout.n_cells, bool))
+    bar = Progress(total * clock.period / n, case.name, progress)
+    parts = {"mechanics": qs, "chemistry": chemistry, "series": series, "snapshots": snapshots,
+             "inertia": inertia, "progress": bar}
+    first = 0 if saved is None else restore(saved, parts)
+    writer = plan.tracker(key, parts, n, total, first)
     # BLAS on single threads for the whole loop (see QuasiStatic.step): its bookkeeping
     # dot products would otherwise keep OpenBLAS's worker spinning between steps
+    failure = None
     with threadpool_limits(limits=1, user_api="blas"):
-        co_simulate(clock, chemistry, qs, act, weights,
-                    [series, snapshots, inertia, Progress(total * clock.period / n, case.name, progress)])
+        try:
+            co_simulate(clock, chemistry, qs, act, weights,
+                        [series, snapshots, inertia, bar, *([writer] if writer else []), *extra], start=first)
+        except StepFailed as err:
+            failure = failure_line(err, qs, case.activation.period / n)
     bow_x = np.asarray(series.data["bow_x_um"])
     stress = np.asarray(series.data["mean_stress_pa"])
     summary = {
@@ -107,13 +133,11 @@ def _simulate(case: MechCase, layout, mesh: LLPMesh, folder: Path | None, progre
         **series.data,
         "per_cycle_bow_um": np.diff(bow_x[::n]).tolist(),
         "bow_displacement_um": float(bow_x[-1] - bow_x[0]),
-        "mean_stress_last_cycle_pa": float(stress[-n:].mean()),
-        "newton": {"iterations_mean": float(np.mean(series.iterations)),
-                   "iterations_max": int(np.max(series.iterations)),
-                   "residual_max": float(np.max(series.residuals)), "factorisations": qs.factorisations,
-                   "retries": qs.retries},
+        "mean_stress_last_cycle_pa": float(stress[-n:].mean()) if stress.size > 1 else None,
+        "newton": series.newton(qs),
         "inertia_to_friction_max": float(np.max(inertia.ratios)) if inertia.ratios else None,
         "mesh": {"mesh_size_um": mesh.mesh_size, "triangles": mesh.n_triangles},
         "wall_s": time.perf_counter() - start,
+        **({"status": "complete"} if failure is None else {"status": "failed", "error": failure}),
     }
     return summary, snapshots.frames

@@ -5,9 +5,12 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import os
 import platform
 import shutil
+import socket
 import subprocess
+import sys
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -74,15 +77,37 @@ def write_json(path: Path, data: Any) -> None:
     path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n")
 
 
+def _remove_orphans(target: Path) -> None:
+    """Remove the temporary folders of ``target`` left by runs of this host that were killed
+    (named after their host and process, see :func:`run_folder`; a live process keeps its own)."""
+    host = socket.gethostname()
+    for tmp in target.parent.glob(f".{target.name}.*.partial"):
+        owner = tmp.name[len(target.name) + 2:].split(".")[0]
+        name, _, pid = owner.rpartition("-")
+        if name != host or not pid.isdigit():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            shutil.rmtree(tmp, ignore_errors=True)
+        except PermissionError:
+            pass                     # alive, another user's
+
+
 @contextmanager
 def run_folder(target: Path) -> Iterator[Path]:
     """Yield a temporary folder beside ``target``; on success it replaces ``target``.
 
     On any failure the temporary folder is removed, so no half-written run is
-    ever left where a finished one is expected.
+    ever left where a finished one is expected; one left by a killed process
+    (which cannot clean up) is removed by the next run of the same target.
     """
     target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".partial", dir=target.parent))
+    _remove_orphans(target)
+    if target.exists():
+        sys.stderr.write(f"llp: {target} holds an earlier run: it is replaced when this one is complete\n")
+    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.{socket.gethostname()}-{os.getpid()}.",
+                                suffix=".partial", dir=target.parent))
     try:
         yield tmp
     except BaseException:
@@ -113,3 +138,32 @@ def open_run(target: Path, case_file: str | Path, resolved: dict[str, Any],
         write_json(folder / "versions.json", versions() | {"physics_code": source_version()}
                    | (extra_versions or {}))
         yield folder
+
+
+class RunFailed(RuntimeError):
+    """A run whose solver failed part-way: its folder holds what was computed, with status "failed"."""
+
+    def __init__(self, message: str, folder: Path) -> None:
+        super().__init__(message)
+        self.folder = folder
+
+
+def failure_line(error: Exception, qs: Any, dt: float) -> str:
+    """The failed step's message with its simulated time (``qs.steps`` steps of ``dt`` s were taken)."""
+    t = (qs.steps + 1) * dt
+    return f"{error} (t = {t:.0f} s = {t / 3600:.2f} h)"
+
+
+def complete_run(case: Any, parent: Path) -> bool:
+    """Whether ``parent/<case name>`` holds a complete run of ``case`` (same resolved
+    configuration, same physics code): the run need not be made again."""
+    folder = parent / case.name
+    try:
+        config = json.loads((folder / "config.json").read_text())
+        versions = json.loads((folder / "versions.json").read_text())
+        summary = json.loads((folder / "summary.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return (summary.get("status", "complete") == "complete"
+            and config == json.loads(json.dumps(case.resolved()))
+            and versions.get("physics_code") == source_version())

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from coupling.c4reading import C4_READINGS
-from coupling.output import source_version
+from coupling.output import complete_run
 from coupling.runcase import CASES_DIR, RunCase, load_run_case
 
 FIG4 = ("wt", "apc", "su5402", "dkk1")
@@ -52,17 +52,6 @@ def plan(runs: Path, hours: float | None = None, leader_hours: float | None = No
     return jobs
 
 
-def reusable(case: RunCase, parent: Path) -> bool:
-    folder = parent / case.name
-    try:
-        config = json.loads((folder / "config.json").read_text())
-        versions = json.loads((folder / "versions.json").read_text())
-        json.loads((folder / "summary.json").read_text())
-    except (OSError, ValueError):
-        return False
-    return config == json.loads(json.dumps(case.resolved())) and versions.get("physics_code") == source_version()
-
-
 def _single_threaded() -> None:
     """One thread per run: environment for the libraries a worker loads, and a limit for those
     already loaded before the fork (numpy's OpenBLAS)."""
@@ -92,7 +81,7 @@ def run_all(runs: Path, jobs_at_once: int, hours: float | None = None, leader_ho
             log=print) -> dict[str, Any]:
     """Run what is not reusable, ``jobs_at_once`` at a time; the wall times."""
     jobs = plan(runs, hours, leader_hours)
-    todo = [j for j in jobs if not reusable(*j)]
+    todo = [j for j in jobs if not complete_run(*j)]
     log(f"report: {len(jobs) - len(todo)} of {len(jobs)} runs reusable, {len(todo)} to run, {jobs_at_once} at a time")
     _single_threaded()
     start = time.perf_counter()

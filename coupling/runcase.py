@@ -11,6 +11,7 @@
     [run]
     duration = "24 h"           # a whole number of activation periods
     snapshots = 8               # field snapshots (XDMF, figures, movie frames: 4 per snapshot)
+    checkpoint_every = 60       # optional: checkpoint every 60 cycles (default: every 5 min of wall time)
     [mech.activation]           # overrides of the mechanics base, section by section
     coordinated_rows = [18]
 
@@ -42,7 +43,7 @@ CASES_DIR = Path(os.environ.get("LLP_CASES_DIR", Path(__file__).resolve().parent
 _SECTIONS = {
     "case": {"description", "chemistry", "mechanics", "seed"},
     "coupling": {"c4_reading", "sync_interval", "polarity_time"},
-    "run": {"duration", "snapshots"},
+    "run": {"duration", "snapshots", "checkpoint_every"},
 }
 #: tables of overrides of the two bases, checked by the bases' own loaders
 _OVERRIDES = ("chem", "mech")
@@ -71,6 +72,8 @@ class RunCase:
     coupling: CouplingConfig
     duration: float
     snapshots: int
+    #: cycles between checkpoints (None: every few minutes of wall time; coupling/checkpoint.py)
+    checkpoint_every: int | None = None
 
     @property
     def cycles(self) -> int:
@@ -104,6 +107,7 @@ class RunCase:
     def resolved(self) -> dict[str, Any]:
         return {"name": self.name, "description": self.description, "source": self.source,
                 "duration_s": self.duration, "cycles": self.cycles, "snapshots": self.snapshots,
+                "checkpoint_every": self.checkpoint_every,
                 "coupling": asdict(self.coupling), "counterfactual_polarity": self.counterfactual,
                 "chemistry": self.chem.resolved(), "mechanics": self.mech.resolved(),
                 "mechanics_keys_not_used": list(UNUSED_MECH_KEYS)}
@@ -141,13 +145,15 @@ def _merged(r: Reader, prefix: str, base: Path, overrides: Any) -> dict[str, Any
     return data
 
 
-def load_run_case(path: str | Path, cases_dir: Path | None = None) -> RunCase:
-    """Read and validate one coupled case file and its two bases."""
+def load_run_case(path: str | Path, cases_dir: Path | None = None, data: dict[str, Any] | None = None,
+                  where: str | None = None) -> RunCase:
+    """Read and validate one coupled case file and its two bases (``data``: the file's tables
+    as already read, e.g. with a sweep's overrides; ``where``: how messages name it)."""
     path = Path(path)
     folder = CASES_DIR if cases_dir is None else cases_dir
-    raw = read_toml(path)
+    raw = copy.deepcopy(read_toml(path) if data is None else data)
     overrides = {k: raw.pop(k) for k in _OVERRIDES if k in raw}
-    r = Reader(path, raw, _SECTIONS, {"coupling"})
+    r = Reader(where or path, raw, _SECTIONS, {"coupling"})
     chem_base = _base(r, path, "chemistry", folder)
     mech_base = _base(r, path, "mechanics", folder / "mech")
     chem_data = _merged(r, "chem", chem_base, overrides.get("chem", {}))
@@ -188,4 +194,6 @@ def load_run_case(path: str | Path, cases_dir: Path | None = None) -> RunCase:
     chem = replace(chem, run=replace(chem.run, duration=duration))
     return RunCase(name=path.stem, description=description, source=str(path), chem=chem, mech=mech,
                    coupling=CouplingConfig(reading, sync, polarity_time), duration=duration,
-                   snapshots=read_integer(r, "run", "snapshots"))
+                   snapshots=read_integer(r, "run", "snapshots"),
+                   checkpoint_every=(read_integer(r, "run", "checkpoint_every")
+                                     if r.get("run", "checkpoint_every", None) is not None else None))

@@ -13,6 +13,7 @@ import numpy as np
 from tqdm import tqdm
 
 from chem.model import SPECIES
+from coupling.checkpoint import Attributes
 from coupling.chemsource import ChemistrySource
 from coupling.coupled import StepView
 from coupling.output import open_time_series
@@ -23,8 +24,10 @@ def on_triangles(per_cell: np.ndarray, cell_id: np.ndarray, ecm: float = np.nan)
     return np.where(cell_id >= 0, np.asarray(per_cell)[np.maximum(cell_id, 0)], ecm)
 
 
-class Series:
+class Series(Attributes):
     """Per step: bow and centroid x (µm), area-mean von Mises (Pa); counts of Newton iterations."""
+
+    CHECKPOINTED = ("data", "iterations", "residuals")
 
     def __init__(self, bow_node: int, X: np.ndarray, areas: np.ndarray, centroid_x: float) -> None:
         self.bow, self.X, self.areas = bow_node, X, areas
@@ -42,11 +45,19 @@ class Series:
         self.iterations.append(v.info.iterations)
         self.residuals.append(v.info.residual)
 
+    def newton(self, qs) -> dict[str, Any]:
+        """The Newton counts of the steps taken (none when the first step failed)."""
+        done = bool(self.iterations)
+        return {"iterations_mean": float(np.mean(self.iterations)) if done else None,
+                "iterations_max": int(np.max(self.iterations)) if done else None,
+                "residual_max": float(np.max(self.residuals)) if done else None,
+                "factorisations": qs.factorisations, "retries": qs.retries}
+
     def finalize(self) -> None:
         pass
 
 
-class StressReadings:
+class StressReadings(Attributes):
     """The named readings of "average stress" (ledger S1), in Pa.
 
     Area means over the LLP, the cells or the ECM of the in-plane von Mises
@@ -59,6 +70,7 @@ class StressReadings:
     """
 
     NAMES = ("von_mises_llp", "von_mises_cells", "von_mises_ecm", "pressure_llp")
+    CHECKPOINTED = ("sums", "cycle", "steps", "per_cycle", "last")
 
     def __init__(self, areas: np.ndarray, is_cell: np.ndarray, steps_per_cycle: int) -> None:
         # area weights of the LLP, the cells and the ECM, rows summing to one: a mean is one product
@@ -109,10 +121,11 @@ class StressReadings:
         pass
 
 
-class Snapshots:
+class Snapshots(Attributes):
     """Fields on the mechanics mesh at the snapshot times: XDMF (ParaView) and frames for the figures.
 
-    Without a chemistry (``llp mech``): displacement and stress only.
+    Without a chemistry (``llp mech``): displacement and stress only.  The XDMF is
+    written when the run ends, from the records kept (a resumed run has them all).
 
     The four species are carried from the chemistry mesh by the conservative
     P0 transfer, on the reference configuration; as the material triangles
@@ -128,8 +141,10 @@ class Snapshots:
         self.chemistry = chemistry
         self.transfer = transfer
         self.frames: list[dict[str, Any]] = []
-        self.writer = None if path is None else open_time_series(path, points, triangles)
-        self.n_points = len(points)
+        self.records: list[tuple[float, dict[str, np.ndarray], dict[str, list[np.ndarray]]]] = []
+        self.path, self.points, self.triangles = path, points, triangles
+
+    CHECKPOINTED = ("frames", "records")
 
     def handle(self, v: StepView) -> None:
         if v.k not in self.steps:
@@ -143,25 +158,31 @@ class Snapshots:
         frame = {"t_s": v.t, "x": v.qs.x.copy(), "von_mises": v.von_mises.copy(), "angle": angle,
                  "c4_cell": v.c4.copy(), "polarity_time": v.polarity_time, **on_mech}
         self.frames.append(frame)
-        if self.writer is not None:
-            self.writer.write_data(v.t, point_data={
-                "displacement_um": np.column_stack([v.qs.u.reshape(-1, 2), np.zeros(self.n_points)])},
-                cell_data={"sigma_xx_kPa": [s[:, 0, 0]], "sigma_yy_kPa": [s[:, 1, 1]],
-                           "sigma_xy_kPa": [s[:, 0, 1]], "von_mises_kPa": [v.von_mises],
-                           "principal_direction": [np.column_stack([np.cos(angle), np.sin(angle),
-                                                                    np.zeros_like(angle)])],
-                           "cell_id": [self.cell_id.astype(float)],
-                           "c4_active": [on_triangles(v.c4, self.cell_id, 0.0)],
-                           **{name: [values] for name, values in on_mech.items()}})
+        if self.path is not None:
+            self.records.append((v.t, {
+                "displacement_um": np.column_stack([v.qs.u.reshape(-1, 2), np.zeros(len(self.points))])},
+                {"sigma_xx_kPa": [s[:, 0, 0]], "sigma_yy_kPa": [s[:, 1, 1]],
+                 "sigma_xy_kPa": [s[:, 0, 1]], "von_mises_kPa": [v.von_mises],
+                 "principal_direction": [np.column_stack([np.cos(angle), np.sin(angle), np.zeros_like(angle)])],
+                 "cell_id": [self.cell_id.astype(float)],
+                 "c4_active": [on_triangles(v.c4, self.cell_id, 0.0)],
+                 **{name: [values] for name, values in on_mech.items()}}))
 
     def finalize(self) -> None:
-        if self.writer is not None:
-            self.writer.__exit__(None, None, None)
-            self.writer = None
+        if self.path is None:
+            return
+        writer = open_time_series(self.path, self.points, self.triangles)
+        try:
+            for t, point_data, cell_data in self.records:
+                writer.write_data(t, point_data=point_data, cell_data=cell_data)
+        finally:
+            writer.__exit__(None, None, None)
 
 
-class MovieFrames:
+class MovieFrames(Attributes):
     """Node positions and per-cell c4 every ``every`` steps, for the movie."""
+
+    CHECKPOINTED = ("frames",)
 
     def __init__(self, every: int) -> None:
         self.every = every
@@ -194,6 +215,15 @@ class Progress:
         if v.polarity_time is not None and self.shown is None and v.polarity_time <= v.t:
             self.shown = v.polarity_time
             self.bar.set_postfix_str(f"polarity at {v.polarity_time / 3600:.2f} h")
+
+    def state(self) -> dict[str, Any]:
+        return {"last": self.last, "shown": self.shown}
+
+    def restore(self, state: dict[str, Any]) -> None:
+        self.last, self.shown = state["last"], state["shown"]
+        self.bar.update(self.last)
+        if self.shown is not None:
+            self.bar.set_postfix_str(f"polarity at {self.shown / 3600:.2f} h")
 
     def finalize(self) -> None:
         self.bar.close()

@@ -15,7 +15,10 @@ of the elastic forces, which has two consequences this solver is built on:
 
 from __future__ import annotations
 
+import copy
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -43,6 +46,10 @@ class MechParams:
 
 class _NotConverged(RuntimeError):
     pass
+
+
+class StepFailed(RuntimeError):
+    """A step that no Newton strategy could take (its message names the step and the reason)."""
 
 
 @dataclass
@@ -86,6 +93,7 @@ class QuasiStatic:
         self._P = np.zeros((ne, 2, 2))
         self._rotation = 0.0
         self._factorised = False
+        self._K: sp.csr_matrix | None = None
         #: inverse viscous metric of the fluid branch, per cell triangle
         self.Cv_inv = np.broadcast_to(np.eye(3), (int(self.is_cell.sum()), 3, 3)).copy()
         self.E_prev = np.zeros((ne, 2, 2))
@@ -211,15 +219,16 @@ class QuasiStatic:
         else:
             u = self.u.copy()
         try:
-            u, F, P, Cv_new, E, iteration, residual = self._newton(u, ea_element, dt, self.steps >= 1, False)
-        except _NotConverged:
-            # rare (a sliver near inversion at a long step): full Newton from the last state
-            self.retries += 1
             try:
+                u, F, P, Cv_new, E, iteration, residual = self._newton(u, ea_element, dt, self.steps >= 1, False)
+            except _NotConverged:
+                # rare (a sliver near inversion at a long step): full Newton from the last state
+                self.retries += 1
                 u, F, P, Cv_new, E, iteration, residual = self._newton(self.u.copy(), ea_element, dt, False, True)
-            except _NotConverged as error:
-                raise RuntimeError(f"step {self.steps + 1}: {error}, also by full Newton "
-                                   "from the last state") from None
+        except _NotConverged as error:
+            raise StepFailed(f"step {self.steps + 1}: {error}, also by full Newton from the last state") from None
+        except FloatingPointError as error:
+            raise StepFailed(f"step {self.steps + 1}: {error} from the last state") from None
         translation, rotation, u = self._rigid_step(u, bounds, front, rear, dt)
         self._F, self._P, self._rotation = F, P, rotation
         self.u_prev2, self.u_prev, self.u = self.u_prev, self.u, u
@@ -281,7 +290,28 @@ class QuasiStatic:
         K.data[self._pin_diagonal] = 1.0
         self.linear.factorise(K)
         self._factorised = True
+        self._K = K           # the tangent in use: a checkpoint keeps it, so a resumed run reuses it too
         self.factorisations += 1
+
+    #: what the next step depends on (the reused tangent aside): :meth:`state`
+    _STATE = ("u", "u_prev", "u_prev2", "steps", "factorisations", "retries", "_F", "_P", "_rotation",
+              "Cv_inv", "E_prev", "E_prev2", "_dt_prev")
+
+    def state(self) -> dict[str, Any]:
+        """The body's state after the last step, with the factorised tangent that Newton reuses."""
+        out = {name: copy.copy(getattr(self, name)) for name in self._STATE}
+        out["tangent"] = self._K.copy() if self._factorised else None
+        return out
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        """Continue from :meth:`state`: the same iterates as if the run had never stopped."""
+        for name in self._STATE:
+            setattr(self, name, copy.copy(state[name]))
+        self._ecm_rate_of = None
+        self._factorised = state["tangent"] is not None
+        if self._factorised:
+            self._K = state["tangent"].copy()
+            self.linear.factorise(self._K)
 
     def _rigid_step(self, u: np.ndarray, bounds: np.ndarray, front: np.ndarray, rear: np.ndarray,
                     dt: float) -> tuple[np.ndarray, float, np.ndarray]:

@@ -12,6 +12,8 @@ solution as the tolerance is tightened.
 
 from __future__ import annotations
 
+import pickle
+
 import numpy as np
 import pytest
 
@@ -195,3 +197,24 @@ def test_many_stops_do_not_inflate_the_proposed_step() -> None:
         stepper.advance_to(0.01 * k)
         assert stepper.dt <= control.dt_max
     assert np.allclose(system.u, exact(12.0, np.array((1e-3, 1e-3))), atol=0.02)
+
+
+def test_the_stepper_resumes_from_its_state_with_the_same_steps() -> None:
+    """The controller's state, pickled as a checkpoint is, continues on another system holding the
+    same fields with exactly the steps, fields and counts of the uninterrupted run."""
+    control = StepControl(dt_initial=0.01, dt_max=5.0, tolerance=1e-3)
+    whole, times = Logistic(np.array((1e-3, 1e-3))), []
+    stepper = Stepper(whole, 0.0, control, on_step=lambda t, s: times.append(t))
+    for target in (2.0, 12.0):
+        stepper.advance_to(target)
+    first = Logistic(np.array((1e-3, 1e-3)))
+    early = Stepper(first, 0.0, control)
+    early.advance_to(2.0)
+    saved, fields = pickle.loads(pickle.dumps(early.state())), first.state()
+    second, later = Logistic(np.array((0.5, 0.5))), []
+    second.set_state(fields)
+    resumed = Stepper(second, 0.0, control, on_step=lambda t, s: later.append(t))
+    resumed.restore(saved)
+    resumed.advance_to(12.0)
+    assert later == [t for t in times if t > 2.0]
+    assert np.array_equal(second.u, whole.u) and resumed.stats == stepper.stats

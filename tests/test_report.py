@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from coupling import figures_report
-from coupling.report import FIG4, FIG5, PAPER, plan, reusable
+from coupling.output import complete_run
+from coupling.report import FIG4, FIG5, PAPER, plan
 
 READINGS = ("per_cell", "llp_mean", "front_mean", "none")
 
@@ -65,4 +66,4 @@ def test_plan_and_reuse(tmp_path: Path) -> None:
     assert len(jobs) == 12 + 3 * 4 + 1
     assert ("wt", ".") in names and ("wt", "c4_readings/per_cell") in names
     assert ("apc", "c4_readings/per_cell") not in names          # read off the day run
-    assert all(not reusable(case, parent) for case, parent in jobs)
+    assert all(not complete_run(case, parent) for case, parent in jobs)

@@ -1,0 +1,91 @@
+"""Faults a new user meets, each ending in one line: a bad --out, Ctrl-C and SIGTERM, a rerun over a
+complete run, a step the mechanics cannot take."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from coupling.cli import main
+from coupling.output import run_folder
+
+from .conftest import CASES
+
+ROOT = Path(__file__).resolve().parents[1]
+FAST_MECH = ["mech", "coordinated", "--cycles", "1", "--mesh-size", "3", "--no-progress"]
+
+
+@pytest.mark.parametrize("command", [FAST_MECH, ["run", "--hours", "0.2", "--no-progress"],
+                                     ["chem", "--hours", "0.1", "--no-progress"]])
+def test_an_out_that_is_a_file_is_refused_before_any_work(command: list[str], tmp_path: Path, capsys) -> None:
+    blocker = tmp_path / "taken"
+    blocker.write_text("")
+    for out, why in ((blocker, "exists and is not a folder"), (blocker / "runs", "cannot be created")):
+        started = time.perf_counter()
+        assert main([*command, "--out", str(out)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("llp: error: --out: ") and why in err and "\n" not in err
+        assert time.perf_counter() - started < 5.0          # refused before meshing or solving
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["taken"]
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into any folder")
+def test_an_unwritable_out_is_refused(tmp_path: Path, capsys) -> None:
+    locked = tmp_path / "locked"
+    locked.mkdir(mode=0o500)
+    assert main([*FAST_MECH, "--out", str(locked)]) == 2
+    assert "is not writable" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_an_interrupted_run_says_so_in_one_line_and_leaves_nothing(sig: signal.Signals, tmp_path: Path) -> None:
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-m", "coupling.cli", "mech", "coordinated", "--cycles", "200",
+                             "--mesh-size", "3", "--no-progress", "--out", str(tmp_path)],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not list(tmp_path.glob(".coordinated.*.partial")) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    time.sleep(1.0)                       # inside the step loop
+    assert proc.poll() is None
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    assert err.strip().count("\n") == 0 and f"stopped by {sig.name}" in err and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []             # no folder, no partial, no checkpoint left
+
+
+def test_a_rerun_over_a_complete_run_says_it_replaces_it(tmp_path: Path) -> None:
+    target = tmp_path / "wt"
+    with run_folder(target) as folder:
+        (folder / "summary.json").write_text("{}")
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    out = subprocess.run([sys.executable, "-c", "from pathlib import Path; from coupling.output import run_folder\n"
+                          f"with run_folder(Path({str(target)!r})) as f: (f / 'new').write_text('')"],
+                         env=env, capture_output=True, text=True)
+    assert out.returncode == 0
+    assert out.stderr.strip() == f"llp: {target} holds an earlier run: it is replaced when this one is complete"
+    assert sorted(p.name for p in target.iterdir()) == ["new"]
+
+
+def test_a_step_the_mechanics_cannot_take_fails_in_one_line_and_keeps_what_was_computed(
+        tmp_path: Path, capsys) -> None:
+    """A nearly incompressible solid (nu_se = 0.499, within the loader's bound): Newton, then full
+    Newton, fail at the first step on P1 triangles."""
+    case = tmp_path / "stiff.toml"
+    case.write_text((CASES / "mech" / "coordinated.toml").read_text().replace("nu_se = 0.3", "nu_se = 0.499"))
+    assert main(["mech", str(case), "--cycles", "1", "--mesh-size", "3", "--no-progress",
+                 "--out", str(tmp_path / "out")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("llp: error: stiff: step 1: Newton did not converge") and "\n" not in err
+    assert "(t = 3 s = 0.00 h)" in err and "status failed" in err
+    summary = json.loads((tmp_path / "out" / "stiff" / "summary.json").read_text())
+    assert summary["status"] == "failed" and summary["error"] in err
+    assert summary["t_s"] == [0.0] and summary["newton"]["iterations_mean"] is None
