@@ -1,15 +1,20 @@
 """The ``llp`` command.
 
     llp chem [CASE ...] [--out DIR] [--mesh-size H] [--hours T] [--no-progress]
-    llp mech [CASE] [--out DIR] [--cycles N] [--mesh-size H] [--no-progress]
+    llp mech [CASE] [--out DIR] [--cycles N] [--mesh-size H] [--no-progress] [--checkpoint-every N] [--resume]
     llp run  [CASE ...] [--out DIR] [--hours T] [--mesh-size H] [--no-progress] [--no-cache]
+             [--checkpoint-every N] [--resume]
     llp report [--runs DIR] [-j N] [--hours T] [--leader-hours T]
+    llp sweep SPEC [--out DIR] [--scheduler ADDRESS] [--workers N]
 
 CASE is a case file, a folder of case files, or the name of a case in the
 project's ``cases/`` folder (``wt``, ``apc``, ``su5402``, ``dkk1``; for
 ``llp mech`` in ``cases/mech``, for ``llp run`` in ``cases/run``); with no
 CASE the wild type runs (``llp run``: coupled, one day).  Bad input ends with one line on stderr and exit
-status 2, leaving no output folder behind.
+status 2, leaving no output folder behind.  ``llp mech`` and ``llp run`` checkpoint
+beside their run folder (``<out>/<case>.checkpoint``) and remove it when done;
+after a kill, the same command with ``--resume`` continues from it and ends with
+the same numbers, bit for bit, as a run never stopped.
 """
 
 from __future__ import annotations
@@ -17,10 +22,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from coupling.case import Case, CaseError, load_case
+from coupling.output import RunFailed
 from coupling.runcase import CASES_DIR
 
 
@@ -36,9 +44,15 @@ def _mech(args: argparse.Namespace) -> int:
     except CaseError as err:
         sys.stderr.write(f"llp: error: {err}\n")
         return 2
+    from coupling.checkpoint import CheckpointError
     from coupling.mechrun import run_mech
 
-    result = run_mech(case, args.out, progress=not args.no_progress)
+    try:
+        result = run_mech(case, args.out, progress=not args.no_progress,
+                          checkpoint_every=args.checkpoint_every, resume=args.resume)
+    except CheckpointError as err:
+        sys.stderr.write(f"llp: error: {err}\n")
+        return 2
     s = result.summary
     print(f"{case.name}: bow {s['bow_displacement_um']:.3f} µm in {s['cycles']} cycles "
           f"(last cycle {s['per_cycle_bow_um'][-1]:.3f} µm); mean stress {s['mean_stress_last_cycle_pa']:.0f} Pa; "
@@ -57,8 +71,15 @@ def _run(args: argparse.Namespace) -> int:
         return 2
     from coupling.coupledrun import run_coupled
 
+    from coupling.checkpoint import CheckpointError
+
     for case in cases:
-        result = run_coupled(case, args.out, progress=not args.no_progress, use_cache=not args.no_cache)
+        try:
+            result = run_coupled(case, args.out, progress=not args.no_progress, use_cache=not args.no_cache,
+                                 checkpoint_every=args.checkpoint_every, resume=args.resume)
+        except CheckpointError as err:
+            sys.stderr.write(f"llp: error: {err}\n")
+            return 2
         s = result.summary
         when = s["polarity"]["time_h"]
         print(f"{case.name}: bow {s['bow_displacement_um']:.1f} µm in {case.duration / 3600:g} h; polarity "
@@ -111,6 +132,14 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+def _checkpoint_flags(command: argparse.ArgumentParser) -> None:
+    command.add_argument("--checkpoint-every", type=_positive_int, metavar="N",
+                         help="checkpoint at the first synchronisation time after every N cycles "
+                              "(default: the case's run.checkpoint_every, else every 5 min of wall time)")
+    command.add_argument("--resume", action="store_true",
+                         help="continue from the checkpoint beside the run folder in --out (if there is one)")
+
+
 def parser() -> argparse.ArgumentParser:
     top = _Parser(prog="llp", description="Allena & Maini (2014) LLP model.")
     sub = top.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -131,6 +160,7 @@ def parser() -> argparse.ArgumentParser:
     mech.add_argument("--cycles", type=_positive_int, metavar="N", help="number of 60-s cycles (overrides the case)")
     mech.add_argument("--mesh-size", type=_positive_float, metavar="H", help="target triangle size in µm")
     mech.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _checkpoint_flags(mech)
     run = sub.add_parser("run", help="the coupled run: chemistry drives the mechanics (default: wt, one day)")
     run.add_argument("cases", nargs="*", metavar="CASE",
                      help="case file, folder of case files, or name in cases/run (default: wt)")
@@ -141,6 +171,15 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument("--no-cache", action="store_true",
                      help="compute the chemistry even when a recording of it is cached")
+    _checkpoint_flags(run)
+    sweep = sub.add_parser("sweep", help="the runs of a sweep file on dask.distributed, with their table")
+    sweep.add_argument("spec", type=Path, metavar="SPEC", help="sweep file (see cases/sweeps/)")
+    sweep.add_argument("--out", type=Path, default=Path("runs/sweeps"),
+                       help="parent of the sweep's folder (default: runs/sweeps)")
+    sweep.add_argument("--scheduler", metavar="ADDRESS",
+                       help="an existing dask scheduler (default: a LocalCluster on this machine)")
+    sweep.add_argument("--workers", type=_positive_int, metavar="N",
+                       help="LocalCluster workers (default: one per core)")
     report = sub.add_parser("report", help="run the paper's 12 experiments and write docs/reproduction.md")
     report.add_argument("--runs", type=Path, default=Path("runs/report"),
                         help="folder of the runs, reused where complete and current (default: runs/report)")
@@ -198,13 +237,81 @@ def _chem(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from coupling.sweepspec import load_sweep
+
+    try:
+        sweep = load_sweep(args.spec)
+    except CaseError as err:
+        sys.stderr.write(f"llp: error: {err}\n")
+        return 2
+    from coupling.sweep import local_cluster, run_sweep
+
+    try:
+        from distributed import Client
+    except ImportError:
+        sys.stderr.write("llp: error: llp sweep needs dask.distributed (pip install 'dask[distributed]')\n")
+        return 2
+    try:
+        client = (Client(args.scheduler, timeout="10s") if args.scheduler
+                  else Client(local_cluster(args.workers)))
+    except (OSError, TimeoutError, ValueError) as err:
+        sys.stderr.write(f"llp: error: --scheduler {args.scheduler}: cannot connect ({err})\n")
+        return 2
+    with client:
+        rows = run_sweep(sweep, args.out, client)
+        if not args.scheduler:
+            client.cluster.close()
+    failed = [r for r in rows if r["status"] != "complete"]
+    print(f"sweep {sweep.name}: {len(rows) - len(failed)} of {len(rows)} runs complete -> "
+          f"{args.out / sweep.name / 'sweep.csv'}")
+    return 1 if failed else 0
+
+
 #: the commands, by name
-COMMANDS = {"chem": _chem, "mech": _mech, "run": _run, "report": _report}
+COMMANDS = {"chem": _chem, "mech": _mech, "run": _run, "report": _report, "sweep": _sweep}
+
+
+def _writable(out: Path) -> str | None:
+    """Why ``out`` cannot hold run folders (None if it can): checked before any work."""
+    if out.exists():
+        if not out.is_dir():
+            return "exists and is not a folder"
+        return None if os.access(out, os.W_OK | os.X_OK) else "is not writable"
+    parent = out.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        return f"cannot be created ({parent} is not a writable folder)"
+    return None
+
+
+def _interrupt(signum: int, _frame: object) -> None:
+    raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
-    return COMMANDS[args.command](args)
+    out = getattr(args, "out", None) or getattr(args, "runs", None)
+    if out is not None and (why := _writable(out)) is not None:
+        sys.stderr.write(f"llp: error: {'--out' if hasattr(args, 'out') else '--runs'}: {out}: {why}\n")
+        return 2
+    # SIGTERM (a scheduler's or a worker's stop) ends a run as Ctrl-C does: its temporary folder removed,
+    # its checkpoint kept for --resume
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _interrupt) if main_thread else None
+    try:
+        return COMMANDS[args.command](args)
+    except RunFailed as failed:
+        sys.stderr.write(f"llp: error: {failed}\n")
+        return 1
+    except KeyboardInterrupt as stop:
+        hint = "; a run that checkpointed continues with --resume" if hasattr(args, "resume") else ""
+        sys.stderr.write(f"llp: stopped by {str(stop) or 'SIGINT'}; the run in progress was not written{hint}\n")
+        return 130
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,148 @@
+"""``llp sweep SPEC``: the runs of a sweep file on dask.distributed, one table, its figures.
+
+Every run is an ordinary run folder under ``OUT/<sweep>/runs/<run>`` (the
+same folders ``llp run`` and ``llp mech`` write), made by one task on a
+dask.distributed cluster: by default a ``LocalCluster`` on this machine,
+one single-threaded worker process per core (BLAS, OpenMP and numba held to
+one thread each), or an existing cluster (``--scheduler ADDRESS``).
+
+A sweep survives:
+
+- a run that raises is recorded with its one-line error (status
+  ``failed``) and the others go on;
+- a worker that dies has its task rerun elsewhere by the scheduler, and
+  since every run checkpoints and starts with ``resume``, the rerun
+  continues from the run's last checkpoint;
+- rerunning the same sweep skips every run already complete with the same
+  resolved configuration and physics code, and resumes the unfinished ones.
+
+The table ``sweep.csv`` (one row per run: the swept keys, the seed, the
+distance, the stress readings, the polarity time, wall time, status and
+error) and the figures are written when all runs have ended.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from coupling import figures_sweep
+from coupling.output import RunFailed, complete_run
+from coupling.sweepspec import Sweep, SweepRun
+
+#: one thread per run, for the libraries a worker process loads
+SINGLE_THREADED = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+                   "NUMBA_NUM_THREADS": "1"}
+STRESS = ("von_mises_llp", "von_mises_cells", "von_mises_ecm", "pressure_llp")
+FIELDS = ("name", "seed", "status", "distance_um", "mean_stress_pa", "von_mises_llp_pa", "von_mises_cells_pa",
+          "von_mises_ecm_pa", "pressure_llp_pa", "polarity_h", "wall_s", "reused", "error")
+
+
+def row(run: SweepRun, summary: dict[str, Any] | None, status: str, error: str, wall: float,
+        reused: bool) -> dict[str, Any]:
+    """The table's row for one run (its summary may be None: a run that failed before writing one)."""
+    s = summary or {}
+    readings = {name: r["run_mean_pa"] for name, r in s.get("stress_readings", {}).items()}
+    per_step = s.get("mean_stress_pa", [])[1:]          # step 0 is the unloaded start
+    return {**run.overrides, "name": run.name, "seed": run.seed, "status": status,
+            "distance_um": s.get("bow_displacement_um"),
+            "mean_stress_pa": sum(per_step) / len(per_step) if per_step else None,
+            **{f"{name}_pa": readings.get(name) for name in STRESS},
+            "polarity_h": s.get("polarity", {}).get("time_h"), "wall_s": wall, "reused": reused, "error": error}
+
+
+def run_one(kind: str, run: SweepRun, parent: Path) -> dict[str, Any]:
+    """Make one run (resuming its checkpoint if it has one) and return its row; never raises."""
+    from coupling.coupledrun import run_coupled
+    from coupling.mechrun import run_mech
+
+    start = time.perf_counter()
+    try:
+        if kind == "run":
+            summary = run_coupled(run.case, parent, progress=False, resume=True).summary
+        else:
+            summary = run_mech(run.case, parent, progress=False, resume=True).summary
+        return row(run, summary, "complete", "", time.perf_counter() - start, False)
+    except RunFailed as failed:
+        summary = json.loads((failed.folder / "summary.json").read_text())
+        return row(run, summary, "failed", str(failed), time.perf_counter() - start, False)
+    except Exception as err:                 # any other error of this run: recorded, the sweep goes on
+        line = f"{type(err).__name__}: {err}".splitlines()[0]
+        return row(run, None, "failed", line, time.perf_counter() - start, False)
+
+
+def _prepare_chemistry(case) -> str:
+    from coupling.coupledrun import prepare_chemistry
+
+    return str(prepare_chemistry(case))
+
+
+def local_cluster(workers: int | None = None, processes: bool = True):
+    """One single-threaded worker per core (or ``workers``), as processes unless told otherwise."""
+    from distributed import LocalCluster
+
+    n = workers or os.cpu_count() or 1
+    extra = {"env": SINGLE_THREADED} if processes else {}
+    return LocalCluster(n_workers=n, threads_per_worker=1, processes=processes, dashboard_address=None, **extra)
+
+
+def run_sweep(sweep: Sweep, out: Path, client, log: Callable[[str], None] = print) -> list[dict[str, Any]]:
+    """Every run of ``sweep`` not already complete in ``out/<sweep>/runs``, on ``client``; the rows."""
+    from distributed import as_completed
+
+    parent = out / sweep.name / "runs"
+    rows: dict[str, dict[str, Any]] = {}
+    todo = []
+    for run in sweep.runs:
+        if complete_run(run.case, parent):
+            summary = json.loads((parent / run.name / "summary.json").read_text())
+            rows[run.name] = row(run, summary, "complete", "", float(summary.get("wall_s", 0.0)), True)
+        else:
+            todo.append(run)
+    log(f"sweep {sweep.name}: {len(sweep.runs)} runs, {len(rows)} complete already, {len(todo)} to run")
+    start = time.perf_counter()
+    if todo and sweep.kind == "run":
+        # each distinct chemistry once, before the runs that share it (e.g. every E_ecm of the wild type)
+        distinct = {json.dumps(r.case.chem.resolved() | {"name": None, "source": None, "description": None},
+                               sort_keys=True, default=str): r.case for r in todo}
+        for future in as_completed(client.map(_prepare_chemistry, list(distinct.values()), pure=False)):
+            future.result()
+        log(f"sweep {sweep.name}: {len(distinct)} chemistries ready after {time.perf_counter() - start:.0f} s")
+    futures = {client.submit(run_one, sweep.kind, run, parent, key=f"{sweep.name}/{run.name}", pure=False): run
+               for run in todo}
+    for future in as_completed(futures):
+        run = futures[future]
+        try:
+            rows[run.name] = future.result()
+        except Exception as err:             # the task itself was lost (its workers kept dying)
+            rows[run.name] = row(run, None, "failed", f"{type(err).__name__}: {err}".splitlines()[0],
+                                 0.0, False)
+        r = rows[run.name]
+        distance = "" if r["distance_um"] is None else f", {r['distance_um']:.1f} µm"
+        log(f"sweep {sweep.name}: {run.name} {r['status']}{distance}, {r['wall_s']:.0f} s"
+            + (f" - {r['error']}" if r["error"] else ""))
+    ordered = [rows[run.name] for run in sweep.runs]
+    folder = out / sweep.name
+    write_csv(folder / "sweep.csv", [*sweep.swept, *FIELDS], ordered)
+    stats = figures_sweep.spread(ordered, sweep.swept)
+    write_csv(folder / "spread.csv", [*sweep.swept, "seeds", "mean_um", "std_um", "min_um", "max_um"], stats)
+    figures_sweep.distance_png(folder / "distance.png", ordered, sweep.swept,
+                               f"{sweep.name}: {sweep.description}" if sweep.description else sweep.name)
+    return ordered
+
+
+def write_csv(path: Path, fields: list[str], rows: list[dict[str, Any]]) -> None:
+    """A CSV table, atomically (written under a temporary name, then renamed)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".csv.partial")
+    with tmp.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=fields)
+        writer.writeheader()
+        for r in rows:
+            writer.writerow({k: "" if r.get(k) is None else r.get(k) for k in fields})
+    tmp.replace(path)

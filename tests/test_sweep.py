@@ -1,0 +1,121 @@
+"""``llp sweep``: sweep files validated before anything starts, and a sweep on an in-process
+LocalCluster that survives a failing run and a lost worker, and skips complete runs when rerun."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from coupling.case import CaseError
+from coupling.cli import main
+from coupling.sweepspec import load_sweep
+
+from .conftest import CASES
+
+distributed = pytest.importorskip("distributed")
+
+#: one cycle at h = 3 µm of the coordinated mechanics: about a second a run
+HEAD = f'''[sweep]
+description = "test"
+base = "{CASES / "mech" / "coordinated.toml"}"
+kind = "mech"
+cycles = 1
+'''
+#: a solid phase at nu = 0.499 (the loader's bound): on P1 triangles no Newton strategy takes the first step
+FAILING = 0.499
+
+
+def sweep_file(tmp_path: Path, body: str, head: str = HEAD) -> Path:
+    path = tmp_path / "s.toml"
+    path.write_text(head + body)
+    return path
+
+
+@pytest.mark.parametrize("body, says", [
+    ('seeds = 2\n[grid]\n"geometry.mesh_size" = []\n', "non-empty list"),
+    ("seeds = 2\n[grid]\n", "at least one key"),
+    ('[grid]\n"mechanics.E_foo" = ["1 Pa"]\n', "E_foo"),
+    ('[grid]\n"mechanics.E_ecm" = ["soft"]\n', "mechanics.E_ecm"),
+    ('seeds = 0\n[grid]\n"mechanics.E_ecm" = ["1 kPa"]\n', "sweep.seeds"),
+    ('colour = "red"\n[grid]\n"mechanics.E_ecm" = ["1 kPa"]\n', "sweep.colour"),
+    ('[grid]\n"mechanics.E_ecm" = ["1 kPa"]\n[[runs]]\n"mechanics.E_ecm" = "1 kPa"\n', "not both"),
+])
+def test_a_bad_sweep_file_is_one_line_and_nothing_starts(body: str, says: str, tmp_path: Path, capsys) -> None:
+    spec = sweep_file(tmp_path, body)
+    with pytest.raises(CaseError, match=says):
+        load_sweep(spec)
+    out = tmp_path / "out"
+    assert main(["sweep", str(spec), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("llp: error: ") and str(spec) in err and "\n" not in err
+    assert not out.exists()
+
+
+def test_an_unreachable_scheduler_is_one_line(tmp_path: Path, capsys) -> None:
+    spec = sweep_file(tmp_path, '[grid]\n"mechanics.E_ecm" = ["1 kPa"]\n')
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--scheduler tcp://127.0.0.1:9: cannot connect" in err and "\n" not in err
+
+
+def test_a_grid_is_the_product_of_its_values_times_the_seeds(tmp_path: Path) -> None:
+    spec = sweep_file(tmp_path, 'seeds = [3, 5]\n[grid]\n"mechanics.E_ecm" = ["100 Pa", "1 kPa", "10 kPa"]\n'
+                                '"activation.alpha_uc_max" = ["0.5 um", "1 um"]\n')
+    sweep = load_sweep(spec)
+    assert len(sweep.runs) == 12 and sweep.swept == ("mechanics.E_ecm", "activation.alpha_uc_max")
+    assert [r.seed for r in sweep.runs[:4]] == [3, 5, 3, 5]
+    assert {r.case.params.ecm.E for r in sweep.runs} == {0.1, 1.0, 10.0}            # kPa
+    assert {r.case.activation.strain_uc_max for r in sweep.runs} == {0.05, 0.1}      # alpha_uc / 2 rc
+    assert {r.case.activation.seed for r in sweep.runs} == {3, 5}
+    assert len({r.name for r in sweep.runs}) == 12 and all(r.case.run.cycles == 1 for r in sweep.runs)
+
+
+def test_a_sweep_survives_a_failing_run_and_a_killed_worker_and_skips_complete_runs(tmp_path: Path) -> None:
+    """Two worker processes (the default cluster; threads would share matplotlib and gmsh, which
+    are not thread-safe); one is killed with SIGKILL while it runs a task, which the scheduler
+    then gives to a worker again."""
+    from coupling.sweep import local_cluster, run_sweep
+
+    spec = sweep_file(tmp_path, f'seeds = 2\n[grid]\n"geometry.mesh_size" = ["3 um"]\n'
+                                f'"mechanics.nu_se" = [0.3, {FAILING}, 0.35]\n')
+    sweep = load_sweep(spec)
+    out = tmp_path / "out"
+    killed: list[str] = []
+    with distributed.Client(local_cluster(2)) as client:
+        def kill_a_busy_worker() -> None:
+            pids = client.run(os.getpid)
+            while not killed:
+                busy = [w for w, tasks in client.processing().items() if tasks]
+                if busy:
+                    killed.append(busy[0])
+                    os.kill(pids[busy[0]], signal.SIGKILL)
+                time.sleep(0.05)
+
+        killer = threading.Thread(target=kill_a_busy_worker, daemon=True)
+        killer.start()
+        rows = run_sweep(sweep, out, client, log=lambda _: None)
+        killer.join(timeout=5)
+        client.cluster.close()
+    assert killed
+    assert [r["status"] for r in rows] == ["complete", "complete", "failed", "failed", "complete", "complete"]
+    for r in rows[2:4]:
+        assert r["error"].startswith(f"{r['name']}: step 1: Newton did not converge") and "\n" not in r["error"]
+    with (out / sweep.name / "sweep.csv").open() as f:
+        table = list(csv.DictReader(f))
+    assert [t["name"] for t in table] == [r.name for r in sweep.runs]
+    assert all(float(t["distance_um"]) != 0 for t in table if t["status"] == "complete")
+    assert (out / sweep.name / "distance.png").stat().st_size > 0
+    # the run whose worker was killed is complete like the others: nothing lost, no debris
+    assert sorted(p.name for p in (out / sweep.name / "runs").iterdir()) == sorted(r.name for r in sweep.runs)
+    # rerun: the four complete runs are reused, the failed ones tried again (and fail again)
+    with distributed.Client(local_cluster(2)) as client:
+        again = run_sweep(sweep, out, client, log=lambda _: None)
+        client.cluster.close()
+    assert [r["reused"] for r in again] == [True, True, False, False, True, True]
+    assert [r["distance_um"] for r in again] == [r["distance_um"] for r in rows]
