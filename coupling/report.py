@@ -10,7 +10,6 @@ configuration and its ``versions.json`` has today's physics code version.
 from __future__ import annotations
 
 import json
-import os
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
@@ -19,6 +18,7 @@ from typing import Any
 
 from coupling.c4reading import C4_READINGS
 from coupling.output import complete_run
+from coupling.threads import single_threaded
 from coupling.runcase import CASES_DIR, RunCase, load_run_case
 
 FIG4 = ("wt", "apc", "su5402", "dkk1")
@@ -52,16 +52,6 @@ def plan(runs: Path, hours: float | None = None, leader_hours: float | None = No
     return jobs
 
 
-def _single_threaded() -> None:
-    """One thread per run: environment for the libraries a worker loads, and a limit for those
-    already loaded before the fork (numpy's OpenBLAS)."""
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
-        os.environ[var] = "1"
-    from threadpoolctl import threadpool_limits
-
-    threadpool_limits(limits=1)
-
-
 def _run_one(job: tuple[RunCase, Path]) -> tuple[str, str, float]:
     from coupling.coupledrun import run_coupled
 
@@ -83,10 +73,10 @@ def run_all(runs: Path, jobs_at_once: int, hours: float | None = None, leader_ho
     jobs = plan(runs, hours, leader_hours)
     todo = [j for j in jobs if not complete_run(*j)]
     log(f"report: {len(jobs) - len(todo)} of {len(jobs)} runs reusable, {len(todo)} to run, {jobs_at_once} at a time")
-    _single_threaded()
+    single_threaded()
     start = time.perf_counter()
     walls: dict[str, float] = {}
-    with ProcessPoolExecutor(max_workers=jobs_at_once, initializer=_single_threaded) as pool:
+    with ProcessPoolExecutor(max_workers=jobs_at_once, initializer=single_threaded) as pool:
         # distinct chemistries first, each computed once (the leader runs share the wild type's)
         distinct = {json.dumps(j[0].chem.resolved() | {"name": None, "source": None, "description": None},
                                sort_keys=True, default=str): j[0] for j in todo}

@@ -33,11 +33,9 @@ from typing import Any
 
 from coupling import figures_sweep
 from coupling.output import RunFailed, complete_run
+from coupling.threads import single_threaded
 from coupling.sweepspec import Sweep, SweepRun
 
-#: one thread per run, for the libraries a worker process loads
-SINGLE_THREADED = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
-                   "NUMBA_NUM_THREADS": "1"}
 STRESS = ("von_mises_llp", "von_mises_cells", "von_mises_ecm", "pressure_llp")
 FIELDS = ("name", "seed", "status", "distance_um", "mean_stress_pa", "von_mises_llp_pa", "von_mises_cells_pa",
           "von_mises_ecm_pa", "pressure_llp_pa", "polarity_h", "wall_s", "reused", "error")
@@ -61,6 +59,7 @@ def run_one(kind: str, run: SweepRun, parent: Path) -> dict[str, Any]:
     from coupling.coupledrun import run_coupled
     from coupling.mechrun import run_mech
 
+    single_threaded()          # in this worker process, whatever the cluster's environment
     start = time.perf_counter()
     try:
         if kind == "run":
@@ -79,16 +78,18 @@ def run_one(kind: str, run: SweepRun, parent: Path) -> dict[str, Any]:
 def _prepare_chemistry(case) -> str:
     from coupling.coupledrun import prepare_chemistry
 
+    single_threaded()
+
     return str(prepare_chemistry(case))
 
 
 def local_cluster(workers: int | None = None, processes: bool = True):
-    """One single-threaded worker per core (or ``workers``), as processes unless told otherwise."""
+    """One worker per core (or ``workers``), one task at a time, as processes unless told otherwise
+    (each task holds its libraries to one thread: :func:`coupling.threads.single_threaded`)."""
     from distributed import LocalCluster
 
     n = workers or os.cpu_count() or 1
-    extra = {"env": SINGLE_THREADED} if processes else {}
-    return LocalCluster(n_workers=n, threads_per_worker=1, processes=processes, dashboard_address=None, **extra)
+    return LocalCluster(n_workers=n, threads_per_worker=1, processes=processes, dashboard_address=None)
 
 
 def run_sweep(sweep: Sweep, out: Path, client, log: Callable[[str], None] = print) -> list[dict[str, Any]]:

@@ -1,0 +1,25 @@
+"""One thread per run, for processes that run several runs side by side (llp report, llp sweep).
+
+Environment variables alone do not do it: numba reads NUMBA_NUM_THREADS when it
+is imported, and a worker process (a forked pool worker, a dask worker) has
+usually imported it already, so its prange loops would start one thread per
+core in every worker and the workers would spin against each other (measured:
+two dask workers each 3.6x slower than one alone; docs/benchmarks.md).
+"""
+
+from __future__ import annotations
+
+import os
+
+VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+
+
+def single_threaded() -> None:
+    """Hold BLAS, OpenMP, MKL and numba to one thread in this process, loaded or not."""
+    for var in VARIABLES:
+        os.environ[var] = "1"
+    import numba
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)
+    numba.set_num_threads(1)
