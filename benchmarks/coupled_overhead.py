@@ -40,12 +40,19 @@ def main() -> None:
     day = 24.0 / args.hours
     print(f"{args.hours:g} h simulated ({coupled.cycles} cycles, {coupled.cycles * mech.run.steps_per_cycle} "
           f"steps, h = {mech.geometry.mesh_size:g} µm mechanics, {coupled.chem.geometry.mesh_size:g} µm chemistry)")
-    print("| run | wall (s) | per simulated day (min) | ms per mechanics step |")
-    print("|---|---|---|---|")
+    print("| run | wall (s) | per simulated day (min) | ms per mechanics step | Newton iterations per step "
+          "| ms per Newton iteration |")
+    print("|---|---|---|---|---|---|")
     steps = coupled.cycles * mech.run.steps_per_cycle
-    for name, wall in (("mechanics only (llp mech coordinated)", t_mech), ("coupled wt (llp run wt)", t_coupled)):
-        print(f"| {name} | {wall:.1f} | {wall * day / 60:.1f} | {1e3 * wall / steps:.1f} |")
-    print(f"coupled / mechanics-only: {t_coupled / t_mech:.3f}")
+    per_iteration = []
+    for name, wall, s in (("mechanics only (llp mech coordinated)", t_mech, m.summary),
+                          ("coupled wt (llp run wt)", t_coupled, c.summary)):
+        its = s["newton"]["iterations_mean"]
+        per_iteration.append(1e3 * wall / steps / its)
+        print(f"| {name} | {wall:.1f} | {wall * day / 60:.1f} | {1e3 * wall / steps:.1f} | {its:.2f} "
+              f"| {per_iteration[-1]:.2f} |")
+    print(f"coupled / mechanics-only: {t_coupled / t_mech:.3f} per day, "
+          f"{per_iteration[1] / per_iteration[0]:.3f} per Newton iteration")
     print(f"chemistry: {c.summary['chemistry']['steps']['accepted']} accepted steps; "
           f"mechanics-only bow {m.summary['bow_displacement_um']:.1f} µm, coupled {c.summary['bow_displacement_um']:.1f} µm")
 

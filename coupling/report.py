@@ -18,7 +18,7 @@ from typing import Any
 
 from coupling.c4reading import C4_READINGS
 from coupling.output import complete_run
-from coupling.threads import single_threaded
+from coupling.threads import environment, single_threaded
 from coupling.runcase import CASES_DIR, RunCase, load_run_case
 
 FIG4 = ("wt", "apc", "su5402", "dkk1")
@@ -73,7 +73,7 @@ def run_all(runs: Path, jobs_at_once: int, hours: float | None = None, leader_ho
     jobs = plan(runs, hours, leader_hours)
     todo = [j for j in jobs if not complete_run(*j)]
     log(f"report: {len(jobs) - len(todo)} of {len(jobs)} runs reusable, {len(todo)} to run, {jobs_at_once} at a time")
-    single_threaded()
+    environment()
     start = time.perf_counter()
     walls: dict[str, float] = {}
     with ProcessPoolExecutor(max_workers=jobs_at_once, initializer=single_threaded) as pool:

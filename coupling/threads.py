@@ -14,10 +14,20 @@ import os
 VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 
 
-def single_threaded() -> None:
-    """Hold BLAS, OpenMP, MKL and numba to one thread in this process, loaded or not."""
+def environment() -> None:
+    """The variables, for the processes this one starts (safe before a fork: nothing is loaded)."""
     for var in VARIABLES:
         os.environ[var] = "1"
+
+
+def single_threaded() -> None:
+    """Hold BLAS, OpenMP, MKL and numba to one thread in this process, loaded or not.
+
+    This starts numba's OpenMP layer, after which GNU OpenMP kills any child this
+    process forks (a process pool's workers): call it in the process that runs, never
+    in one that forks workers afterwards (:func:`environment` is for that one).
+    """
+    environment()
     import numba
     from threadpoolctl import threadpool_limits
 
