@@ -48,18 +48,18 @@ def test_an_unwritable_out_is_refused(tmp_path: Path, capsys) -> None:
 def test_an_interrupted_run_says_so_in_one_line_and_leaves_nothing(sig: signal.Signals, tmp_path: Path) -> None:
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.Popen([sys.executable, "-m", "coupling.cli", "mech", "coordinated", "--cycles", "200",
-                             "--mesh-size", "3", "--no-progress", "--out", str(tmp_path)],
+                             "--mesh-size", "3", "--no-progress", "--out", str(tmp_path), "--checkpoint-every", "1"],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 60
-    while not list(tmp_path.glob(".coordinated.*.partial")) and time.monotonic() < deadline:
+    saved = tmp_path / "coordinated.checkpoint"
+    deadline = time.monotonic() + 120
+    while not saved.exists() and time.monotonic() < deadline:     # the first checkpoint: in the step loop
         time.sleep(0.1)
-    time.sleep(1.0)                       # inside the step loop
     assert proc.poll() is None
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130
     assert err.strip().count("\n") == 0 and f"stopped by {sig.name}" in err and "Traceback" not in err
-    assert list(tmp_path.iterdir()) == []             # no folder, no partial, no checkpoint left
+    assert [p.name for p in tmp_path.iterdir()] == [saved.name]   # no folder, no partial; the checkpoint kept
 
 
 def test_a_rerun_over_a_complete_run_says_it_replaces_it(tmp_path: Path) -> None:
