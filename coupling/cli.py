@@ -300,6 +300,8 @@ def main(argv: list[str] | None = None) -> int:
     # its checkpoint kept for --resume
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _interrupt) if main_thread else None
+    # a shell starts background jobs with SIGINT ignored, and Python then keeps it ignored: restore it
+    previous_int = signal.signal(signal.SIGINT, signal.default_int_handler) if main_thread else None
     try:
         return COMMANDS[args.command](args)
     except RunFailed as failed:
@@ -312,6 +314,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if main_thread:
             signal.signal(signal.SIGTERM, previous)
+            signal.signal(signal.SIGINT, previous_int)
 
 
 if __name__ == "__main__":
