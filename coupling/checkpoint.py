@@ -120,7 +120,6 @@ class Checkpointer:
     total_steps: int
     every_cycles: int | None = None
     every_seconds: float = EVERY_SECONDS
-    written: int = 0
 
     def __post_init__(self) -> None:
         self._last_step = 0
@@ -140,7 +139,6 @@ class Checkpointer:
         if due:
             write(self.path, {"format": FORMAT, "key": self.key, "step": v.k, "t_s": v.t,
                               "parts": {name: part.state() for name, part in self.parts.items()}})
-            self.written += 1
             self._last_step, self._last_time = v.k, time.monotonic()
 
     def finalize(self) -> None:

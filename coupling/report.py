@@ -52,6 +52,12 @@ def plan(runs: Path, hours: float | None = None, leader_hours: float | None = No
     return jobs
 
 
+def distinct_chemistries(cases: list[RunCase]) -> list[RunCase]:
+    """One case per distinct chemistry (resolved configuration without the case's name and labels)."""
+    return list({json.dumps(c.chem.resolved() | {"name": None, "source": None, "description": None},
+                            sort_keys=True, default=str): c for c in cases}.values())
+
+
 def _run_one(job: tuple[RunCase, Path]) -> tuple[str, str, float]:
     from coupling.coupledrun import run_coupled
 
@@ -78,9 +84,8 @@ def run_all(runs: Path, jobs_at_once: int, hours: float | None = None, leader_ho
     walls: dict[str, float] = {}
     with ProcessPoolExecutor(max_workers=jobs_at_once, initializer=single_threaded) as pool:
         # distinct chemistries first, each computed once (the leader runs share the wild type's)
-        distinct = {json.dumps(j[0].chem.resolved() | {"name": None, "source": None, "description": None},
-                               sort_keys=True, default=str): j[0] for j in todo}
-        list(pool.map(_chemistry, distinct.values()))
+        distinct = distinct_chemistries([j[0] for j in todo])
+        list(pool.map(_chemistry, distinct))
         log(f"report: {len(distinct)} chemistries ready after {time.perf_counter() - start:.0f} s")
         # the long runs first, so the pool is not left with one long run at the end
         todo.sort(key=lambda j: -j[0].duration)

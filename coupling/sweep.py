@@ -33,6 +33,7 @@ from typing import Any
 
 from coupling import figures_sweep
 from coupling.output import RunFailed, complete_run
+from coupling.report import distinct_chemistries
 from coupling.threads import single_threaded
 from coupling.sweepspec import Sweep, SweepRun
 
@@ -109,9 +110,8 @@ def run_sweep(sweep: Sweep, out: Path, client, log: Callable[[str], None] = prin
     start = time.perf_counter()
     if todo and sweep.kind == "run":
         # each distinct chemistry once, before the runs that share it (e.g. every E_ecm of the wild type)
-        distinct = {json.dumps(r.case.chem.resolved() | {"name": None, "source": None, "description": None},
-                               sort_keys=True, default=str): r.case for r in todo}
-        for future in as_completed(client.map(_prepare_chemistry, list(distinct.values()), pure=False)):
+        distinct = distinct_chemistries([r.case for r in todo])
+        for future in as_completed(client.map(_prepare_chemistry, distinct, pure=False)):
             future.result()
         log(f"sweep {sweep.name}: {len(distinct)} chemistries ready after {time.perf_counter() - start:.0f} s")
     futures = {client.submit(run_one, sweep.kind, run, parent, key=f"{sweep.name}/{run.name}", pure=False): run
