@@ -87,10 +87,17 @@ def _prepare_chemistry(case) -> str:
 def local_cluster(workers: int | None = None, processes: bool = True):
     """One worker per core (or ``workers``), one task at a time, as processes unless told otherwise
     (each task holds its libraries to one thread: :func:`coupling.threads.single_threaded`)."""
+    import dask
     from distributed import LocalCluster
 
     n = workers or os.cpu_count() or 1
-    return LocalCluster(n_workers=n, threads_per_worker=1, processes=processes, dashboard_address=None)
+    # Two of dask's defaults cost these runs half their speed (docs/benchmarks.md): its
+    # MALLOC_TRIM_THRESHOLD_ turns off glibc's adaptive mmap threshold, so every large numpy
+    # temporary is mapped and page-faulted afresh; and its sampling profiler takes the GIL
+    # every 10 ms from a loop of short compiled calls.
+    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+                          "distributed.worker.profile.enabled": False}):
+        return LocalCluster(n_workers=n, threads_per_worker=1, processes=processes, dashboard_address=None)
 
 
 def run_sweep(sweep: Sweep, out: Path, client, log: Callable[[str], None] = print) -> list[dict[str, Any]]:
