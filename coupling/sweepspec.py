@@ -6,6 +6,8 @@
     kind = "run"                # run (coupled, llp run) or mech (llp mech)
     hours = 24                  # optional: simulated hours of each run (kind run); cycles = N for kind mech
     seeds = 1                   # seeds 0 .. N-1 of the uncoordinated cells, or a list such as [0, 4, 7]
+    [set]                       # optional: overrides of every run, not swept (e.g. a screening fidelity)
+    "mech.geometry.mesh_size" = "1.5 um"
     [grid]                      # every combination of the listed values ...
     "mech.mechanics.E_ecm" = ["100 Pa", "1 kPa", "10 kPa"]
     "mech.activation.alpha_c" = ["1.5 um", "2 um"]
@@ -56,6 +58,7 @@ class Sweep:
     base: Path
     swept: tuple[str, ...]
     runs: tuple[SweepRun, ...]
+    fixed: dict[str, Any]
 
 
 def _fail(path: Path, key: str, value: Any, why: str) -> CaseError:
@@ -116,9 +119,10 @@ def load_sweep(path: str | Path) -> Sweep:
     """Read a sweep file and build (and so validate) every one of its runs."""
     path = Path(path)
     doc = read_toml(path)
-    unknown = set(doc) - {"sweep", "grid", "runs"}
+    unknown = set(doc) - {"sweep", "grid", "runs", "set"}
     if unknown:
-        raise CaseError(f"{path}: unknown table(s) {sorted(unknown)}; a sweep file has [sweep] and [grid] or [[runs]]")
+        raise CaseError(f"{path}: unknown table(s) {sorted(unknown)}; a sweep file has [sweep], [grid] or [[runs]], "
+                        "and optionally [set]")
     head = doc.get("sweep")
     if not isinstance(head, dict):
         raise CaseError(f"{path}: needs a [sweep] table naming the base case")
@@ -134,6 +138,11 @@ def load_sweep(path: str | Path) -> Sweep:
     if other in head:
         raise _fail(path, f"sweep.{other}", head[other], f"a {kind} sweep sets {'hours' if kind == 'run' else 'cycles'}")
     swept, sets = _override_sets(path, doc)
+    fixed = doc.get("set", {})
+    if not isinstance(fixed, dict):
+        raise _fail(path, "set", fixed, "must be a table of overrides")
+    for key in set(fixed) & set(swept):
+        raise _fail(path, f"set.{key}", fixed[key], "is swept too: give it in [set] or in the sweep, not both")
     raw = read_toml(base)
     runs = []
     width = len(str(len(sets) * len(seeds) - 1))
@@ -141,14 +150,14 @@ def load_sweep(path: str | Path) -> Sweep:
         name = f"{path.stem}-{i:0{width}d}"
         where = f"{path} (run {name}: {overrides}, seed {seed})"
         try:
-            data = with_overrides(raw, {**overrides, "case.seed": seed})
+            data = with_overrides(raw, {**fixed, **overrides, "case.seed": seed})
             case = _case(kind, base, data, name, length)
         except CaseError as err:
             raise CaseError(f"{where}: {err}") from None
         runs.append(SweepRun(name, overrides, seed, case))
     description = head.get("description", "")
     return Sweep(path.stem, description if isinstance(description, str) else "", path, kind, base, swept,
-                 tuple(runs))
+                 tuple(runs), dict(fixed))
 
 
 def _case(kind: str, base: Path, data: dict[str, Any], name: str, length: Any) -> RunCase | MechCase:

@@ -45,6 +45,8 @@ def sweep_file(tmp_path: Path, body: str, head: str = HEAD) -> Path:
     ('seeds = 0\n[grid]\n"mechanics.E_ecm" = ["1 kPa"]\n', "sweep.seeds"),
     ('colour = "red"\n[grid]\n"mechanics.E_ecm" = ["1 kPa"]\n', "sweep.colour"),
     ('[grid]\n"mechanics.E_ecm" = ["1 kPa"]\n[[runs]]\n"mechanics.E_ecm" = "1 kPa"\n', "not both"),
+    ('[grid]\n"mechanics.E_ecm" = ["1 kPa"]\n[set]\n"mechanics.E_ecm" = "2 kPa"\n', "set.mechanics.E_ecm"),
+    ('[grid]\n"mechanics.E_ecm" = ["1 kPa"]\n[set]\n"geometry.mesh_size" = "-1 um"\n', "geometry.mesh_size"),
 ])
 def test_a_bad_sweep_file_is_one_line_and_nothing_starts(body: str, says: str, tmp_path: Path, capsys) -> None:
     spec = sweep_file(tmp_path, body)
@@ -74,6 +76,15 @@ def test_a_grid_is_the_product_of_its_values_times_the_seeds(tmp_path: Path) -> 
     assert {r.case.activation.strain_uc_max for r in sweep.runs} == {0.05, 0.1}      # alpha_uc / 2 rc
     assert {r.case.activation.seed for r in sweep.runs} == {3, 5}
     assert len({r.name for r in sweep.runs}) == 12 and all(r.case.run.cycles == 1 for r in sweep.runs)
+
+
+def test_set_overrides_every_run_without_sweeping_it(tmp_path: Path) -> None:
+    spec = sweep_file(tmp_path, '[grid]\n"mechanics.E_ecm" = ["100 Pa", "1 kPa"]\n'
+                                '[set]\n"run.steps_per_cycle" = 7\n"mechanics.nu_ecm" = 0.25\n')
+    sweep = load_sweep(spec)
+    assert sweep.swept == ("mechanics.E_ecm",) and sweep.fixed == {"run.steps_per_cycle": 7, "mechanics.nu_ecm": 0.25}
+    assert [r.overrides for r in sweep.runs] == [{"mechanics.E_ecm": "100 Pa"}, {"mechanics.E_ecm": "1 kPa"}]
+    assert all(r.case.run.steps_per_cycle == 7 and r.case.params.ecm.nu == 0.25 for r in sweep.runs)
 
 
 def test_a_sweep_survives_a_failing_run_and_a_killed_worker_and_skips_complete_runs(tmp_path: Path) -> None:
