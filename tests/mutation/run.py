@@ -12,7 +12,9 @@ functions alone, which would skip every numba-compiled kernel.  Each group of
 modules (chem, mech-material, mech-kernels, coupling) runs in its own copy of
 the tree under runs/mutation/<group> (your checkout is never mutated), two at a time by
 default (--jobs), and keeps mutmut's cache there: a rerun retests only the mutants
-that survived, or all of them when the tests changed, and keeps the killed.
+that survived, or all of them when the tests changed, and keeps the killed.  When a
+group ends or is stopped its cache is copied to tests/mutation/record/ (commit it),
+from which a new work tree starts: a run spread over several sessions adds up.
 Each module runs only the tests that pin it, on a numba cache cleared of the
 mutated module and of the modules that compile it in
 (tests/mutation/mutmut_config.py).
@@ -47,6 +49,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
 WORK = ROOT / "runs" / "mutation"
+#: mutmut's caches and the rechecks, kept in the repository: a later session, on a new machine
+#: with no runs/, continues the run where this one stopped
+RECORD = HERE / "record"
 #: work trees, each with its own mutmut cache, run side by side (--jobs)
 GROUPS = {"chem": ("chem/",), "mech-material": ("mech/material.py",),
           "mech-kernels": ("mech/body.py", "mech/fem.py"), "coupling": ("coupling/",)}
@@ -97,12 +102,36 @@ def locked(group: str):
             # two mutmut runs in one tree would restore each other's mutated files
             raise SystemExit(f"{tree}: another mutation run is using this tree") from None
         sync_tree(tree)
+        cache, kept = tree / ".mutmut-cache", RECORD / f"{group}.sqlite"
+        if not cache.exists() and kept.exists():
+            shutil.copy2(kept, cache)
         yield tree
+
+
+def keep(group: str) -> None:
+    """Copy the group's cache into :data:`RECORD` (sqlite's backup: consistent while mutmut writes)."""
+    cache = WORK / group / ".mutmut-cache"
+    if not cache.exists():
+        return
+    RECORD.mkdir(exist_ok=True)
+    tmp = RECORD / f"{group}.sqlite.tmp"
+    tmp.unlink(missing_ok=True)
+    src, dst = sqlite3.connect(cache), sqlite3.connect(tmp)
+    try:
+        src.backup(dst)
+        dst.execute("VACUUM")
+    finally:
+        src.close()
+        dst.close()
+    tmp.replace(RECORD / f"{group}.sqlite")
 
 
 def run_group(group: str) -> int:
     with locked(group) as tree:
-        return _run_locked(tree, group)
+        try:
+            return _run_locked(tree, group)
+        finally:
+            keep(group)
 
 
 def _run_locked(tree: Path, group: str) -> int:
@@ -118,19 +147,22 @@ def _run_locked(tree: Path, group: str) -> int:
         # its own process group: mutmut's worker processes outlive a killed mutmut and would
         # go on mutating the tree, so a stop (see _stop) ends the whole group
         proc = subprocess.Popen(args, cwd=tree, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-        RUNNING.append(proc)
+        RUNNING[group] = proc
         return proc.wait()
 
 
-RUNNING: list[subprocess.Popen] = []
+RUNNING: dict[str, subprocess.Popen] = {}
 
 
 def _stop(signum: int, _frame: object) -> None:
-    for proc in RUNNING:
+    for proc in RUNNING.values():
         try:
             os.killpg(proc.pid, signal.SIGTERM)
         except ProcessLookupError:
             pass
+    for group, proc in RUNNING.items():
+        proc.wait()
+        keep(group)          # what the stopped run had found is kept
     os._exit(128 + signum)
 
 
@@ -170,7 +202,7 @@ def mutants(tree: Path, group: str) -> list[tuple[int, str, int, str]]:
 
 def results() -> list[dict]:
     equivalent = tomllib.loads((HERE / "equivalent.toml").read_text()).get("mutant", [])
-    recheck = json.loads((WORK / "recheck.json").read_text()) if (WORK / "recheck.json").exists() else {}
+    recheck = json.loads((RECORD / "recheck.json").read_text()) if (RECORD / "recheck.json").exists() else {}
     out = []
     for group in GROUPS:
         tree = WORK / group
@@ -234,8 +266,8 @@ def report(entries: list[dict]) -> str:
         lines.append(_row(f"`{rel}`", row))
     lines.append(_row("**all**", totals))
     lines += ["", "Score: killed / (mutants run - equivalent); a timeout counts as not killed.", ""]
-    if (WORK / "verify.json").exists():
-        checks = json.loads((WORK / "verify.json").read_text())
+    if (RECORD / "verify.json").exists():
+        checks = json.loads((RECORD / "verify.json").read_text())
         lines += ["Recorded kills re-run one at a time in a clean tree (`--verify`): " + "; ".join(
             f"{c['group']} {c['killed_again']} of {c['sampled']} killed again" for c in checks) + ".", ""]
     open_ = [e for e in entries if e["status"] in ("survived", "timeout")]
@@ -315,12 +347,14 @@ def main(argv: list[str] | None = None) -> int:
         for g in (args.group or GROUPS):
             if (WORK / g / ".mutmut-cache").exists():
                 done[g] = {str(pk): ok for pk, ok in rerun(g, "bad_survived").items()}
-        (WORK / "recheck.json").write_text(json.dumps(done, indent=1))
+        RECORD.mkdir(exist_ok=True)
+        (RECORD / "recheck.json").write_text(json.dumps(done, indent=1))
         print(json.dumps(done, indent=1))
         return 0
     if args.verify:
         checks = [verify(g, args.verify) for g in (args.group or GROUPS) if (WORK / g / ".mutmut-cache").exists()]
-        (WORK / "verify.json").write_text(json.dumps(checks, indent=1))
+        RECORD.mkdir(exist_ok=True)
+        (RECORD / "verify.json").write_text(json.dumps(checks, indent=1))
         print(json.dumps(checks, indent=1))
         return 0
     if not args.report:
