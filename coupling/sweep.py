@@ -55,11 +55,23 @@ def row(run: SweepRun, summary: dict[str, Any] | None, status: str, error: str, 
             "polarity_h": s.get("polarity", {}).get("time_h"), "wall_s": wall, "reused": reused, "error": error}
 
 
+def reused(run: SweepRun, parent: Path) -> dict[str, Any] | None:
+    """The row of ``run`` if its folder holds it complete (same configuration and physics code)."""
+    if not complete_run(run.case, parent):
+        return None
+    summary = json.loads((parent / run.name / "summary.json").read_text())
+    return row(run, summary, "complete", "", float(summary.get("wall_s", 0.0)), True)
+
+
 def run_one(kind: str, run: SweepRun, parent: Path) -> dict[str, Any]:
-    """Make one run (resuming its checkpoint if it has one) and return its row; never raises."""
+    """Make one run (reusing it if complete, resuming its checkpoint if it has one) and return its
+    row; never raises."""
     from coupling.coupledrun import run_coupled
     from coupling.mechrun import run_mech
 
+    done = reused(run, parent)       # a task rerun after its result was lost with a worker
+    if done:
+        return done
     single_threaded()          # in this worker process, whatever the cluster's environment
     start = time.perf_counter()
     try:
@@ -108,9 +120,9 @@ def run_sweep(sweep: Sweep, out: Path, client, log: Callable[[str], None] = prin
     rows: dict[str, dict[str, Any]] = {}
     todo = []
     for run in sweep.runs:
-        if complete_run(run.case, parent):
-            summary = json.loads((parent / run.name / "summary.json").read_text())
-            rows[run.name] = row(run, summary, "complete", "", float(summary.get("wall_s", 0.0)), True)
+        done = reused(run, parent)
+        if done:
+            rows[run.name] = done
         else:
             todo.append(run)
     log(f"sweep {sweep.name}: {len(sweep.runs)} runs, {len(rows)} complete already, {len(todo)} to run")
@@ -134,6 +146,9 @@ def run_sweep(sweep: Sweep, out: Path, client, log: Callable[[str], None] = prin
         distance = "" if r["distance_um"] is None else f", {r['distance_um']:.1f} µm"
         log(f"sweep {sweep.name}: {run.name} {r['status']}{distance}, {r['wall_s']:.0f} s"
             + (f" - {r['error']}" if r["error"] else ""))
+    # released before the cluster closes: its shutdown would otherwise rerun the tasks whose
+    # results die with their workers (seen: a complete run restarted from nothing)
+    client.cancel(list(futures))
     ordered = [rows[run.name] for run in sweep.runs]
     folder = out / sweep.name
     write_csv(folder / "sweep.csv", [*sweep.swept, *FIELDS], ordered)

@@ -130,3 +130,9 @@ def test_a_sweep_survives_a_failing_run_and_a_killed_worker_and_skips_complete_r
         client.cluster.close()
     assert [r["reused"] for r in again] == [True, True, False, False, True, True]
     assert [r["distance_um"] for r in again] == [r["distance_um"] for r in rows]
+    # a task run again after its worker was lost (as a cluster's shutdown does) reuses a complete run
+    from coupling.sweep import run_one
+
+    before = (out / sweep.name / "runs" / sweep.runs[0].name / "summary.json").stat().st_mtime_ns
+    assert run_one("mech", sweep.runs[0], out / sweep.name / "runs")["reused"]
+    assert (out / sweep.name / "runs" / sweep.runs[0].name / "summary.json").stat().st_mtime_ns == before
