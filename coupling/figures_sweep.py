@@ -45,14 +45,18 @@ def distance_png(path: Path, rows: list[dict[str, Any]], keys: tuple[str, ...], 
             ax.errorbar(xs, [s["mean_um"] for s in group], yerr=[s["std_um"] for s in group], marker="o",
                         capsize=3, label=", ".join(f"{k} = {v}" for k, v in zip(others, label)) or None)
             ax.vlines(xs, [s["min_um"] for s in group], [s["max_um"] for s in group], lw=0.8, alpha=0.6)
+        stopped = [r for r in rows if r["status"] != "complete" and r.get("distance_um") is not None]
+        if stopped:       # where a failed run had got to when it stopped
+            ax.scatter([x[r.get(key)] for r in stopped], [float(r["distance_um"]) for r in stopped],
+                       marker="x", color="grey", label="failed: distance when it stopped", zorder=3)
         ax.set_xticks(range(len(values)), [str(v) for v in values], rotation=20)
         ax.set_xlabel(key)
         ax.set_ylabel("bow displacement (µm)")
-        if any(label for label in lines):
+        if any(label for label in lines) or stopped:
             ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
     failed = sum(r["status"] != "complete" for r in rows)
-    fig.suptitle(f"{title}{f' ({failed} runs failed, not shown)' if failed else ''}", fontsize=10)
+    fig.suptitle(f"{title}{f' ({failed} runs failed)' if failed else ''}", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
