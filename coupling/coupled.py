@@ -16,6 +16,11 @@ at every mechanics step the coupling evaluates:
 3. each cell's active strain, Eq. 31, scaled by the case's c4 reading
    (ledger A5), and its rates at both ends of the step (Eq. 6's grips).
 
+A step that no Newton strategy can take is taken again as two half steps
+(the activation evaluated at the middle), and so on down to
+1/2**:data:`MAX_HALVINGS` of it, before the run fails: a run that never
+needs it is the same to the last bit.
+
 Trackers see every mechanics step (:class:`StepView`) and own all output.
 """
 
@@ -32,9 +37,11 @@ from coupling.activation import ActiveStrain
 from coupling.c4reading import C4_READINGS
 from coupling.chemsource import ChemistrySource
 from mech.material import von_mises
-from mech.quasistatic import QuasiStatic, StepInfo
+from mech.quasistatic import QuasiStatic, StepFailed, StepInfo
 
 C4 = SPECIES.index("c4")
+#: how often a mechanics step that fails is halved before the run fails
+MAX_HALVINGS = 3
 
 
 @dataclass(frozen=True)
@@ -81,6 +88,23 @@ class StepTracker(Protocol):
     def finalize(self) -> None: ...
 
 
+def _advance(qs: QuasiStatic, act: ActiveStrain, c4_at, t0: float | None, t: float, t1: float, dt: float,
+             halvings: int) -> StepInfo:
+    """The mechanics from t to t1 = t + dt (Eqs 5-7), as two half steps where Newton fails."""
+    c0, c1 = c4_at(t), c4_at(t1)
+    try:
+        return qs.step(dt, act.strain(t1, c1, t0), np.stack([act.rate(t, c0, t0), act.rate(t1, c1, t0)]))
+    except StepFailed as err:
+        if halvings == MAX_HALVINGS:
+            raise StepFailed(f"{str(err).split(': ', 1)[1]}; also in {2**MAX_HALVINGS} steps of "
+                             f"{dt:.3g} s") from None
+    middle = t + 0.5 * dt
+    first = _advance(qs, act, c4_at, t0, t, middle, 0.5 * dt, halvings + 1)
+    second = _advance(qs, act, c4_at, t0, middle, t1, 0.5 * dt, halvings + 1)
+    return StepInfo(first.iterations + second.iterations, max(first.residual, second.residual),
+                    first.translation + second.translation, first.rotation + second.rotation)
+
+
 def co_simulate(clock: Schedule, chemistry: ChemistrySource, qs: QuasiStatic, act: ActiveStrain,
                 weights: CellWeights, trackers: Sequence[StepTracker], start: int = 0) -> None:
     """Advance both solvers over ``clock``'s cycles; every tracker sees every mechanics step.
@@ -112,9 +136,11 @@ def co_simulate(clock: Schedule, chemistry: ChemistrySource, qs: QuasiStatic, ac
                 t_start, c_start = t, c_end
                 c_end = chemistry.advance_to(t + clock.sync_interval)[C4]
                 t0 = fixed if fixed is not None else chemistry.polarity_time()
-            c0, c1 = c4_at(t), c4_at(t1)
-            ea = act.strain(t1, c1, t0)
-            info = qs.step(dt, ea, np.stack([act.rate(t, c0, t0), act.rate(t1, c1, t0)]))
+            c1 = c4_at(t1)
+            try:
+                info = _advance(qs, act, c4_at, t0, t, t1, dt, 0)
+            except StepFailed as err:
+                raise StepFailed(f"step {k}: {err}", t1) from None
             sigma = qs.sigma
             coordinated = (act.coordinated & act.reached(t1, t0) if t0 is not None
                            else np.zeros_like(act.coordinated))

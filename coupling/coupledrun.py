@@ -135,7 +135,7 @@ def _simulate(case: RunCase, folder: Path | None, progress: bool, use_cache: boo
         try:
             co_simulate(case.schedule(), chemistry, qs, act, weights, trackers, start=first)
         except StepFailed as err:
-            failure = failure_line(err, qs, case.mech.activation.period / n)
+            failure = failure_line(err)
     if not replayed:
         recording = chemistry.recording()
         if use_cache and failure is None:

@@ -121,7 +121,7 @@ def _simulate(case: MechCase, layout, mesh: LLPMesh, folder: Path | None, progre
             co_simulate(clock, chemistry, qs, act, weights,
                         [series, snapshots, inertia, bar, *([writer] if writer else []), *extra], start=first)
         except StepFailed as err:
-            failure = failure_line(err, qs, case.activation.period / n)
+            failure = failure_line(err)
     bow_x = np.asarray(series.data["bow_x_um"])
     stress = np.asarray(series.data["mean_stress_pa"])
     summary = {

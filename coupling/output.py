@@ -148,10 +148,9 @@ class RunFailed(RuntimeError):
         self.folder = folder
 
 
-def failure_line(error: Exception, qs: Any, dt: float) -> str:
-    """The failed step's message with its simulated time (``qs.steps`` steps of ``dt`` s were taken)."""
-    t = (qs.steps + 1) * dt
-    return f"{error} (t = {t:.0f} s = {t / 3600:.2f} h)"
+def failure_line(error: Any) -> str:
+    """The failed step's message with its simulated time (a :class:`mech.quasistatic.StepFailed`)."""
+    return f"{error} (t = {error.t:.0f} s = {error.t / 3600:.2f} h)"
 
 
 def complete_run(case: Any, parent: Path) -> bool:

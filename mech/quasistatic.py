@@ -49,7 +49,12 @@ class _NotConverged(RuntimeError):
 
 
 class StepFailed(RuntimeError):
-    """A step that no Newton strategy could take (its message names the step and the reason)."""
+    """A step that no Newton strategy could take (its message names the step and the reason;
+    ``t``, where known, the simulated time at its end, s)."""
+
+    def __init__(self, message: str, t: float | None = None) -> None:
+        super().__init__(message)
+        self.t = t
 
 
 @dataclass

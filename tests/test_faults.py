@@ -77,15 +77,28 @@ def test_a_rerun_over_a_complete_run_says_it_replaces_it(tmp_path: Path) -> None
 
 def test_a_step_the_mechanics_cannot_take_fails_in_one_line_and_keeps_what_was_computed(
         tmp_path: Path, capsys) -> None:
-    """A nearly incompressible solid (nu_se = 0.499, within the loader's bound): Newton, then full
-    Newton, fail at the first step on P1 triangles."""
-    case = tmp_path / "stiff.toml"
-    case.write_text((CASES / "mech" / "coordinated.toml").read_text().replace("nu_se = 0.3", "nu_se = 0.499"))
+    """A Newton tolerance of 1 µm (the loader takes any positive length): at step 17 the
+    corrections invert a triangle, from the last state too and in 8 sub-steps."""
+    case = tmp_path / "loose.toml"
+    case.write_text((CASES / "mech" / "coordinated.toml").read_text().replace('du_tol = "1e-2 um"', 'du_tol = "1 um"'))
     assert main(["mech", str(case), "--cycles", "1", "--mesh-size", "3", "--no-progress",
                  "--out", str(tmp_path / "out")]) == 1
     err = capsys.readouterr().err.strip()
-    assert err.startswith("llp: error: stiff: step 1: Newton did not converge") and "\n" not in err
-    assert "(t = 3 s = 0.00 h)" in err and "status failed" in err
-    summary = json.loads((tmp_path / "out" / "stiff" / "summary.json").read_text())
+    assert err.startswith("llp: error: loose: step 17: 1 triangles inverted from the last state; also in 8 steps "
+                          "of 0.375 s") and "\n" not in err
+    assert "(t = 51 s = 0.01 h)" in err and "status failed" in err
+    summary = json.loads((tmp_path / "out" / "loose" / "summary.json").read_text())
     assert summary["status"] == "failed" and summary["error"] in err
-    assert summary["t_s"] == [0.0] and summary["newton"]["iterations_mean"] is None
+    assert summary["t_s"] == [3.0 * k for k in range(17)]
+
+
+def test_a_step_newton_cannot_take_whole_is_taken_in_halves(tmp_path: Path) -> None:
+    """A nearly incompressible solid (nu_se = 0.499, within the loader's bound): on P1 triangles
+    neither Newton nor full Newton takes the first 3-s step from rest; its halves go through."""
+    case = tmp_path / "stiff.toml"
+    case.write_text((CASES / "mech" / "coordinated.toml").read_text().replace("nu_se = 0.3", "nu_se = 0.499"))
+    assert main(["mech", str(case), "--cycles", "1", "--mesh-size", "3", "--no-progress",
+                 "--out", str(tmp_path / "out")]) == 0
+    summary = json.loads((tmp_path / "out" / "stiff" / "summary.json").read_text())
+    assert summary["status"] == "complete" and summary["t_s"] == [3.0 * k for k in range(21)]
+    assert summary["newton"]["retries"] >= 1

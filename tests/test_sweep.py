@@ -27,8 +27,9 @@ base = "{CASES / "mech" / "coordinated.toml"}"
 kind = "mech"
 cycles = 1
 '''
-#: a solid phase at nu = 0.499 (the loader's bound): on P1 triangles no Newton strategy takes the first step
-FAILING = 0.499
+#: a Newton tolerance so loose that within the first cycle a correction inverts a triangle
+#: whatever the strategy, at both seeds (steps 13 and 8; tests/test_faults.py has 1 µm)
+FAILING = "3 um"
 
 
 def sweep_file(tmp_path: Path, body: str, head: str = HEAD) -> Path:
@@ -94,7 +95,7 @@ def test_a_sweep_survives_a_failing_run_and_a_killed_worker_and_skips_complete_r
     from coupling.sweep import local_cluster, run_sweep
 
     spec = sweep_file(tmp_path, f'seeds = 2\n[grid]\n"geometry.mesh_size" = ["3 um"]\n'
-                                f'"mechanics.nu_se" = [0.3, {FAILING}, 0.35]\n')
+                                f'"solver.du_tol" = ["1e-2 um", "{FAILING}", "5e-3 um"]\n')
     sweep = load_sweep(spec)
     out = tmp_path / "out"
     killed: list[str] = []
@@ -116,7 +117,8 @@ def test_a_sweep_survives_a_failing_run_and_a_killed_worker_and_skips_complete_r
     assert killed
     assert [r["status"] for r in rows] == ["complete", "complete", "failed", "failed", "complete", "complete"]
     for r in rows[2:4]:
-        assert r["error"].startswith(f"{r['name']}: step 1: Newton did not converge") and "\n" not in r["error"]
+        assert (r["error"].startswith(f"{r['name']}: step ") and "triangles inverted from the last state; also in 8 steps"
+                in r["error"] and "\n" not in r["error"])
     with (out / sweep.name / "sweep.csv").open() as f:
         table = list(csv.DictReader(f))
     assert [t["name"] for t in table] == [r.name for r in sweep.runs]
