@@ -31,10 +31,12 @@ def distance_png(path: Path, rows: list[dict[str, Any]], keys: tuple[str, ...], 
     """One panel per swept key: distance (mean ± sd over seeds, range as a thin bar) at each of its values,
     one line per combination of the other keys."""
     stats = spread(rows, keys)
-    fig, axes = plt.subplots(1, max(len(keys), 1), figsize=(4.2 * max(len(keys), 1), 3.6), squeeze=False)
+    fig, axes = plt.subplots(1, max(len(keys), 1), figsize=(max(6.0, 4.2 * len(keys)), 3.6), squeeze=False)
     for ax, key in zip(axes[0], keys or ("run",)):
         values = list(dict.fromkeys(r.get(key) for r in rows)) if keys else [None]
         x = {v: i for i, v in enumerate(values)}
+        # a line between values only where they are magnitudes, not names (a case.chemistry)
+        style = "-" if all(_magnitude(v) for v in values) else "none"
         others = [k for k in keys if k != key]
         lines: dict[tuple, list[dict[str, Any]]] = {}
         for s in stats:
@@ -42,7 +44,7 @@ def distance_png(path: Path, rows: list[dict[str, Any]], keys: tuple[str, ...], 
         for label, group in lines.items():
             group.sort(key=lambda s: x[s[key]])
             xs = [x[s[key]] for s in group]
-            ax.errorbar(xs, [s["mean_um"] for s in group], yerr=[s["std_um"] for s in group], marker="o",
+            ax.errorbar(xs, [s["mean_um"] for s in group], yerr=[s["std_um"] for s in group], marker="o", ls=style,
                         capsize=3, label=", ".join(f"{k} = {v}" for k, v in zip(others, label)) or None)
             ax.vlines(xs, [s["min_um"] for s in group], [s["max_um"] for s in group], lw=0.8, alpha=0.6)
         stopped = [r for r in rows if r["status"] != "complete" and r.get("distance_um") is not None]
@@ -56,7 +58,16 @@ def distance_png(path: Path, rows: list[dict[str, Any]], keys: tuple[str, ...], 
             ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
     failed = sum(r["status"] != "complete" for r in rows)
-    fig.suptitle(f"{title}{f' ({failed} runs failed)' if failed else ''}", fontsize=10)
+    fig.suptitle(f"{title}{f' ({failed} runs failed)' if failed else ''}", fontsize=10, wrap=True)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def _magnitude(value: Any) -> bool:
+    """Whether a swept value is a number or a quantity such as "1e3 Pa"."""
+    try:
+        float(str(value).split()[0])
+    except (ValueError, IndexError):
+        return False
+    return True
