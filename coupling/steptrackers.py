@@ -24,6 +24,10 @@ def on_triangles(per_cell: np.ndarray, cell_id: np.ndarray, ecm: float = np.nan)
     return np.where(cell_id >= 0, np.asarray(per_cell)[np.maximum(cell_id, 0)], ecm)
 
 
+#: the largest relative residual of an accepted step in the shipped cases' days (0.005 over the
+#: 9-run wild-type sweep of docs/sweeps.md); ten times it marks a run as suspect
+HEALTHY_RESIDUAL = 0.005
+
 class Series(Attributes):
     """Per step: bow and centroid x (µm), area-mean von Mises (Pa); counts of Newton iterations."""
 
@@ -46,12 +50,17 @@ class Series(Attributes):
         self.residuals.append(v.info.residual)
 
     def newton(self, qs) -> dict[str, Any]:
-        """The Newton counts of the steps taken (none when the first step failed)."""
+        """The Newton counts of the steps taken (none when the first step failed), and a warning
+        where steps were accepted far from equilibrium."""
         done = bool(self.iterations)
+        worst = float(np.max(self.residuals)) if done else None
+        warning = (f"steps accepted with a relative residual up to {worst:.3g} (healthy runs stay below "
+                   f"{HEALTHY_RESIDUAL:g}): the state drifted from equilibrium, read its numbers with care"
+                   if worst is not None and worst > 10 * HEALTHY_RESIDUAL else None)
         return {"iterations_mean": float(np.mean(self.iterations)) if done else None,
                 "iterations_max": int(np.max(self.iterations)) if done else None,
-                "residual_max": float(np.max(self.residuals)) if done else None,
-                "factorisations": qs.factorisations, "retries": qs.retries}
+                "residual_max": worst, "factorisations": qs.factorisations, "retries": qs.retries,
+                "warning": warning}
 
     def finalize(self) -> None:
         pass

@@ -101,4 +101,18 @@ def test_a_step_newton_cannot_take_whole_is_taken_in_halves(tmp_path: Path) -> N
                  "--out", str(tmp_path / "out")]) == 0
     summary = json.loads((tmp_path / "out" / "stiff" / "summary.json").read_text())
     assert summary["status"] == "complete" and summary["t_s"] == [3.0 * k for k in range(21)]
-    assert summary["newton"]["retries"] >= 1
+    assert summary["newton"]["retries"] >= 1 and summary["newton"]["warning"] is None
+
+
+def test_a_run_accepted_far_from_equilibrium_is_flagged(tmp_path: Path, capsys) -> None:
+    """A Newton tolerance of 1 µm that happens to get through (seed 1): its steps stop on small
+    corrections far from equilibrium, and the run says so, in its summary and in one line."""
+    case = tmp_path / "loose.toml"
+    case.write_text((CASES / "mech" / "coordinated.toml").read_text()
+                    .replace('du_tol = "1e-2 um"', 'du_tol = "1 um"').replace("seed = 0", "seed = 1", 1))
+    assert main(["mech", str(case), "--cycles", "1", "--mesh-size", "3", "--no-progress",
+                 "--out", str(tmp_path / "out")]) == 0
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("llp: warning: loose: steps accepted with a relative residual up to 0.8") and "\n" not in err
+    newton = json.loads((tmp_path / "out" / "loose" / "summary.json").read_text())["newton"]
+    assert newton["residual_max"] > 0.5 and newton["warning"] in err
