@@ -147,7 +147,7 @@ class Stepper:
             growth = 2.0 if error == 0.0 else min(2.0, control.safety * np.sqrt(control.tolerance / error))
             # A step cut short to land on a target must not shrink the next one, nor
             # grow the proposal it did not test (repeated cuts would inflate it without bound).
-            dt = min(control.dt_max, max(dt, step * growth) if step < dt else step * growth)
+            dt = min(control.dt_max, max(control.dt_min, max(dt, step * growth) if step < dt else step * growth))
             self.t, self.dt = t, dt
             self._previous, self._current, self._dt_previous = previous, current, dt_previous
             if self.on_step is not None:

@@ -218,3 +218,70 @@ def test_the_stepper_resumes_from_its_state_with_the_same_steps() -> None:
     resumed.advance_to(12.0)
     assert later == [t for t in times if t > 2.0]
     assert np.array_equal(second.u, whole.u) and resumed.stats == stepper.stats
+
+
+class Scripted:
+    """A one-value system whose k-th step attempt lands on ``values[k]`` (0 after the script)
+    and reports ``excursions[k]``: the controller's error estimates are then known by hand."""
+
+    def __init__(self, values=(), excursions=()) -> None:
+        self.values, self.excursions = list(values), list(excursions)
+        self.u = np.zeros(1)
+        self.calls: list[float] = []
+
+    def step(self, dt: float) -> float:
+        k = len(self.calls)
+        self.calls.append(dt)
+        if k > 50:
+            raise RuntimeError(f"{k} step attempts")
+        self.u = np.array([self.values[k] if k < len(self.values) else 0.0])
+        return self.excursions[k] if k < len(self.excursions) else 0.0
+
+    def state(self) -> dict[str, np.ndarray]:
+        return {"u": self.u.copy()}
+
+    def set_state(self, state: dict[str, np.ndarray]) -> None:
+        self.u = np.array(state["u"], dtype=float)
+
+
+def test_every_bound_rejection_is_counted_and_halves_the_step() -> None:
+    system = Scripted(excursions=[1.0, 1.0])
+    stepper = Stepper(system, 0.0, StepControl(dt_initial=1.0, dt_max=1.0, dt_min=0.01))
+    stepper.advance_to(1.0)
+    assert stepper.stats.bound_rejections == 2 and system.calls[:3] == [1.0, 0.5, 0.25]
+
+
+def test_a_rejected_step_is_retried_at_the_safety_scaled_ratio() -> None:
+    """Two zero steps of 1 s, then an attempt landing on 0.008: the predictor says 0, so the
+    estimate is 1 / (1 + 1) * 0.008 = 4 x the tolerance and the retry is
+    1 s * 0.9 * sqrt(1 / 4) = 0.45 s (never less than 0.2 of the step)."""
+    system = Scripted(values=[0.0, 0.0, 0.008])
+    stepper = Stepper(system, 0.0, StepControl(dt_initial=1.0, dt_max=1.0, tolerance=1e-3))
+    stepper.advance_to(3.0)
+    assert stepper.stats.rejected == 1 and system.calls[:4] == [1.0, 1.0, 1.0, pytest.approx(0.45)]
+
+
+def test_an_accepted_step_near_the_tolerance_shrinks_the_next() -> None:
+    """An accepted estimate of 0.9 x the tolerance: the next step is 0.9 * sqrt(1 / 0.9) = 0.949 of it."""
+    system = Scripted(values=[0.0, 0.0, 0.0018])
+    stepper = Stepper(system, 0.0, StepControl(dt_initial=1.0, dt_max=1.0, tolerance=1e-3))
+    stepper.advance_to(3.0)
+    assert stepper.stats.rejected == 0 and stepper.dt == pytest.approx(0.9 * np.sqrt(1 / 0.9))
+
+
+def test_a_step_cut_to_a_target_may_still_grow_the_next() -> None:
+    """A 0.7-s step cut from a 1-s proposal with no error: the next proposal is 2 x 0.7 = 1.4 s."""
+    stepper = Stepper(Scripted(), 0.0, StepControl(dt_initial=1.0, dt_max=10.0))
+    stepper.advance_to(0.7)
+    assert stepper.dt == pytest.approx(1.4)
+
+
+def test_at_dt_min_a_step_over_the_tolerance_is_kept() -> None:
+    """Where the step cannot shrink, an estimate over the tolerance is accepted, not retried
+    forever, and the next proposal does not fall below dt_min either (it did: 0.0025 s here)."""
+    system = Scripted(values=[0.0, 0.0, 0.5, 0.0])
+    stepper = Stepper(system, 0.0, StepControl(dt_initial=1.0, dt_min=1.0, dt_max=1.0, tolerance=1e-3))
+    stepper.advance_to(4.0)
+    assert stepper.stats.rejected == 0 and stepper.stats.accepted == 4 and len(system.calls) == 4
+    # estimates 1/2 |0.5 - 0| = 0.25 at the third step, 1/2 |0 - (0.5 + 0.5)| = 0.5 at the fourth
+    assert stepper.stats.max_error == pytest.approx(0.5) and stepper.stats.dt_smallest == 1.0
