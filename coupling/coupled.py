@@ -89,18 +89,18 @@ class StepTracker(Protocol):
 
 
 def _advance(qs: QuasiStatic, act: ActiveStrain, c4_at, t0: float | None, t: float, t1: float, dt: float,
-             halvings: int) -> StepInfo:
-    """The mechanics from t to t1 = t + dt (Eqs 5-7), as two half steps where Newton fails."""
-    c0, c1 = c4_at(t), c4_at(t1)
+             c0: np.ndarray, c1: np.ndarray, halvings: int) -> StepInfo:
+    """The mechanics from t to t1 = t + dt (Eqs 5-7), c4 being c0 and c1 there; as two half steps
+    where Newton fails."""
     try:
         return qs.step(dt, act.strain(t1, c1, t0), np.stack([act.rate(t, c0, t0), act.rate(t1, c1, t0)]))
     except StepFailed as err:
         if halvings == MAX_HALVINGS:
-            raise StepFailed(f"{str(err).split(': ', 1)[1]}; also in {2**MAX_HALVINGS} steps of "
-                             f"{dt:.3g} s") from None
+            raise StepFailed(f"{err}; also in {2**MAX_HALVINGS} steps of {dt:.3g} s") from None
     middle = t + 0.5 * dt
-    first = _advance(qs, act, c4_at, t0, t, middle, 0.5 * dt, halvings + 1)
-    second = _advance(qs, act, c4_at, t0, middle, t1, 0.5 * dt, halvings + 1)
+    cm = c4_at(middle)
+    first = _advance(qs, act, c4_at, t0, t, middle, 0.5 * dt, c0, cm, halvings + 1)
+    second = _advance(qs, act, c4_at, t0, middle, t1, 0.5 * dt, cm, c1, halvings + 1)
     return StepInfo(first.iterations + second.iterations, max(first.residual, second.residual),
                     first.translation + second.translation, first.rotation + second.rotation)
 
@@ -138,7 +138,7 @@ def co_simulate(clock: Schedule, chemistry: ChemistrySource, qs: QuasiStatic, ac
                 t0 = fixed if fixed is not None else chemistry.polarity_time()
             c1 = c4_at(t1)
             try:
-                info = _advance(qs, act, c4_at, t0, t, t1, dt, 0)
+                info = _advance(qs, act, c4_at, t0, t, t1, dt, c4_at(t), c1, 0)
             except StepFailed as err:
                 raise StepFailed(f"step {k}: {err}", t1) from None
             sigma = qs.sigma

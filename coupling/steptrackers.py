@@ -28,6 +28,7 @@ def on_triangles(per_cell: np.ndarray, cell_id: np.ndarray, ecm: float = np.nan)
 #: 9-run wild-type sweep of docs/sweeps.md); ten times it marks a run as suspect
 HEALTHY_RESIDUAL = 0.005
 
+
 class Series(Attributes):
     """Per step: bow and centroid x (µm), area-mean von Mises (Pa); counts of Newton iterations."""
 

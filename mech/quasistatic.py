@@ -49,8 +49,8 @@ class _NotConverged(RuntimeError):
 
 
 class StepFailed(RuntimeError):
-    """A step that no Newton strategy could take (its message names the step and the reason;
-    ``t``, where known, the simulated time at its end, s)."""
+    """A step that no Newton strategy could take: its message gives the reason (the run loop,
+    which knows the run's step, adds it); ``t``, where known, the simulated time at its end, s."""
 
     def __init__(self, message: str, t: float | None = None) -> None:
         super().__init__(message)
@@ -231,9 +231,9 @@ class QuasiStatic:
                 self.retries += 1
                 u, F, P, Cv_new, E, iteration, residual = self._newton(self.u.copy(), ea_element, dt, False, True)
         except _NotConverged as error:
-            raise StepFailed(f"step {self.steps + 1}: {error}, also by full Newton from the last state") from None
+            raise StepFailed(f"{error}, also by full Newton from the last state") from None
         except FloatingPointError as error:
-            raise StepFailed(f"step {self.steps + 1}: {error} from the last state") from None
+            raise StepFailed(f"{error} from the last state") from None
         translation, rotation, u = self._rigid_step(u, bounds, front, rear, dt)
         self._F, self._P, self._rotation = F, P, rotation
         self.u_prev2, self.u_prev, self.u = self.u_prev, self.u, u
