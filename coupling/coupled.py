@@ -4,7 +4,7 @@ Both solvers meet at synchronisation times t_0 = 0, t_1, ... (default: every
 10 min, ledger X2).  Before the mechanics crosses the window [t_k, t_k+1]
 the chemistry is advanced to t_k+1 with its own error-controlled steps
 (:class:`chem.stepping.Stepper`; they land on the synchronisation times,
-never on the mechanics' 3-s steps).  Inside the window, per-cell c4 is
+never on the mechanics' 3.75-s steps).  Inside the window, per-cell c4 is
 interpolated linearly in time between the two synchronisation states, and
 at every mechanics step the coupling evaluates:
 

@@ -107,7 +107,7 @@ def _simulate(case: RunCase, folder: Path | None, progress: bool, use_cache: boo
     else:
         chemistry = LiveChemistry(case.chem, chem_mesh, layout.n_cells, sync_times, snap_times)
     qs = QuasiStatic(mech_mesh.points, mech_mesh.triangles, mech_mesh.cell_id, mech_mesh.cap,
-                     case.mech.params, du_tol=case.mech.du_tol)
+                     case.mech.params, **case.mech.newton())
     act = ActiveStrain(layout, case.mech.activation)
     areas = mech_mesh.areas
     cell_areas = np.bincount(mech_mesh.cell_id[mech_mesh.cell_id >= 0],

@@ -19,6 +19,9 @@ from mech.material import Elastic
 from mech.quasistatic import MechParams
 
 MODES = ("coordinated", "uncoordinated")
+#: Newton's start in each step (mech.quasistatic.QuasiStatic.predictor): "wave" extrapolates the
+#: activation's period exactly, "quadratic" is the plain extrapolation of the releases before it
+PREDICTORS = ("wave", "quadratic")
 
 _SECTIONS = {
     "case": {"description", "seed"},
@@ -28,7 +31,7 @@ _SECTIONS = {
     "activation": {"mode", "alpha_c", "alpha_uc_max", "period", "period_uc", "phase_lag",
                    "rows_per_period", "coordinated_rows", "reversed", "c4"},
     "run": {"cycles", "steps_per_cycle", "snapshots", "checkpoint_every"},
-    "solver": {"du_tol"},
+    "solver": {"du_tol", "predictor", "refresh_ratio"},
 }
 
 
@@ -55,6 +58,8 @@ class MechCase:
     c4: float
     run: MechRun
     du_tol: float
+    predictor: str = "wave"
+    refresh_ratio: float = 0.6
 
     def with_overrides(self, cycles: int | None = None, mesh_size: float | None = None) -> MechCase:
         case = self
@@ -65,6 +70,11 @@ class MechCase:
         if mesh_size is not None:
             case = replace(case, geometry=case.geometry.with_mesh_size(mesh_size))
         return case
+
+    def newton(self) -> dict[str, Any]:
+        """The Newton loop's options, as :class:`mech.quasistatic.QuasiStatic` takes them."""
+        return {"du_tol": self.du_tol, "refresh_ratio": self.refresh_ratio,
+                "period": self.activation.period if self.predictor == "wave" else None}
 
     def resolved(self) -> dict[str, Any]:
         out = asdict(self)
@@ -148,4 +158,6 @@ def load_mech_case(path: str | Path, data: dict[str, Any] | None = None, where: 
                     checkpoint_every=(read_integer(r, "run", "checkpoint_every")
                                       if r.get("run", "checkpoint_every", None) is not None else None)),
         du_tol=r.quantity("solver", "du_tol", "length", default="1e-3 um", positive=True),
+        predictor=r.name("solver", "predictor", PREDICTORS, default="wave"),
+        refresh_ratio=r.number("solver", "refresh_ratio", default=0.6, positive=True, high=1.0),
     )

@@ -95,7 +95,7 @@ def _simulate(case: MechCase, layout, mesh: LLPMesh, folder: Path | None, progre
               ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     key = run_key(case.resolved() | {"run": case.resolved()["run"] | {"checkpoint_every": None}}, source_version())
     saved = plan.saved(key)
-    qs = QuasiStatic(mesh.points, mesh.triangles, mesh.cell_id, mesh.cap, case.params, du_tol=case.du_tol)
+    qs = QuasiStatic(mesh.points, mesh.triangles, mesh.cell_id, mesh.cap, case.params, **case.newton())
     act = ActiveStrain(layout, case.activation)
     n = case.run.steps_per_cycle
     total = case.run.cycles * n

@@ -70,11 +70,14 @@ class QuasiStatic:
 
     ``cell_id`` per triangle (-1 = ECM), ``cap`` per triangle (+1 frontal,
     -1 rear, 0).  :meth:`step` takes per-cell active strain and grip flags.
+    ``period``: the period (s) of the active strain's wave, if it has one; Newton's
+    predictor then extrapolates it exactly (:meth:`predictor`).
     """
 
     def __init__(self, points: np.ndarray, triangles: np.ndarray, cell_id: np.ndarray,
                  cap: np.ndarray, params: MechParams, du_tol: float = 1e-6,
-                 max_iterations: int = 25, refresh_ratio: float = 0.3, solver: str = "auto") -> None:
+                 max_iterations: int = 25, refresh_ratio: float = 0.6, solver: str = "auto",
+                 period: float | None = None) -> None:
         self.body = P1Body(points, triangles)
         self.cell_id = np.asarray(cell_id)
         self.cap = np.asarray(cap)
@@ -86,6 +89,7 @@ class QuasiStatic:
         self.du_tol = du_tol
         self.max_iterations = max_iterations
         self.refresh_ratio = refresh_ratio
+        self.period = period
         ne = self.body.triangles.shape[0]
         self.u = np.zeros(self.body.n_dofs)
         self.u_prev = self.u.copy()
@@ -122,15 +126,8 @@ class QuasiStatic:
     @property
     def sigma(self) -> np.ndarray:
         """Cauchy stress per triangle (kPa) at the end of the last step."""
-        c, s = np.cos(self._rotation), np.sin(self._rotation)
-        sig = cauchy(self._F, self._P)
-        xx, yy, xy = sig[:, 0, 0], sig[:, 1, 1], sig[:, 0, 1]
-        # the stress rotates with the superposed rigid motion, sigma' = R sigma R^T, written out
-        # component by component (a stacked 2x2 matmul costs 3.5 ms a step at h = 1 µm)
-        out = np.empty_like(sig)
-        out[:, 0, 0] = c * c * xx - 2.0 * c * s * xy + s * s * yy
-        out[:, 1, 1] = s * s * xx + 2.0 * c * s * xy + c * c * yy
-        out[:, 0, 1] = out[:, 1, 0] = c * s * (xx - yy) + (c * c - s * s) * xy
+        out = np.empty_like(self._P)
+        _rotated_cauchy(self._F, self._P, np.cos(self._rotation), np.sin(self._rotation), out)
         return out
 
     @property
@@ -204,7 +201,7 @@ class QuasiStatic:
         switches inside the step, at the zero of the rate taken linear in between
         (:func:`grip_schedule`, :meth:`_rigid_step`).
 
-        Newton starts from the quadratic extrapolation of the last three states and
+        Newton starts from :meth:`predictor` and
         reuses the factorisation of an earlier tangent while it converges
         fast (contraction < ``refresh_ratio`` per iteration); otherwise the
         tangent is refactorised, unless the correction is already below
@@ -217,12 +214,7 @@ class QuasiStatic:
         """
         bounds, front, rear = grip_schedule(ea_rate)
         ea_element = np.where(self.is_cell, np.asarray(ea_cell)[np.maximum(self.cell_id, 0)], 0.0)
-        if self.steps >= 2:       # quadratic extrapolation of the last three states
-            u = 3.0 * (self.u - self.u_prev) + self.u_prev2
-        elif self.steps == 1:
-            u = 2.0 * self.u - self.u_prev
-        else:
-            u = self.u.copy()
+        u = self.predictor(dt)
         try:
             try:
                 u, F, P, Cv_new, E, iteration, residual = self._newton(u, ea_element, dt, self.steps >= 1, False)
@@ -240,6 +232,23 @@ class QuasiStatic:
         self.Cv_inv, self.E_prev2, self.E_prev, self._dt_prev = Cv_new, self.E_prev, E, dt
         self.steps += 1
         return StepInfo(iteration, residual, translation, rotation)
+
+    def predictor(self, dt: float) -> np.ndarray:
+        """Newton's start: u_n+1 = a (u_n - u_n-1) + u_n-2 from the last three states.
+
+        a = 3 (quadratic extrapolation) without a period; with a period T,
+        a = 1 + 2 cos(2 pi dt / T), exact for a constant plus any sinusoid of
+        period T: the state's response to the wave at first order.  Its error
+        is then that of the harmonics and the drift, not dt³ u''' of the wave:
+        the first Newton correction of the all-rows wave falls from 0.14-0.27
+        to 0.03-0.06 µm at 20 steps per cycle (docs/benchmarks.md).
+        """
+        if self.steps >= 2:
+            a = 3.0 if self.period is None else 1.0 + 2.0 * np.cos(2.0 * np.pi * dt / self.period)
+            return a * (self.u - self.u_prev) + self.u_prev2
+        if self.steps == 1:
+            return 2.0 * self.u - self.u_prev
+        return self.u.copy()
 
     def _newton(self, u: np.ndarray, ea_element: np.ndarray, dt: float, predicted: bool, fresh: bool
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, float]:
@@ -340,6 +349,20 @@ class QuasiStatic:
 
 
 @njit(cache=True)
+def _rotated_cauchy(F, P, c, s, out):
+    """sigma' = R sigma R^T of sigma = P F^T / J, R the rotation by (c, s) = (cos, sin) of the
+    superposed rigid motion: one compiled pass (numpy's temporaries cost 0.7 ms a step at h = 1 µm)."""
+    for e in range(F.shape[0]):
+        J = F[e, 0, 0] * F[e, 1, 1] - F[e, 0, 1] * F[e, 1, 0]
+        xx = (P[e, 0, 0] * F[e, 0, 0] + P[e, 0, 1] * F[e, 0, 1]) / J
+        yy = (P[e, 1, 0] * F[e, 1, 0] + P[e, 1, 1] * F[e, 1, 1]) / J
+        xy = (P[e, 0, 0] * F[e, 1, 0] + P[e, 0, 1] * F[e, 1, 1]) / J
+        out[e, 0, 0] = c * c * xx - 2.0 * c * s * xy + s * s * yy
+        out[e, 1, 1] = s * s * xx + 2.0 * c * s * xy + c * c * yy
+        out[e, 0, 1] = out[e, 1, 0] = c * s * (xx - yy) + (c * c - s * s) * xy
+
+
+@njit(cache=True)
 def _moved(X, u, R, shift):
     """Displacements after the rigid map x -> R x + shift of the positions X + u."""
     out = np.empty_like(u)
@@ -385,6 +408,8 @@ def _balance_parts(X, u_n, u_m, u_e, rho, nodes, bounds, weights):
         for j in range(2):
             s = bounds[k + j]
             for i in range(n):
+                if w[i] == 0.0:        # a cap not gripping in this part: no friction, no say
+                    continue
                 p0 = x_n[i, 0] + s * A[i, 0] + s * s * B[i, 0]
                 p1 = x_n[i, 1] + s * A[i, 1] + s * s * B[i, 1]
                 y[j, i, 0] = R_total[0, 0] * p0 + R_total[0, 1] * p1 + shift[0]

@@ -108,9 +108,11 @@ def test_polarity_latch_starts_the_wave_and_c4_is_interpolated_in_time(base, lay
     t_p = 150.0
     chem, mech, views, act = run(case, layout, t_p)
     assert chem.asked == [0.0, 120.0, 240.0, 360.0]  # the chemistry leads the mechanics by one window
-    assert len(mech.calls) == 6 * 20 and all(dt == 3.0 for dt, _, _ in mech.calls)
+    n = case.mech.run.steps_per_cycle
+    step = 60.0 / n
+    assert len(mech.calls) == 6 * n and all(dt == step for dt, _, _ in mech.calls)
     for k, (_, ea, rates) in enumerate(mech.calls, start=1):
-        t1 = 3.0 * k
+        t1 = step * k
         # inside a window the chemistry is known only at its ends: linear interpolation (exact for this c4)
         c4 = chem.c4(t1)
         t0 = t_p if t1 > 120.0 else None     # latched in the window 120-240 s, known from its start on
@@ -118,7 +120,7 @@ def test_polarity_latch_starts_the_wave_and_c4_is_interpolated_in_time(base, lay
         # the grip rates at both ends of the step, each with the c4 of its time held fixed
         # (dc4/dt ~ 1e-4 /s against ea's 0.1 /s; ActiveStrain.rate)
         h = 1e-4
-        for end, t in ((0, t1 - 3.0), (1, t1)):
+        for end, t in ((0, t1 - step), (1, t1)):
             if t0 is not None and t >= t0 and ((t - t0) / 60.0) % 1.0 < 1e-9:
                 continue        # a row switches on exactly here: no derivative across the switch
             numeric = (expected_strain(layout, act, t + h, chem.c4(t), t0)
@@ -126,15 +128,18 @@ def test_polarity_latch_starts_the_wave_and_c4_is_interpolated_in_time(base, lay
             assert np.allclose(rates[end], numeric, rtol=1e-6, atol=1e-9), (k, end)
     # the bow row switches on at t_p, the next row one period later, and so on
     on_at = {seen[0]: seen[3] for seen in views.seen}
-    rows = [set(layout.rows[on_at[k]].tolist()) for k in (49, 50, 69, 70, 90)]   # t = 147, 150, 207, 210, 270 s
+    # one step before t_p, at t_p, one step before and at t_p + 60 s, and at t_p + 120 s
+    rows = [set(layout.rows[on_at[round(t / step)]].tolist()) for t in (150 - step, 150, 210 - step, 210, 270)]
     assert rows == [set(), {18}, {18}, {17, 18}, {16, 17, 18}]
     assert views.closed
 
 
 def test_an_embryo_that_never_polarises_stays_uncoordinated(base, layout: LLPLayout) -> None:
-    chem, mech, views, act = run(short(base, 4), layout, None)
+    case = short(base, 4)
+    chem, mech, views, act = run(case, layout, None)
+    step = 60.0 / case.mech.run.steps_per_cycle
     for k, (_, ea, _) in enumerate(mech.calls, start=1):
-        assert np.allclose(ea, expected_strain(layout, act, 3.0 * k, chem.c4(3.0 * k), None), rtol=1e-12)
+        assert np.allclose(ea, expected_strain(layout, act, step * k, chem.c4(step * k), None), rtol=1e-12)
     assert all(v[2] is None and not v[3].any() for v in views.seen)
 
 

@@ -77,42 +77,42 @@ def test_a_rerun_over_a_complete_run_says_it_replaces_it(tmp_path: Path) -> None
 
 def test_a_step_the_mechanics_cannot_take_fails_in_one_line_and_keeps_what_was_computed(
         tmp_path: Path, capsys) -> None:
-    """A Newton tolerance of 1 µm (the loader takes any positive length): at step 17 the
-    corrections invert a triangle, from the last state too and in 8 sub-steps."""
+    """A Newton tolerance of 1.5 µm (the loader takes any positive length), seed 1: at step 14
+    the corrections invert a triangle, from the last state too and in 8 sub-steps."""
     case = tmp_path / "loose.toml"
-    case.write_text((CASES / "mech" / "coordinated.toml").read_text().replace('du_tol = "1e-2 um"', 'du_tol = "1 um"'))
+    case.write_text((CASES / "mech" / "coordinated.toml").read_text()
+                    .replace('du_tol = "1e-2 um"', 'du_tol = "1.5 um"').replace("seed = 0", "seed = 1", 1))
     assert main(["mech", str(case), "--cycles", "1", "--mesh-size", "3", "--no-progress",
                  "--out", str(tmp_path / "out")]) == 1
     err = capsys.readouterr().err.strip()
-    assert err.startswith("llp: error: loose: step 17: 1 triangles inverted from the last state; also in 8 steps "
-                          "of 0.375 s") and "\n" not in err
-    assert "(t = 51 s = 0.01 h)" in err and "status failed" in err
+    assert err.startswith("llp: error: loose: step 14: 1 triangles inverted from the last state; also in 8 steps "
+                          "of 0.469 s") and "\n" not in err
+    assert "(t = 52 s = 0.01 h)" in err and "status failed" in err
     summary = json.loads((tmp_path / "out" / "loose" / "summary.json").read_text())
     assert summary["status"] == "failed" and summary["error"] in err
-    assert summary["t_s"] == [3.0 * k for k in range(17)]
+    assert summary["t_s"] == [3.75 * k for k in range(14)]
 
 
 def test_a_step_newton_cannot_take_whole_is_taken_in_halves(tmp_path: Path) -> None:
     """A nearly incompressible solid (nu_se = 0.499, within the loader's bound): on P1 triangles
-    neither Newton nor full Newton takes the first 3-s step from rest; its halves go through."""
+    neither Newton nor full Newton takes the first 3.75-s step from rest; its halves go through."""
     case = tmp_path / "stiff.toml"
     case.write_text((CASES / "mech" / "coordinated.toml").read_text().replace("nu_se = 0.3", "nu_se = 0.499"))
     assert main(["mech", str(case), "--cycles", "1", "--mesh-size", "3", "--no-progress",
                  "--out", str(tmp_path / "out")]) == 0
     summary = json.loads((tmp_path / "out" / "stiff" / "summary.json").read_text())
-    assert summary["status"] == "complete" and summary["t_s"] == [3.0 * k for k in range(21)]
+    assert summary["status"] == "complete" and summary["t_s"] == [3.75 * k for k in range(17)]
     assert summary["newton"]["retries"] >= 1 and summary["newton"]["warning"] is None
 
 
 def test_a_run_accepted_far_from_equilibrium_is_flagged(tmp_path: Path, capsys) -> None:
-    """A Newton tolerance of 1 µm that happens to get through (seed 1): its steps stop on small
+    """A Newton tolerance of 1 µm that happens to get through (seed 0): its steps stop on small
     corrections far from equilibrium, and the run says so, in its summary and in one line."""
     case = tmp_path / "loose.toml"
-    case.write_text((CASES / "mech" / "coordinated.toml").read_text()
-                    .replace('du_tol = "1e-2 um"', 'du_tol = "1 um"').replace("seed = 0", "seed = 1", 1))
+    case.write_text((CASES / "mech" / "coordinated.toml").read_text().replace('du_tol = "1e-2 um"', 'du_tol = "1 um"'))
     assert main(["mech", str(case), "--cycles", "1", "--mesh-size", "3", "--no-progress",
                  "--out", str(tmp_path / "out")]) == 0
     err = capsys.readouterr().err.strip()
-    assert err.startswith("llp: warning: loose: steps accepted with a relative residual up to 0.8") and "\n" not in err
+    assert err.startswith("llp: warning: loose: steps accepted with a relative residual up to 0.51") and "\n" not in err
     newton = json.loads((tmp_path / "out" / "loose" / "summary.json").read_text())["newton"]
     assert newton["residual_max"] > 0.5 and newton["warning"] in err

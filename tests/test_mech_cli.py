@@ -28,7 +28,7 @@ def test_short_coordinated_run(tmp_path: Path, capsys: pytest.CaptureFixture) ->
         "deformed.png", "bow.png"}
     s = json.loads((folder / "summary.json").read_text())
     n = len(s["t_s"])
-    assert n == 2 * 20 + 1 and s["steps"] == 40
+    assert n == 2 * 16 + 1 and s["steps"] == 32          # the case's 16 steps per cycle
     assert len(s["bow_x_um"]) == len(s["centroid_x_um"]) == len(s["mean_stress_pa"]) == n
     assert len(s["per_cycle_bow_um"]) == 2
     assert s["centroid_x_um"][-1] > s["centroid_x_um"][0]          # it crawls toward +x
@@ -59,6 +59,8 @@ BAD = {
     "bad row": ("coordinated_rows = []", "coordinated_rows = [19]", "activation.coordinated_rows = [19]"),
     "wrong unit": ('period = "60 s"', 'period = "60 um"', "activation.period = '60 um'"),
     "NaN friction": ('mu_f = "1e8 Pa s/m^2"', 'mu_f = "nan Pa s/m^2"', "mechanics.mu_f = 'nan Pa s/m^2'"),
+    "unknown predictor": ('predictor = "wave"', 'predictor = "cubic"', "solver.predictor = 'cubic'"),
+    "refresh ratio over 1": ("refresh_ratio = 0.6", "refresh_ratio = 1.5", "solver.refresh_ratio = 1.5"),
 }
 
 

@@ -172,3 +172,23 @@ def test_friction_balance_leaves_no_net_force_or_torque_at_a_finite_rotation() -
     scale = w[0].sum() * np.abs(d).max()
     assert np.abs(force).max() < 1e-12 * scale
     assert abs(torque) < 1e-12 * scale * 40.0
+
+
+@pytest.mark.parametrize("period", [None, 60.0])
+def test_the_predictor_extrapolates_what_it_is_built_for_exactly(cell: LLPMesh, period: float | None) -> None:
+    """Newton's start from the last three states: without a period it continues any quadratic in
+    time exactly (a = 3); with a period T it continues any constant plus sinusoid of period T
+    (a = 1 + 2 cos(2 pi dt / T)); the plain quadratic rule misses that sinusoid by dt³ omega³ A."""
+    qs = QuasiStatic(cell.points, cell.triangles, cell.cell_id, cell.cap, PARAMS, period=period)
+    rng = np.random.default_rng(3)
+    c, A, B = (rng.standard_normal(qs.body.n_dofs) for _ in range(3))
+    dt, omega = 3.75, 2 * np.pi / 60.0
+    if period is None:
+        state = lambda t: c + A * t + B * t**2                                      # noqa: E731
+    else:
+        state = lambda t: c + A * np.sin(omega * t) + B * np.cos(omega * t)         # noqa: E731
+    qs.u_prev2, qs.u_prev, qs.u, qs.steps = state(0.0), state(dt), state(2 * dt), 3
+    assert np.allclose(qs.predictor(dt), state(3 * dt), rtol=0, atol=1e-12)
+    if period is not None:
+        quadratic = 3.0 * (qs.u - qs.u_prev) + qs.u_prev2
+        assert np.abs(quadratic - state(3 * dt)).max() > 1e-3

@@ -28,7 +28,7 @@ kind = "mech"
 cycles = 1
 '''
 #: a Newton tolerance so loose that within the first cycle a correction inverts a triangle
-#: whatever the strategy, at both seeds (steps 13 and 8; tests/test_faults.py has 1 µm)
+#: whatever the strategy, at both seeds (steps 10 and 7; tests/test_faults.py has 1.5 µm)
 FAILING = "3 um"
 
 
