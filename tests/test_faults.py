@@ -57,7 +57,7 @@ def test_an_interrupted_run_says_so_in_one_line_and_leaves_nothing(sig: signal.S
     assert proc.poll() is None
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130
+    assert proc.returncode == 130, err
     assert err.strip().count("\n") == 0 and f"stopped by {sig.name}" in err and "Traceback" not in err
     assert [p.name for p in tmp_path.iterdir()] == [saved.name]   # no folder, no partial; the checkpoint kept
 
