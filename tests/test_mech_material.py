@@ -4,7 +4,7 @@ state, objectivity, small-strain limit, Maxwell relaxation."""
 import numpy as np
 import pytest
 
-from mech.material import Elastic, cauchy, maxwell_update, neo_hookean, solid_stress
+from mech.material import Elastic, cauchy, maxwell_update, neo_hookean, solid_stress, von_mises
 
 SOLID = Elastic(E=10.0, nu=0.3)      # Table 1, kPa
 FLUID = Elastic(E=0.1, nu=0.4)
@@ -112,3 +112,10 @@ def test_homogeneous_stretch_gives_the_closed_form_stress() -> None:
     ea = np.full(3, 0.2)
     Pa, _, _ = solid_stress(F * np.array([1.2, 1.0])[None, None, :], ea, SOLID)
     assert np.allclose(cauchy(F * np.array([1.2, 1.0])[None, None, :], Pa), sigma, rtol=1e-12)
+
+
+def test_von_mises_of_hand_computed_states() -> None:
+    """In-plane von Mises sqrt(sxx² - sxx syy + syy² + 3 sxy²) on states worked out by hand: uniaxial
+    2 -> 2, pure shear 3 -> 3 sqrt(3), and (1, -2, 3) -> sqrt(1 + 2 + 4 + 27) = sqrt(34)."""
+    states = np.array([[[2.0, 0.0], [0.0, 0.0]], [[0.0, 3.0], [3.0, 0.0]], [[1.0, 3.0], [3.0, -2.0]]])
+    assert von_mises(states) == pytest.approx([2.0, 3.0 * np.sqrt(3.0), np.sqrt(34.0)], rel=1e-14)
