@@ -33,7 +33,7 @@ from coupling.coupledrun import run_coupled
 from coupling.mechcase import MechCase, load_mech_case
 from coupling.mechrun import run_mech
 from coupling.mesh import llp_mesh
-from coupling.runcase import CASES_DIR, RunCase, load_run_case
+from coupling.runcase import CASES_DIR, load_run_case
 from mech.quasistatic import QuasiStatic
 
 CASES = {"coordinated (all rows)": "coordinated", "uncoordinated": "uncoordinated", "leader r18": "leaders_1"}
@@ -73,10 +73,6 @@ def per_cycle(case: MechCase, cycles: int = 24, skip: int = 4) -> tuple[float, f
     return (xs[1] - xs[0]) / (cycles - skip), (time.perf_counter() - start) / cycles
 
 
-def with_mech(run: RunCase, mech: MechCase) -> RunCase:
-    return replace(run, mech=mech)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="2 simulated hours per day run, projected to a day")
@@ -109,7 +105,7 @@ def main() -> None:
             if run_name == "mech":
                 s = run_mech(pick(mech), None, progress=False).summary
             else:
-                s = run_coupled(with_mech(wt, pick(wt.mech)), None, progress=False, use_cache=False).summary
+                s = run_coupled(replace(wt, mech=pick(wt.mech)), None, progress=False, use_cache=False).summary
             wall = time.perf_counter() - start
             stress = float(np.mean(s["mean_stress_pa"][1:]))     # S1: day mean of the area-mean von Mises
             results[run_name, label] = (s["bow_displacement_um"], stress)

@@ -42,7 +42,7 @@ def per_cycle(case, h: float, cycles: int, steps: int = 0, **activation) -> tupl
     """Bow displacement per cycle (mean and spread of the last 4), triangles, wall time per step."""
     layout = case.geometry.layout()
     mesh = llp_mesh(layout, h)
-    qs = QuasiStatic(mesh.points, mesh.triangles, mesh.cell_id, mesh.cap, case.params, du_tol=case.du_tol)
+    qs = QuasiStatic(mesh.points, mesh.triangles, mesh.cell_id, mesh.cap, case.params, **case.newton())
     act = ActiveStrain(layout, replace(case.activation, rows_per_period=1e9, **activation))
     c4 = np.full(layout.n_cells, case.c4)
     n = steps or case.run.steps_per_cycle
@@ -67,7 +67,7 @@ def first_steps(case, h: float, steps: int) -> tuple[float, float, int]:
     act = ActiveStrain(layout, case.activation)
     c4 = np.full(layout.n_cells, case.c4)
     dt = case.activation.period / case.run.steps_per_cycle
-    qs = QuasiStatic(mesh.points, mesh.triangles, mesh.cell_id, mesh.cap, case.params, du_tol=case.du_tol)
+    qs = QuasiStatic(mesh.points, mesh.triangles, mesh.cell_id, mesh.cap, case.params, **case.newton())
     start = time.perf_counter()
     for k in range(steps):
         t = k * dt

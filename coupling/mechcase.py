@@ -58,8 +58,8 @@ class MechCase:
     c4: float
     run: MechRun
     du_tol: float
-    predictor: str = "wave"
-    refresh_ratio: float = 0.6
+    predictor: str
+    refresh_ratio: float
 
     def with_overrides(self, cycles: int | None = None, mesh_size: float | None = None) -> MechCase:
         case = self

@@ -126,9 +126,9 @@ class QuasiStatic:
     @property
     def sigma(self) -> np.ndarray:
         """Cauchy stress per triangle (kPa) at the end of the last step."""
-        out = np.empty_like(self._P)
-        _rotated_cauchy(self._F, self._P, np.cos(self._rotation), np.sin(self._rotation), out)
-        return out
+        sig = cauchy(self._F, self._P)
+        _rotate(sig, np.cos(self._rotation), np.sin(self._rotation))
+        return sig
 
     @property
     def von_mises(self) -> np.ndarray:
@@ -349,17 +349,14 @@ class QuasiStatic:
 
 
 @njit(cache=True)
-def _rotated_cauchy(F, P, c, s, out):
-    """sigma' = R sigma R^T of sigma = P F^T / J, R the rotation by (c, s) = (cos, sin) of the
-    superposed rigid motion: one compiled pass (numpy's temporaries cost 0.7 ms a step at h = 1 µm)."""
-    for e in range(F.shape[0]):
-        J = F[e, 0, 0] * F[e, 1, 1] - F[e, 0, 1] * F[e, 1, 0]
-        xx = (P[e, 0, 0] * F[e, 0, 0] + P[e, 0, 1] * F[e, 0, 1]) / J
-        yy = (P[e, 1, 0] * F[e, 1, 0] + P[e, 1, 1] * F[e, 1, 1]) / J
-        xy = (P[e, 0, 0] * F[e, 1, 0] + P[e, 0, 1] * F[e, 1, 1]) / J
-        out[e, 0, 0] = c * c * xx - 2.0 * c * s * xy + s * s * yy
-        out[e, 1, 1] = s * s * xx + 2.0 * c * s * xy + c * c * yy
-        out[e, 0, 1] = out[e, 1, 0] = c * s * (xx - yy) + (c * c - s * s) * xy
+def _rotate(sigma, c, s):
+    """sigma <- R sigma R^T in place, R the rotation by (c, s) = (cos, sin) of the superposed rigid
+    motion: one compiled pass (numpy's temporaries cost 0.7 ms a step at h = 1 µm)."""
+    for e in range(sigma.shape[0]):
+        xx, yy, xy = sigma[e, 0, 0], sigma[e, 1, 1], sigma[e, 0, 1]
+        sigma[e, 0, 0] = c * c * xx - 2.0 * c * s * xy + s * s * yy
+        sigma[e, 1, 1] = s * s * xx + 2.0 * c * s * xy + c * c * yy
+        sigma[e, 0, 1] = sigma[e, 1, 0] = c * s * (xx - yy) + (c * c - s * s) * xy
 
 
 @njit(cache=True)
