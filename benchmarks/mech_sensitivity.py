@@ -15,12 +15,8 @@ from dataclasses import replace
 
 from mech_llp import CASE, per_cycle
 
-from coupling.mechcase import load_mech_case
+from coupling.mechcase import load_mech_case, plane_stress
 from mech.material import Elastic
-
-
-def plane_stress(m: Elastic) -> Elastic:
-    return Elastic(m.E * (1 + 2 * m.nu) / (1 + m.nu) ** 2, m.nu / (1 + m.nu))
 
 
 def main() -> None:

@@ -14,7 +14,10 @@ Our reading (docs/interpretation.md, A1-A4):
 - row i, once reached by the wave, follows sin(2 pi (t - t0)/T - phi (n - i))
   with n the leading row and phi the phase lag per row (case parameter,
   default 2 pi / 18: one wavelength over the primordium);
-- a row not (yet) coordinated moves uncoordinated (huc = 1 there);
+- a row not (yet) coordinated moves uncoordinated (huc = 1 there), or, under
+  the two other readings of A3 (``idle_rows``), once the LLP has polarised:
+  ``passive`` (no active strain and so no grip) or ``anchored`` (no active
+  strain, both caps gripping);
 - reversed polarity puts the leaders at the stern: the wave starts at row 1
   and the lag counts from it; the adhesion rule (Eq. 6) still moves cells
   toward +x.
@@ -27,6 +30,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from coupling.geometry import LLPLayout
+
+#: what a row that the wave does not coordinate does once the LLP has polarised (ledger A3)
+IDLE_ROWS = ("uncoordinated", "passive", "anchored")
 
 
 @dataclass(frozen=True)
@@ -41,6 +47,7 @@ class ActivationConfig:
     rows_per_period: float = 1.0
     coordinated_rows: tuple[int, ...] = field(default_factory=tuple)
     reversed: bool = False
+    idle_rows: str = "uncoordinated"
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -50,6 +57,8 @@ class ActivationConfig:
         for name in ("strain_c", "strain_uc_max"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0")
+        if self.idle_rows not in IDLE_ROWS:
+            raise ValueError(f"idle_rows must be one of {', '.join(IDLE_ROWS)}, got {self.idle_rows!r}")
         for name in ("period", "rows_per_period"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0")
@@ -92,7 +101,15 @@ class ActiveStrain:
         on = self.coordinated & self.reached(t, t0)
         omega = 2.0 * np.pi / cfg.period
         phase = omega * (t - t0) - cfg.phase_lag * self.rank
-        return np.where(on, c4 * cfg.strain_c * wave(phase) * (omega if derivative else 1.0), uc)
+        idle = uc if cfg.idle_rows == "uncoordinated" else np.zeros_like(uc)
+        return np.where(on, c4 * cfg.strain_c * wave(phase) * (omega if derivative else 1.0), idle)
+
+    def anchored(self, t: float, t0: float | None) -> np.ndarray | None:
+        """Cells gripping with both caps at time t (1.0, else 0.0): the rows the wave does not
+        coordinate, once polarised, under ``idle_rows = "anchored"``; None when there are none."""
+        if self.config.idle_rows != "anchored" or t0 is None:
+            return None
+        return (~(self.coordinated & self.reached(t, t0))).astype(float)
 
     def reached(self, t: float, t0: float) -> np.ndarray:
         """Cells whose row the coordinating wave has reached by time t."""

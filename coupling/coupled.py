@@ -93,7 +93,8 @@ def _advance(qs: QuasiStatic, act: ActiveStrain, c4_at, t0: float | None, t: flo
     """The mechanics from t to t1 = t + dt (Eqs 5-7), c4 being c0 and c1 there; as two half steps
     where Newton fails."""
     try:
-        return qs.step(dt, act.strain(t1, c1, t0), np.stack([act.rate(t, c0, t0), act.rate(t1, c1, t0)]))
+        return qs.step(dt, act.strain(t1, c1, t0), np.stack([act.rate(t, c0, t0), act.rate(t1, c1, t0)]),
+                       anchored=act.anchored(t1, t0))
     except StepFailed as err:
         if halvings == MAX_HALVINGS:
             raise StepFailed(f"{err}; also in {2**MAX_HALVINGS} steps of {dt:.3g} s") from None

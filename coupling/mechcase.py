@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from coupling.activation import ActivationConfig
+from coupling.activation import IDLE_ROWS, ActivationConfig
 from coupling.case import CaseError, GeometryConfig, Reader, read_geometry, read_integer, read_toml
 from coupling.units import parse_quantity
 from mech.material import Elastic
@@ -22,14 +22,16 @@ MODES = ("coordinated", "uncoordinated")
 #: Newton's start in each step (mech.quasistatic.QuasiStatic.predictor): "wave" extrapolates the
 #: activation's period exactly, "quadratic" is the plain extrapolation of the releases before it
 PREDICTORS = ("wave", "quadratic")
+#: the 2D reading (ledger M2): plane strain, or plane stress through the equivalent constants
+PLANES = ("strain", "stress")
 
 _SECTIONS = {
     "case": {"description", "seed"},
     "geometry": {"L", "l", "rc", "lf", "lr", "front_rows", "mesh_size"},
     "mechanics": {"E_se", "nu_se", "E_fe", "nu_fe", "mu_fv", "E_ecm", "nu_ecm", "mu_ecm",
-                  "mu_f", "mu_r", "density"},
+                  "mu_f", "mu_r", "density", "plane"},
     "activation": {"mode", "alpha_c", "alpha_uc_max", "period", "period_uc", "phase_lag",
-                   "rows_per_period", "coordinated_rows", "reversed", "c4"},
+                   "rows_per_period", "coordinated_rows", "reversed", "idle_rows", "c4"},
     "run": {"cycles", "steps_per_cycle", "snapshots", "checkpoint_every"},
     "solver": {"du_tol", "predictor", "refresh_ratio"},
 }
@@ -51,7 +53,10 @@ class MechCase:
     source: str
     seed: int
     geometry: GeometryConfig
+    #: the constants the plane-strain solver uses: under ``plane = "stress"`` the plane-stress
+    #: equivalents of the case file's (:func:`plane_stress`)
     params: MechParams
+    plane: str
     density: float
     mode: str
     activation: ActivationConfig
@@ -83,6 +88,12 @@ class MechCase:
         return out
 
 
+def plane_stress(m: Elastic) -> Elastic:
+    """The constants under which the plane-strain law is plane stress at small strain (ledger M2):
+    the same shear modulus and lambda* = 2 lambda mu / (lambda + 2 mu)."""
+    return Elastic(m.E * (1 + 2 * m.nu) / (1 + m.nu) ** 2, m.nu / (1 + m.nu))
+
+
 def _elastic(r: Reader, E: str, nu: str) -> Elastic:
     modulus = r.quantity("mechanics", E, "stress", positive=True)
     ratio = r.number("mechanics", nu, low=-0.999, high=0.499)
@@ -103,6 +114,10 @@ def load_mech_case(path: str | Path, data: dict[str, Any] | None = None, where: 
         mu_front=r.quantity("mechanics", "mu_f", "friction", positive=True),
         mu_rear=r.quantity("mechanics", "mu_r", "friction", positive=True),
     )
+    plane = r.name("mechanics", "plane", PLANES, default="strain")
+    if plane == "stress":
+        params = replace(params, solid=plane_stress(params.solid), fluid=plane_stress(params.fluid),
+                         ecm=plane_stress(params.ecm))
     cell_length = 2.0 * geometry.rc
     periods = r.get("activation", "period_uc")
     if not (isinstance(periods, list) and len(periods) == 2):
@@ -136,6 +151,7 @@ def load_mech_case(path: str | Path, data: dict[str, Any] | None = None, where: 
         rows_per_period=r.number("activation", "rows_per_period", positive=True, high=1e6),
         coordinated_rows=tuple(rows),
         reversed=reversed_,
+        idle_rows=r.name("activation", "idle_rows", IDLE_ROWS, default="uncoordinated"),
         seed=seed,
     )
     if activation.strain_c >= 1.0 or activation.strain_uc_max >= 1.0:
@@ -148,6 +164,7 @@ def load_mech_case(path: str | Path, data: dict[str, Any] | None = None, where: 
         seed=seed,
         geometry=geometry,
         params=params,
+        plane=plane,
         density=r.quantity("mechanics", "density", "density", positive=True),
         mode=r.name("activation", "mode", MODES),
         activation=activation,

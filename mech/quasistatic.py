@@ -184,14 +184,16 @@ class QuasiStatic:
         self._ecm_rate_of, self._ecm_rate = (self.steps, dt), (weight, E_ref)
         return weight, E_ref
 
-    def step(self, dt: float, ea_cell: np.ndarray, ea_rate: np.ndarray) -> StepInfo:
+    def step(self, dt: float, ea_cell: np.ndarray, ea_rate: np.ndarray,
+             anchored: np.ndarray | None = None) -> StepInfo:
         # The step calls BLAS only on tiny products, where OpenBLAS's spinning worker
         # threads would take the core the compiled loops and PARDISO need (20 cycles
         # at h = 1 µm through the run loop: 21.9 against 11.9 s, docs/mechanics.md).
         with self._blas.limit(limits=1):
-            return self._step(dt, ea_cell, ea_rate)
+            return self._step(dt, ea_cell, ea_rate, anchored)
 
-    def _step(self, dt: float, ea_cell: np.ndarray, ea_rate: np.ndarray) -> StepInfo:
+    def _step(self, dt: float, ea_cell: np.ndarray, ea_rate: np.ndarray,
+              anchored: np.ndarray | None = None) -> StepInfo:
         """Advance by ``dt`` (s) to the per-cell active strain ``ea_cell`` (Eq. 7).
 
         ``ea_rate`` is d(ea)/dt of each cell: the frontal cap grips while it is
@@ -199,7 +201,9 @@ class QuasiStatic:
         per cell (its sign holds for the whole step) or two rows, the rates at
         the start and at the end of the step: where they differ in sign the cap
         switches inside the step, at the zero of the rate taken linear in between
-        (:func:`grip_schedule`, :meth:`_rigid_step`).
+        (:func:`grip_schedule`, :meth:`_rigid_step`).  ``anchored`` (per cell, 1 or 0)
+        marks cells gripping with both caps for the whole step whatever their rate
+        (a reading of the rows the wave leaves idle, not Eq. 6 itself).
 
         Newton starts from :meth:`predictor` and
         reuses the factorisation of an earlier tangent while it converges
@@ -213,6 +217,8 @@ class QuasiStatic:
         below ``du_tol`` and not re-evaluated: one stress evaluation per step less).
         """
         bounds, front, rear = grip_schedule(ea_rate)
+        if anchored is not None:
+            front, rear = np.maximum(front, anchored), np.maximum(rear, anchored)
         ea_element = np.where(self.is_cell, np.asarray(ea_cell)[np.maximum(self.cell_id, 0)], 0.0)
         u = self.predictor(dt)
         try:

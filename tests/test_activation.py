@@ -132,3 +132,38 @@ def test_the_wave_counts_time_from_the_polarity_time(layout: LLPLayout) -> None:
     assert np.allclose(lagged.strain(t, c4, t0), 0.2 * np.sin(phase))
     assert np.array_equal(act.reached(t0 + 60.0, t0), 18 - layout.rows <= 1)
     assert not act.reached(t0 - 1.0, t0).any()
+
+
+@pytest.mark.parametrize("idle", ["passive", "anchored"])
+def test_idle_rows_readings_leave_the_uncoordinated_law_until_polarity(layout: LLPLayout, idle: str) -> None:
+    """Ledger A3: before polarity every reading is Eq. 31's huc law; after it, rows the wave does
+    not coordinate have no active strain (so no rate, no Eq. 6 grip), and under "anchored" grip
+    with both caps; the coordinated rows are those of the default."""
+    base = ActiveStrain(layout, ActivationConfig(seed=4, coordinated_rows=(18,)))
+    other = ActiveStrain(layout, ActivationConfig(seed=4, coordinated_rows=(18,), idle_rows=idle))
+    c4 = np.full(layout.n_cells, 0.7)
+    t = 60.0 * 5 + 11.0
+    assert np.array_equal(other.strain(t, c4, None), base.strain(t, c4, None))
+    assert other.anchored(t, None) is None
+    lead = layout.rows == 18
+    for law in ("strain", "rate"):
+        after, before = getattr(other, law)(t, c4, 0.0), getattr(base, law)(t, c4, 0.0)
+        assert np.array_equal(after[lead], before[lead]) and np.all(before[~lead] != 0.0)
+        assert np.all(after[~lead] == 0.0), law
+    anchored = other.anchored(t, 0.0)
+    if idle == "anchored":
+        assert np.array_equal(anchored, (~lead).astype(float))
+    else:
+        assert anchored is None
+
+
+def test_rows_not_yet_reached_are_idle_too(layout: LLPLayout) -> None:
+    act = ActiveStrain(layout, ActivationConfig(idle_rows="anchored"))
+    t = 60.0 * 3 + 15.0                       # rows 15-18 reached (first test)
+    assert set(layout.rows[act.anchored(t, 0.0) == 0.0]) == {15, 16, 17, 18}
+    assert set(layout.rows[act.strain(t, np.ones(layout.n_cells), 0.0) != 0.0]) == {15, 16, 17, 18}
+
+
+def test_unknown_idle_rows_reading_is_refused() -> None:
+    with pytest.raises(ValueError, match="idle_rows"):
+        ActivationConfig(idle_rows="asleep")

@@ -167,3 +167,22 @@ def test_output_stress_after_a_turning_step_is_the_stress_of_the_final_configura
     assert np.abs(qs.sigma - expected).max() < 1e-6 * scale
     # and the rotation matters at this size: the unrotated stress differs by far more
     assert np.abs(cauchy(qs._F, qs._P) - expected).max() > 10 * 1e-6 * scale
+
+
+def test_an_anchored_cell_does_not_crawl(lopsided: LLPMesh) -> None:
+    """Both caps gripping all cycle (ledger A3, "anchored"): the friction balance holds the caps'
+    weighted mean still at every step, the active strain returns each cycle, so the cell stays
+    where it is; without the anchor the same cycle moves it the closed-form stride."""
+    params = replace(PARAMS, mu_front=3e-7, mu_rear=1e-7)
+    free = QuasiStatic(lopsided.points, lopsided.triangles, lopsided.cell_id, lopsided.cap, params)
+    held = QuasiStatic(lopsided.points, lopsided.triangles, lopsided.cell_id, lopsided.cap, params)
+    x0 = free.centroid[0]
+    steps = 40
+    for k in range(steps):
+        e0, e1 = (0.05 * np.sin(2 * np.pi * j / steps) for j in (k, k + 1))
+        rate = np.full(1, (e1 - e0) * steps / 60.0)
+        free.step(60.0 / steps, np.full(1, e1), rate)
+        held.step(60.0 / steps, np.full(1, e1), rate, anchored=np.ones(1))
+    stride = 2 * 0.05 * (cap_centroid(LF) + cap_centroid(LR))
+    assert free.centroid[0] - x0 == pytest.approx(stride, rel=0.02)
+    assert abs(held.centroid[0] - x0) < 1e-3 * stride

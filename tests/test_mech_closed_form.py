@@ -15,6 +15,7 @@ E_fe = 100 Pa, nu_fe = 0.4; mu_fv = mu_ECM = 3e5 Pa s), plane strain:
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -117,3 +118,22 @@ def test_elastic_constants_are_refused_outside_their_physical_range() -> None:
         assert Elastic(E, nu).E == E
     with pytest.raises(dataclasses.FrozenInstanceError):
         CASE.params.solid.E = 1.0  # type: ignore[misc]
+
+
+def test_plane_stress_reading_gives_the_case_files_young_modulus_in_uniaxial_stress(tmp_path: Path) -> None:
+    """Ledger M2: under plane = "stress" the plane-strain law gets the same shear modulus and
+    lambda* = 2 lambda mu / (lambda + 2 mu); uniaxial in-plane stress (sigma_yy = 0) then has the
+    stiffness 4 mu (lambda* + mu) / (lambda* + 2 mu), which must be the case file's E, by hand:
+    E_se = 10 kPa, nu = 0.3: mu = 3.84615, lambda* = 3.29670, stiffness 10.000."""
+    text = (CASES / "mech" / "coordinated.toml").read_text()
+    assert 'plane = "strain"' in text
+    (tmp_path / "stress.toml").write_text(text.replace('plane = "strain"', 'plane = "stress"'))
+    strain, stress = load_mech_case(CASES / "mech" / "coordinated.toml"), load_mech_case(tmp_path / "stress.toml")
+    assert strain.plane == "strain" and stress.plane == "stress"
+    s = stress.params.solid
+    assert s.mu == pytest.approx(10.0 / 2.6, rel=1e-12) and s.lam == pytest.approx(3.2967033, rel=1e-6)
+    assert 4 * s.mu * (s.lam + s.mu) / (s.lam + 2 * s.mu) == pytest.approx(10.0, rel=1e-12)
+    assert (strain.params.solid.E, strain.params.solid.nu) == (10.0, 0.3)
+    for branch in ("fluid", "ecm"):
+        a, b = getattr(strain.params, branch), getattr(stress.params, branch)
+        assert b.mu == pytest.approx(a.mu, rel=1e-12) and b.lam == pytest.approx(2 * a.lam * a.mu / (a.lam + 2 * a.mu))
