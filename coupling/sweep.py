@@ -48,7 +48,7 @@ def row(run: SweepRun, summary: dict[str, Any] | None, status: str, error: str, 
     s = summary or {}
     readings = {name: r["run_mean_pa"] for name, r in s.get("stress_readings", {}).items()}
     per_step = s.get("mean_stress_pa", [])[1:]          # step 0 is the unloaded start
-    return {**run.overrides, "name": run.name, "seed": run.seed, "status": status,
+    return {**run.overrides, "base": run.base, "name": run.name, "seed": run.seed, "status": status,
             "distance_um": s.get("bow_displacement_um"),
             "mean_stress_pa": sum(per_step) / len(per_step) if per_step else None,
             **{f"{name}_pa": readings.get(name) for name in STRESS},

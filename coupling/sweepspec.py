@@ -2,7 +2,9 @@
 
     [sweep]
     description = "wild-type distance against the ECM stiffness and alpha_c"
-    base = "wt"                 # a case of cases/run (kind "run") or cases/mech (kind "mech"), or a path
+    base = "wt"                 # a case of cases/run (kind "run") or cases/mech (kind "mech"), or a path,
+                                # or a list of them: every run is made of each
+    ledger = "A5"               # optional: the ledger entry (docs/interpretation.md) the sweep reads
     kind = "run"                # run (coupled, llp run) or mech (llp mech)
     hours = 24                  # optional: simulated hours of each run (kind run); cycles = N for kind mech
     seeds = 1                   # seeds 0 .. N-1 of the uncoordinated cells, or a list such as [0, 4, 7]
@@ -36,14 +38,16 @@ from coupling.mechcase import MechCase, load_mech_case
 from coupling.runcase import CASES_DIR, RunCase, load_run_case
 
 KINDS = {"run": CASES_DIR / "run", "mech": CASES_DIR / "mech"}
-_KEYS = {"sweep": {"description", "base", "kind", "hours", "cycles", "seeds"}}
+_KEYS = {"sweep": {"description", "base", "kind", "hours", "cycles", "seeds", "ledger"}}
 
 
 @dataclass(frozen=True)
 class SweepRun:
-    """One run of a sweep: its name, its overrides of the base, its seed and the case they make."""
+    """One run of a sweep: its name, its base case (file stem), its overrides of the base, its seed
+    and the case they make."""
 
     name: str
+    base: str
     overrides: dict[str, Any]
     seed: int
     case: RunCase | MechCase
@@ -55,10 +59,12 @@ class Sweep:
     description: str
     source: Path
     kind: str
-    base: Path
+    bases: tuple[Path, ...]
+    #: the swept keys; "base" first when the sweep has several bases
     swept: tuple[str, ...]
     runs: tuple[SweepRun, ...]
     fixed: dict[str, Any]
+    ledger: str = ""
 
 
 def _fail(path: Path, key: str, value: Any, why: str) -> CaseError:
@@ -79,9 +85,15 @@ def with_overrides(raw: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict
     return data
 
 
+def _bases(path: Path, kind: str, raw: Any) -> list[Path]:
+    if isinstance(raw, list) and raw and len(set(map(str, raw))) == len(raw):
+        return [_base(path, kind, r) for r in raw]
+    return [_base(path, kind, raw)]
+
+
 def _base(path: Path, kind: str, raw: Any) -> Path:
     if not isinstance(raw, str) or not raw:
-        raise _fail(path, "sweep.base", raw, "must be a case name or a path ending .toml")
+        raise _fail(path, "sweep.base", raw, "must be a case name or a path ending .toml, or a list of distinct ones")
     base = (path.parent / raw) if raw.endswith(".toml") else KINDS[kind] / f"{raw}.toml"
     if not base.is_file():
         known = ", ".join(sorted(p.stem for p in KINDS[kind].glob("*.toml")))
@@ -131,7 +143,9 @@ def load_sweep(path: str | Path) -> Sweep:
     kind = head.get("kind", "run")
     if kind not in KINDS:
         raise _fail(path, "sweep.kind", kind, f"must be one of {', '.join(KINDS)}")
-    base = _base(path, kind, head.get("base"))
+    bases = _bases(path, kind, head.get("base"))
+    if len({b.stem for b in bases}) < len(bases):
+        raise _fail(path, "sweep.base", head.get("base"), "two bases with one file name")
     seeds = _seeds(path, head.get("seeds", 1))
     length = head.get("hours" if kind == "run" else "cycles")
     other = "cycles" if kind == "run" else "hours"
@@ -143,21 +157,25 @@ def load_sweep(path: str | Path) -> Sweep:
         raise _fail(path, "set", fixed, "must be a table of overrides")
     for key in set(fixed) & set(swept):
         raise _fail(path, f"set.{key}", fixed[key], "is swept too: give it in [set] or in the sweep, not both")
-    raw = read_toml(base)
     runs = []
     width = len(str(len(sets) * len(seeds) - 1))
-    for i, (overrides, seed) in enumerate(itertools.product(sets, seeds)):
-        name = f"{path.stem}-{i:0{width}d}"
-        where = f"{path} (run {name}: {overrides}, seed {seed})"
-        try:
-            data = with_overrides(raw, {**fixed, **overrides, "case.seed": seed})
-            case = _case(kind, base, data, name, length)
-        except CaseError as err:
-            raise CaseError(f"{where}: {err}") from None
-        runs.append(SweepRun(name, overrides, seed, case))
-    description = head.get("description", "")
-    return Sweep(path.stem, description if isinstance(description, str) else "", path, kind, base, swept,
-                 tuple(runs), dict(fixed))
+    for base in bases:
+        raw = read_toml(base)
+        prefix = path.stem if len(bases) == 1 else base.stem
+        for i, (overrides, seed) in enumerate(itertools.product(sets, seeds)):
+            name = f"{prefix}-{i:0{width}d}"
+            where = f"{path} (run {name}: {overrides}, seed {seed})"
+            try:
+                data = with_overrides(raw, {**fixed, **overrides, "case.seed": seed})
+                case = _case(kind, base, data, name, length)
+            except CaseError as err:
+                raise CaseError(f"{where}: {err}") from None
+            runs.append(SweepRun(name, base.stem, overrides, seed, case))
+    description, ledger = head.get("description", ""), head.get("ledger", "")
+    if not isinstance(ledger, str):
+        raise _fail(path, "sweep.ledger", ledger, "must be a ledger entry such as \"A5\"")
+    return Sweep(path.stem, description if isinstance(description, str) else "", path, kind, tuple(bases),
+                 ("base", *swept) if len(bases) > 1 else swept, tuple(runs), dict(fixed), ledger)
 
 
 def _case(kind: str, base: Path, data: dict[str, Any], name: str, length: Any) -> RunCase | MechCase:

@@ -79,6 +79,24 @@ def test_a_grid_is_the_product_of_its_values_times_the_seeds(tmp_path: Path) -> 
     assert len({r.name for r in sweep.runs}) == 12 and all(r.case.run.cycles == 1 for r in sweep.runs)
 
 
+def test_a_list_of_bases_makes_every_run_of_each(tmp_path: Path) -> None:
+    head = HEAD.replace(f'base = "{CASES / "mech" / "coordinated.toml"}"',
+                        'base = ["coordinated", "leaders_1"]\nledger = "A2"')
+    spec = sweep_file(tmp_path, 'seeds = 2\n[[runs]]\n[[runs]]\n"activation.phase_lag" = 0.0\n', head)
+    sweep = load_sweep(spec)
+    assert sweep.swept == ("base", "activation.phase_lag") and sweep.ledger == "A2"
+    assert [(r.base, r.seed, r.overrides) for r in sweep.runs[:4]] == [
+        ("coordinated", 0, {}), ("coordinated", 1, {}),
+        ("coordinated", 0, {"activation.phase_lag": 0.0}), ("coordinated", 1, {"activation.phase_lag": 0.0})]
+    assert [r.name for r in sweep.runs[4:6]] == ["leaders_1-0", "leaders_1-1"]
+    assert {r.case.activation.coordinated_rows for r in sweep.runs} == {(), (18,)}
+    assert {r.case.activation.phase_lag for r in sweep.runs} == {0.0, 2 * 3.141592653589793 / 18}
+    for bad in ('["coordinated", "coordinated"]', '["coordinated", 3]', "[]"):
+        with pytest.raises(CaseError, match="sweep.base"):
+            load_sweep(sweep_file(tmp_path, "[[runs]]\n", HEAD.replace(
+                f'base = "{CASES / "mech" / "coordinated.toml"}"', f"base = {bad}")))
+
+
 def test_set_overrides_every_run_without_sweeping_it(tmp_path: Path) -> None:
     spec = sweep_file(tmp_path, '[grid]\n"mechanics.E_ecm" = ["100 Pa", "1 kPa"]\n'
                                 '[set]\n"run.steps_per_cycle" = 7\n"mechanics.nu_ecm" = 0.25\n')
