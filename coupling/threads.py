@@ -27,9 +27,18 @@ def single_threaded() -> None:
     process forks (a process pool's workers): call it in the process that runs, never
     in one that forks workers afterwards (:func:`environment` is for that one).
     """
+    import sys
+
+    loaded = "numba" in sys.modules
     environment()
     import numba
     from threadpoolctl import threadpool_limits
 
+    if loaded:
+        # numba sized its pool from NUMBA_NUM_THREADS when it was imported, and re-reads the
+        # variable at every compilation: once the pool has started, a value that differs makes
+        # that compilation raise (seen: every run of a dask worker with an empty numba cache).
+        # The variable keeps the size numba read; the mask below holds this thread to one.
+        os.environ["NUMBA_NUM_THREADS"] = str(numba.config.NUMBA_NUM_THREADS)
     threadpool_limits(limits=1)
     numba.set_num_threads(1)
