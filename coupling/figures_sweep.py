@@ -42,8 +42,8 @@ def distance_png(path: Path, rows: list[dict[str, Any]], keys: tuple[str, ...], 
         for s in stats:
             lines.setdefault(tuple(s[k] for k in others), []).append(s)
         for label, group in lines.items():
-            group.sort(key=lambda s: x[s[key]])
-            xs = [x[s[key]] for s in group]
+            group.sort(key=lambda s: x[s.get(key)])        # no swept key: the one value None
+            xs = [x[s.get(key)] for s in group]
             ax.errorbar(xs, [s["mean_um"] for s in group], yerr=[s["std_um"] for s in group], marker="o", ls=style,
                         capsize=3, label=", ".join(f"{k} = {v}" for k, v in zip(others, label)) or None)
             ax.vlines(xs, [s["min_um"] for s in group], [s["max_um"] for s in group], lw=0.8, alpha=0.6)
