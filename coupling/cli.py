@@ -6,6 +6,7 @@
              [--checkpoint-every N] [--resume]
     llp report [--runs DIR] [-j N] [--hours T] [--leader-hours T]
     llp sweep SPEC [--out DIR] [--scheduler ADDRESS] [--workers N]
+    llp robustness [--runs DIR] [--docs DIR] [--scheduler ADDRESS] [--workers N] [--no-full] [--no-run]
 
 CASE is a case file, a folder of case files, or the name of a case in the
 project's ``cases/`` folder (``wt``, ``apc``, ``su5402``, ``dkk1``; for
@@ -198,7 +199,53 @@ def parser() -> argparse.ArgumentParser:
                         help="simulated hours of the 8 Fig. 5 leader runs (a screening fidelity, labelled)")
     report.add_argument("--no-run", action="store_true",
                         help="write the report from the runs already in DIR (c4-reading runs may be missing)")
+    robust = sub.add_parser("robustness", help="the paper's conclusions under every reading of the ledger: "
+                                               "docs/robustness.md")
+    robust.add_argument("--runs", type=Path, default=Path("runs/robustness"),
+                        help="parent of the sweeps' folders, reused where complete (default: runs/robustness)")
+    robust.add_argument("--docs", type=Path, default=Path(__file__).resolve().parent.parent / "docs",
+                        help="where to write robustness.md and robustness.png (default: docs/)")
+    robust.add_argument("--scheduler", metavar="ADDRESS", help="a running dask.distributed scheduler")
+    robust.add_argument("--workers", type=_positive_int, metavar="N", help="local workers (default: one per core)")
+    robust.add_argument("--no-full", action="store_true",
+                        help="skip the full-fidelity days that check the screening (about 1 h on 2 cores)")
+    robust.add_argument("--no-run", action="store_true", help="write the map from the runs already in DIR")
     return top
+
+
+def _client(args: argparse.Namespace):
+    """A dask client on ``--scheduler`` or on a new LocalCluster; a one-line error if there is none."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise CaseError("this command needs dask.distributed (pip install 'dask[distributed]')") from None
+    from coupling.sweep import local_cluster
+
+    try:
+        return (Client(args.scheduler, timeout="10s") if args.scheduler
+                else Client(local_cluster(args.workers)))
+    except (OSError, TimeoutError, ValueError) as err:
+        raise CaseError(f"--scheduler {args.scheduler}: cannot connect ({err})") from None
+
+
+def _robustness(args: argparse.Namespace) -> int:
+    from coupling import robustness
+
+    try:
+        robustness.load_sheets()
+        client = None if args.no_run else _client(args)
+    except CaseError as err:
+        sys.stderr.write(f"llp: error: {err}\n")
+        return 2
+    try:
+        path = robustness.main(args.runs, args.docs, client, full=not args.no_full)
+    finally:
+        if client is not None:
+            if not args.scheduler:
+                client.cluster.close()
+            client.close()
+    print(f"robustness: {path}")
+    return 0
 
 
 def _report(args: argparse.Namespace) -> int:
@@ -252,18 +299,12 @@ def _sweep(args: argparse.Namespace) -> int:
     except CaseError as err:
         sys.stderr.write(f"llp: error: {err}\n")
         return 2
-    from coupling.sweep import local_cluster, run_sweep
+    from coupling.sweep import run_sweep
 
     try:
-        from distributed import Client
-    except ImportError:
-        sys.stderr.write("llp: error: llp sweep needs dask.distributed (pip install 'dask[distributed]')\n")
-        return 2
-    try:
-        client = (Client(args.scheduler, timeout="10s") if args.scheduler
-                  else Client(local_cluster(args.workers)))
-    except (OSError, TimeoutError, ValueError) as err:
-        sys.stderr.write(f"llp: error: --scheduler {args.scheduler}: cannot connect ({err})\n")
+        client = _client(args)
+    except CaseError as err:
+        sys.stderr.write(f"llp: error: {err}\n")
         return 2
     with client:
         rows = run_sweep(sweep, args.out, client)
@@ -276,7 +317,8 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 #: the commands, by name
-COMMANDS = {"chem": _chem, "mech": _mech, "run": _run, "report": _report, "sweep": _sweep}
+COMMANDS = {"chem": _chem, "mech": _mech, "run": _run, "report": _report, "sweep": _sweep,
+            "robustness": _robustness}
 
 
 def _writable(out: Path) -> str | None:

@@ -1,0 +1,224 @@
+"""docs/robustness.md and its figure: the conclusions under every reading, the distances, the fidelity."""
+
+from __future__ import annotations
+
+import datetime
+import json
+import os
+import platform
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from coupling import conclusions as C
+from coupling.conclusions import CONCLUSIONS, Estimate, Verdict
+
+SHORT = {"wt": "wt", "apc": "apc", "su5402": "SU5402", "dkk1": "dkk1", "leaders_r18": "r18",
+         "leaders_r17_r18": "r17-18", "leaders_r16_r18": "r16-18", "leaders_front": "r14-18",
+         "reversed_r1": "rev r1", "reversed_r1_r2": "rev r1-2", "reversed_r1_r3": "rev r1-3",
+         "reversed_r1_r5": "rev r1-5"}
+
+Row = tuple[Any, dict[str, Estimate], dict[str, Verdict]]
+
+
+def _name(reading) -> str:
+    return f"{reading.ledger}: {reading.label}" if reading.ledger else reading.label
+
+
+def distance_png(path: Path, table: list[Row], experiments: tuple[str, ...]) -> None:
+    """Every experiment's day distance under every reading: a grid coloured by the ratio to the default,
+    each cell labelled with its distance (µm); a failed run is a grey cell marked with a cross."""
+    names = [_name(r) for r, _, _ in table]
+    d = np.array([[e[x].distance if e[x].distance is not None else np.nan for x in experiments]
+                  for _, e, _ in table])
+    ratio = np.log2(d / d[0])
+    fig, ax = plt.subplots(figsize=(1.0 * len(experiments) + 3.5, 0.42 * len(names) + 1.8))
+    cmap = plt.get_cmap("RdBu").with_extremes(bad="0.8")
+    image = ax.imshow(np.ma.masked_invalid(ratio), cmap=cmap, vmin=-2, vmax=2, aspect="auto")
+    for i in range(len(names)):
+        for j in range(len(experiments)):
+            text = "x" if np.isnan(d[i, j]) else f"{d[i, j]:.0f}"
+            ax.text(j, i, text, ha="center", va="center", fontsize=7,
+                    color="k" if np.isnan(ratio[i, j]) or abs(ratio[i, j]) < 1.2 else "w")
+    ax.set_xticks(range(len(experiments)), [SHORT.get(x, x) for x in experiments], rotation=35, ha="right")
+    ax.set_yticks(range(len(names)), names, fontsize=8)
+    bar = fig.colorbar(image, ax=ax, shrink=0.8)
+    bar.set_label("log2(distance / default's)")
+    ax.set_title("Bow displacement over the day (µm) under each reading (x: the run failed)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _versions(runs: Path, sheet) -> dict[str, Any]:
+    for run in sheet.runs:
+        path = runs / sheet.name / "runs" / run.name / "versions.json"
+        if path.exists():
+            return json.loads(path.read_text())
+    return {}
+
+
+def _cell(v: Verdict) -> str:
+    return f"**{v.word}**: {v.numbers}"
+
+
+def _walls(runs: Path, sheets) -> list[float]:
+    out = []
+    for sheet in sheets:
+        for run in sheet.runs:
+            path = runs / sheet.name / "runs" / run.name / "summary.json"
+            if path.exists():
+                out.append(float(json.loads(path.read_text()).get("wall_s", 0.0)))
+    return out
+
+
+def summary_lines(table: list[Row], stress_rows: list[tuple[str, Verdict]]) -> list[str]:
+    """A plain account per conclusion: robust, hinging on some readings, or rescued by none."""
+    lines = []
+    default = table[0][2]
+    for k, title in enumerate(CONCLUSIONS):
+        other = [(_name(r), v[title]) for r, _, v in table[1:]]
+        if k == 1:
+            other += [(f"S1: {name}", v) for name, v in stress_rows]
+        base = default[title].holds
+        flip = [n for n, v in other if v.holds is not None and v.holds != base]
+        undecided = [n for n, v in other if v.holds is None]
+        shaky = [n for n, v in [("default", default[title]), *other] if not v.seed_robust]
+        if base is None:
+            text = "cannot be decided at the default (a run it needs failed)"
+        elif base and not flip:
+            text = "**robust**: holds under the default and under every other reading"
+        elif base:
+            text = f"holds under the default, but **hinges on** {', '.join(flip)}: it fails there"
+        elif flip:
+            text = f"fails under the default; **holds only under** {', '.join(flip)}"
+        else:
+            text = "**fails under every reading**: no reading rescues it"
+        if undecided:
+            text += f" (not decidable under {', '.join(undecided)}: runs failed)"
+        if shaky:
+            text += f"; the verdict is not the same at every seed under {', '.join(shaky)}"
+        lines.append(f"- **{title}**: {text}.")
+    return lines
+
+
+def markdown(table: list[Row], stress_rows: list[tuple[str, Verdict]], full: dict[str, Estimate] | None,
+             sheets: dict[str, Any], full_sheet, runs: Path, wall_s: float) -> str:
+    default_sheet = sheets["default"]
+    versions = _versions(runs, default_sheet)
+    hours = default_sheet.runs[0].case.duration / 3600.0
+    seeds = sorted({r.seed for r in default_sheet.runs})
+    today = datetime.date.today().isoformat()
+    titles = list(CONCLUSIONS)
+    out = [
+        "# Robustness map: which of the paper's conclusions survive its ambiguities",
+        "",
+        f"Made by `llp robustness` on {today} ({platform.machine()}), from the sweep files of "
+        "`cases/sweeps/robustness/` (one per ledger entry, docs/interpretation.md), at git commit "
+        f"`{versions.get('git_commit')}` (physics code `{versions.get('physics_code')}`). Each reading is varied "
+        "alone against the ledger's default; no reading was chosen or tuned per case.",
+        "",
+        "## How the conclusions are tested",
+        "",
+        "The paper's words, read into criteria fixed before any run of this map (coupling/conclusions.py):",
+        "",
+        f"1. *wt and dkk1 migrate far more than apc and SU5402*: min(wt, dkk1) >= {C.FAR:g} x max(apc, SU5402).",
+        "2. *coordinated migration coincides with low mean stress*: max(stress of wt, dkk1) < min(stress of apc, "
+        "SU5402), the S1 default reading (area-mean von Mises over the LLP, run mean).",
+        f"3. *leader rows*: r18 alone beyond max(apc, SU5402) and below {C.MUCH:g} x wt; every added row adds "
+        f"distance; r14-r18 within {C.CLOSE:.0%} of wt.",
+        f"4. *reversed polarity as efficient as normal*: each reversed / normal ratio (1, 2, 3, 5 leader rows) "
+        f"within 1 ± {C.SAME:g}.",
+        f"5. *wt polarises about 2 h after the start, dkk1 about 1 h later*: wt within 2 ± {C.POLARITY_H:g} h, dkk1 "
+        f"{1:g} ± {C.POLARITY_H:g} h after wt.",
+        "",
+        f"**Fidelity.** Every reading's runs are at one screening fidelity: {_fidelity(default_sheet)}, "
+        f"{hours:g} simulated hours; the day's distance is the distance reached plus the last hour's mean speed "
+        "over the hours left, and each mean stress alike. Its error against full-fidelity days at the default "
+        "reading is measured below. "
+        f"Seeds of the uncoordinated cells: {', '.join(map(str, seeds))} in the default sheet; "
+        "a verdict marked *(not at every seed)* changes between the extremes of the seeds' distances.",
+        "",
+        "## The map",
+        "",
+        "| reading | " + " | ".join(titles) + " |",
+        "|---|" + "---|" * len(titles),
+    ]
+    rows = [(_name(r), [v[t] for t in titles]) for r, _, v in table]
+    rows += [(f"S1: {name} (run mean)", [None, v, None, None, None]) for name, v in stress_rows]
+    for name, verdicts in rows:
+        out.append(f"| {name} | " + " | ".join("as the default" if v is None else v.word for v in verdicts) + " |")
+    out += ["", "## Summary", "", *summary_lines(table, stress_rows), "",
+            "## The deciding numbers", "",
+            "Per reading, each conclusion's verdict and the numbers behind it (day distances in µm, mean "
+            "stresses in Pa, polarity times in h).", ""]
+    for name, verdicts in rows:
+        out += [f"**{name}**", ""]
+        out += [f"- {t}: {_cell(v)}" for t, v in zip(titles, verdicts) if v is not None]
+        out.append("")
+    out += [
+            "## The distance of every experiment under every reading", "",
+            "![distance under every reading](robustness.png)", "",
+            "| reading | " + " | ".join(SHORT[x] for x in table[0][1]) + " |",
+            "|---|" + "---|" * len(table[0][1])]
+    for reading, e, _ in table:
+        out.append(f"| {_name(reading)} | " + " | ".join(_distance(e[x]) for x in table[0][1]) + " |")
+    out += ["", "Day distances in µm (the seeds' range in brackets where there are several); n/a: the runs "
+            "failed, with where they stopped:", ""]
+    for reading, e, _ in table:
+        for x, est in e.items():
+            if est.failed and (reading.sheet == "default" or est is not table[0][1].get(x)):
+                out.append(f"- {_name(reading)}, {x}: {est.failed}")
+    out += ["", "## The screening fidelity against full-fidelity days (default reading)", ""]
+    out += _fidelity_section(table[0][1], full, full_sheet)
+    walls = _walls(runs, [*sheets.values()])
+    full_walls = _walls(runs, [full_sheet]) if full_sheet else []
+    out += ["", "## Cost", "",
+            f"{len(walls)} screening runs, {sum(walls) / 3600:.2f} h of run wall time in all "
+            f"(mean {np.mean(walls) if walls else 0:.0f} s a run, each run on one core, two at a time on this "
+            f"machine's {os.cpu_count()} cores); {len(full_walls)} full-fidelity days, {sum(full_walls) / 3600:.2f} h. "
+            f"This command's own wall time: {wall_s / 60:.0f} min (runs reused from an earlier call cost nothing "
+            "here). Projections for N Dask workers: docs/benchmarks.md.", ""]
+    return "\n".join(out) + "\n"
+
+
+def _fidelity(sheet) -> str:
+    return ", ".join(f"{k} = {v}" for k, v in sheet.fixed.items()) or "the cases' own fidelity"
+
+
+def _distance(e: Estimate) -> str:
+    if e.distance is None:
+        return "n/a"
+    lo, hi = e.distance_range
+    return f"{e.distance:.0f}" + (f" [{lo:.0f}-{hi:.0f}]" if e.seeds > 1 and hi > lo else "")
+
+
+def _fidelity_section(screen: dict[str, Estimate], full: dict[str, Estimate] | None, full_sheet) -> list[str]:
+    if full is None:
+        return ["Not run in this call (`--no-full`): the screening's error is not measured here."]
+    out = ["| experiment | full day (µm) | screening (µm) | difference | S1 stress, full (Pa) | screening (Pa) "
+           "| difference |", "|---|---|---|---|---|---|---|"]
+    errors = []
+    for x, f in full.items():
+        s = screen.get(x)
+        if f.distance is None or s is None or s.distance is None:
+            out.append(f"| {x} | {_distance(f)} | {'n/a' if s is None else _distance(s)} | | | | |")
+            continue
+        dd, ds = s.distance / f.distance - 1, s.stress / f.stress - 1
+        errors.append(dd)
+        out.append(f"| {x} | {f.distance:.0f} | {s.distance:.0f} | {dd:+.1%} | {f.stress:.0f} | {s.stress:.0f} "
+                   f"| {ds:+.1%} |")
+    both = [(t, CONCLUSIONS[t](full), CONCLUSIONS[t](screen)) for t in CONCLUSIONS]
+    same = all(a.holds == b.holds for _, a, b in both)
+    out += ["", f"Distance error of the screening: {min(errors):+.1%} to {max(errors):+.1%} "
+            f"(mean {np.mean(errors):+.1%}) over {len(errors)} experiments." if errors else "",
+            "", "| conclusion | full fidelity | screening |", "|---|---|---|"]
+    out += [f"| {t} | {_cell(a)} | {_cell(b)} |" for t, a, b in both]
+    out += ["", "The verdicts " + ("**agree** at the two fidelities." if same else
+                                   "**differ** between the two fidelities: see the rows above.")]
+    return out
