@@ -6,7 +6,7 @@ each ``[[runs]]`` table of the others is one other defensible reading, varied
 alone.  Each file names the paper's twelve experiments as its bases (or, for
 a reading that concerns some of them only, those; the others are then the
 default's) and the same screening fidelity (its ``[set]`` table and
-``hours``, or more where a reading polarises later); ``full_fidelity/default.toml`` is the default at the cases' own
+``hours``, or more where a reading polarises later); ``full_fidelity/default_full.toml`` is the default at the cases' own
 fidelity over the whole day, against which the screening is checked.
 
 A screening run stops after ``hours`` and its day is extrapolated: the day's
@@ -34,7 +34,7 @@ from coupling.runcase import CASES_DIR
 from coupling.sweepspec import Sweep, load_sweep
 
 SHEETS = CASES_DIR / "sweeps" / "robustness"
-FULL = SHEETS / "full_fidelity" / "default.toml"
+FULL = SHEETS / "full_fidelity" / "default_full.toml"
 DEFAULT = "default"
 #: the day the paper's distances are over (h)
 DAY_H = 24.0
