@@ -106,3 +106,12 @@ def test_small_strain_manufactured_solution_converges_at_second_order(layout) ->
     order = np.polyfit(np.log(hs), np.log(errors), 1)[0]
     print(f"P1 small-strain MMS: h {np.round(hs, 3)} L2 {errors} order {order:.2f}")
     assert 1.7 < order < 2.4, (hs, errors, order)
+
+
+def test_a_degenerate_or_clockwise_triangle_is_refused() -> None:
+    import pytest
+
+    points = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [0.0, 1.0]])
+    for tri in ([0, 1, 2], [0, 3, 1]):             # area exactly 0; clockwise
+        with pytest.raises(ValueError, match="counter-clockwise and non-degenerate"):
+            P1Body(points, np.array([tri]))

@@ -119,3 +119,35 @@ def test_von_mises_of_hand_computed_states() -> None:
     2 -> 2, pure shear 3 -> 3 sqrt(3), and (1, -2, 3) -> sqrt(1 + 2 + 4 + 27) = sqrt(34)."""
     states = np.array([[[2.0, 0.0], [0.0, 0.0]], [[0.0, 3.0], [3.0, 0.0]], [[1.0, 3.0], [3.0, -2.0]]])
     assert von_mises(states) == pytest.approx([2.0, 3.0 * np.sqrt(3.0), np.sqrt(34.0)], rel=1e-14)
+
+
+SOLID = Elastic(10.0, 0.3)
+
+
+def test_a_state_at_exactly_zero_determinant_is_refused() -> None:
+    """det <= 0 is refused, not only det < 0: a cell whose active strain is -1 (Fsa singular),
+    and an elastic or viscous branch with F of determinant exactly 0."""
+    F = np.eye(2)[None]
+    with pytest.raises(ValueError, match="det Fsa"):
+        solid_stress(F, np.array([-1.0]), SOLID)
+    flat = np.array([[[1.0, 0.0], [0.0, 0.0]]])
+    with pytest.raises(FloatingPointError, match="inverted"):
+        neo_hookean(flat, SOLID)
+    with pytest.raises(FloatingPointError):
+        maxwell_update(flat, np.eye(3)[None], 1.0, Elastic(0.1, 0.4), 300.0)
+
+
+def test_the_cauchy_kernel_stays_inside_its_arrays() -> None:
+    """numba does not check bounds: compiled again with the check, the kernel must run on a batch
+    and give what the production kernel gives."""
+    import numba
+
+    from mech import material
+
+    rng = np.random.default_rng(3)
+    F = np.eye(2) + 0.2 * rng.standard_normal((5, 2, 2))
+    P = rng.standard_normal((5, 2, 2))
+    checked = numba.njit(boundscheck=True)(material._cauchy.py_func)
+    sigma = np.empty((5, 2, 2))
+    checked(F, P, sigma)
+    assert np.array_equal(sigma, cauchy(F, P))
