@@ -71,8 +71,10 @@ class Reading:
     overrides: dict[str, Any]
 
 
-def load_sheets(folder: Path = SHEETS) -> tuple[dict[str, Sweep], list[Reading]]:
-    """The sweep files (checked to share the default's fidelity and experiments) and the readings."""
+def load_sheets(folder: Path | None = None) -> tuple[dict[str, Sweep], list[Reading]]:
+    """The sweep files of ``folder`` (default :data:`SHEETS`), checked to share the default's fidelity
+    and experiments, and the readings."""
+    folder = SHEETS if folder is None else folder
     paths = sorted(folder.glob("*.toml"))
     sheets = {p.stem: load_sweep(p) for p in paths}
     if DEFAULT not in sheets:

@@ -107,3 +107,22 @@ def test_the_map_is_written_from_runs(tmp_path: Path) -> None:
     numbers = text.split("**M3: E_ecm = 100 Pa**")[1].split("**M3: E_ecm = 1e4 Pa**")[0]
     assert "apc: failed at 3.50 h" in numbers and "Newton failed" in numbers, numbers
     assert "**robust**" in text and (tmp_path / "docs" / "robustness.png").stat().st_size > 10_000
+
+
+def test_a_sheet_at_another_fidelity_is_one_line_and_nothing_runs(tmp_path: Path, monkeypatch, capsys) -> None:
+    from coupling import robustness
+    from coupling.cli import main as cli
+
+    for sheet in ("default", "plane"):
+        (tmp_path / f"{sheet}.toml").write_text((robustness.SHEETS / f"{sheet}.toml").read_text())
+    plane = tmp_path / "plane.toml"
+    plane.write_text(plane.read_text().replace('"mech.run.steps_per_cycle" = 10', '"mech.run.steps_per_cycle" = 12'))
+    monkeypatch.setattr(robustness, "SHEETS", tmp_path)
+    out = tmp_path / "runs"
+    assert cli(["robustness", "--no-run", "--runs", str(out), "--docs", str(tmp_path / "docs")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and str(plane) in err and "[set] must be the default's" in err, err
+    assert not out.exists() and not (tmp_path / "docs").exists()
+    (tmp_path / "default.toml").unlink()
+    assert cli(["robustness", "--no-run", "--runs", str(out)]) == 2
+    assert "no default.toml" in capsys.readouterr().err
