@@ -17,6 +17,14 @@ def test_cell_rule_gives_106_cells_in_18_rows(layout: LLPLayout) -> None:
     assert sorted(map(tuple, tips)) == [(-85.0, 0.0), (85.0, 0.0)]
 
 
+def test_cells_are_numbered_stern_to_bow_then_bottom_to_top(layout: LLPLayout) -> None:
+    """Cell k's seeded amplitude and period (Eq. 31) belong to the k-th centre: the numbering is part
+    of every uncoordinated result. Row 1 (x = -85 µm) holds cells 0-2 at y = -10, 0, 10 µm."""
+    x, y = layout.centres[:, 0], layout.centres[:, 1]
+    assert np.all((np.diff(x) > 0) | ((np.diff(x) == 0) & (np.diff(y) > 0)))
+    assert layout.centres[:3].tolist() == [[-85.0, -10.0], [-85.0, 0.0], [-85.0, 10.0]]
+
+
 def test_rows_run_stern_to_bow_and_front_is_last_five(layout: LLPLayout) -> None:
     assert np.allclose(layout.row_x, np.arange(-85.0, 86.0, 10.0))
     assert list(layout.front_rows) == [14, 15, 16, 17, 18]
