@@ -51,8 +51,10 @@ class Estimate:
     distance_range: tuple[float, float] | None
     stress: float | None
     polarity_h: float | None
-    seeds: int
+    seeds: int                  # complete runs behind the distance and stress
     failed: str = ""            # why a run of it failed, if one did
+    #: runs whose summary was read (0: none made yet, so not even the polarity is known)
+    ran: int = 1
     #: the other mean-stress readings of ledger S1 (Pa), by name
     stresses: Mapping[str, float] = field(default_factory=dict)
 
@@ -153,7 +155,7 @@ def reversed_polarity(e: Mapping[str, Estimate]) -> Verdict:
 
 
 def polarity_times(e: Mapping[str, Estimate]) -> Verdict:
-    if "wt" not in e or "dkk1" not in e:
+    if any(n not in e or not e[n].ran for n in ("wt", "dkk1")):
         return Verdict(None, "wt or dkk1 not run")
     wt, dkk1 = e["wt"].polarity_h, e["dkk1"].polarity_h
     holds = (wt is not None and abs(wt - 2.0) <= POLARITY_H and dkk1 is not None

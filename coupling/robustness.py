@@ -112,24 +112,25 @@ def estimates(sheet: Sweep, runs: Path, overrides: dict[str, Any]) -> dict[str, 
     out = {}
     for base in sheet.bases:
         chosen = [r for r in sheet.runs if r.base == base.stem and r.overrides == overrides]
-        days, polarity, failed = [], None, ""
+        days, polarity, failed, ran = [], None, "", 0
         for run in chosen:
             path = runs / sheet.name / "runs" / run.name / "summary.json"
             if not path.exists():
                 failed = failed or f"{run.name}: not run"
                 continue
             s = json.loads(path.read_text())
+            ran += 1
             polarity = s["polarity"]["time_h"]
             if s["status"] != "complete":
                 failed = failed or f"failed at {s['t_s'][-1] / 3600:.2f} h, bow at {s['bow_displacement_um']:.0f} µm: {s.get('error', '')}"
                 continue
             days.append(day_estimate(s))
         if failed or not days:
-            out[base.stem] = Estimate(None, None, None, polarity, len(chosen), failed or "no run")
+            out[base.stem] = Estimate(None, None, None, polarity, len(days), failed or "no run", ran=ran)
             continue
         d = [x["distance_um"] for x in days]
         out[base.stem] = Estimate(float(np.mean(d)), (min(d), max(d)),
-                                  float(np.mean([x["von_mises_llp"] for x in days])), polarity, len(days),
+                                  float(np.mean([x["von_mises_llp"] for x in days])), polarity, len(days), ran=ran,
                                   stresses={n: float(np.mean([x[n] for x in days])) for n in STRESS_READINGS})
     return out
 

@@ -73,6 +73,8 @@ def test_a_verdict_inside_the_seed_spread_says_so() -> None:
     failed = {**PAPER, "apc": replace(PAPER["apc"], distance=None, failed="failed at 5.3 h")}
     v = C.migration_order(failed)
     assert v.holds is None and "apc" in v.numbers and "5.3 h" in v.numbers
+    unknown = {**PAPER, "dkk1": Estimate(None, None, None, None, 0, "dkk1-0: not run", ran=0)}
+    assert C.polarity_times(unknown).holds is None and C.polarity_times(PAPER).holds
 
 
 def test_the_shipped_sheets_read_every_entry_once_at_one_fidelity() -> None:
