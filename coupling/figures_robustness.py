@@ -176,15 +176,46 @@ def markdown(table: list[Row], stress_rows: list[tuple[str, Verdict]], full: dic
                 out.append(f"- {_name(reading)}, {x}: {est.failed}")
     out += ["", "## The screening fidelity against full-fidelity days (default reading)", ""]
     out += _fidelity_section(table[0][1], full, full_sheet)
-    walls = _walls(runs, [*sheets.values()])
-    full_walls = _walls(runs, [full_sheet]) if full_sheet else []
-    out += ["", "## Cost", "",
-            f"{len(walls)} screening runs, {sum(walls) / 3600:.2f} h of run wall time in all "
-            f"(mean {np.mean(walls) if walls else 0:.0f} s a run, each run on one core, two at a time on this "
-            f"machine's {os.cpu_count()} cores); {len(full_walls)} full-fidelity days, {sum(full_walls) / 3600:.2f} h. "
-            f"This command's own wall time: {wall_s / 60:.0f} min (runs reused from an earlier call cost nothing "
-            "here). Projections for N Dask workers: docs/benchmarks.md.", ""]
+    out += ["", "## Cost", "", *cost_lines(runs, sheets, full_sheet, wall_s), ""]
     return "\n".join(out) + "\n"
+
+
+def cost_lines(runs: Path, sheets: dict[str, Any], full_sheet, wall_s: float) -> list[str]:
+    """The runs' measured wall times and the map's projected wall time on N workers.
+
+    Each run is one single-threaded task; the sheets run one after another, so on N workers a sheet
+    takes about max(its runs' total / N, its longest run) (the chemistries, computed once per
+    distinct chemistry before a sheet's runs, are left out)."""
+    groups = [(name, _walls(runs, [sheet])) for name, sheet in sheets.items()]
+    if full_sheet is not None:
+        groups.append((full_sheet.name, _walls(runs, [full_sheet])))
+    walls = [w for _, ws in groups for w in ws]
+    if not walls:
+        return ["No run of the map has been made yet."]
+    out = [f"{len(walls)} runs made, {sum(walls) / 3600:.2f} h of run wall time in all (each run on one core; "
+           f"on this machine, {os.cpu_count()} cores, two at a time). This command's own wall time: "
+           f"{wall_s / 60:.0f} min (runs reused from an earlier call cost nothing here).", "",
+           "| sheet | runs | mean wall a run (s) | longest (s) | total (core-h) |", "|---|---|---|---|---|"]
+    out += [f"| {name} | {len(ws)} | {np.mean(ws):.0f} | {max(ws):.0f} | {sum(ws) / 3600:.2f} |"
+            for name, ws in groups if ws]
+    # a sheet not run yet is priced at the mean screening run, scaled by its simulated hours
+    every = [*sheets.values(), *([full_sheet] if full_sheet is not None else [])]
+    screening = [w for name, ws in groups if name != getattr(full_sheet, "name", None) for w in ws]
+    hours = sheets["default"].runs[0].case.duration
+    cost = []
+    for sheet, (_, ws) in zip(every, groups):
+        each = np.mean(ws) if ws else np.mean(screening or walls) * sheet.runs[0].case.duration / hours
+        cost.append((len(sheet.runs) * each, max(ws) if ws else each))
+    total = sum(c for c, _ in cost)
+    out += ["", f"The whole map, {sum(len(s.runs) for s in every)} runs, costs about {total / 3600:.1f} core-hours "
+            "(sheets not run yet priced at the mean screening run, scaled by their simulated hours: an underestimate for "
+            "full-fidelity days, at a finer mesh and step). Its "
+            "projected wall time on N workers, the sheets one after another, each about max(its total / N, "
+            "its longest run):", "",
+            "| workers | " + " | ".join(str(n) for n in (2, 8, 32, 128)) + " |", "|---|---|---|---|---|",
+            "| hours | " + " | ".join(f"{sum(max(c / n, m) for c, m in cost) / 3600:.2f}" for n in (2, 8, 32, 128))
+            + " |"]
+    return out
 
 
 def _fidelity(sheet) -> str:
