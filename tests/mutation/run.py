@@ -2,7 +2,7 @@
 
     python tests/mutation/run.py                 # mutate, test, write docs/testing.md's table
     python tests/mutation/run.py --group chem    # one work tree only (chem, mech-material, mech-kernels, coupling)
-    python tests/mutation/run.py --recheck       # re-run the recorded survivors against today's tests
+    python tests/mutation/run.py --recheck       # re-run the recorded survivors and untested, one at a time
     python tests/mutation/run.py --verify 40     # re-run 40 recorded kills per tree, one at a time
     python tests/mutation/run.py --report        # only rewrite the report from the last results
 
@@ -231,7 +231,7 @@ def _group_results(tree: Path, group: str, equivalent: list[dict], recheck: dict
     compiled = compiled_lines(tree, group)
     out = []
     for pk, filename, line_number, status in mutants(tree, group):
-        if status == "bad_survived" and recheck.get(str(pk)):
+        if status in ("bad_survived", "untested") and recheck.get(str(pk)):
             status = "killed_on_recheck"
         entry = {"id": pk, "file": filename, "line": line_number + 1, "status": STATUS[status],
                  "compiled": line_number + 1 in compiled[filename]}
@@ -342,11 +342,13 @@ def main(argv: list[str] | None = None) -> int:
                         help="re-run N recorded kills per work tree in a clean tree (after a run)")
     args = parser.parse_args(argv)
     if args.recheck:
-        # survivors recorded against older tests, re-run against the current ones
+        # survivors recorded against older tests, and mutants mutmut left untested, re-run against
+        # the current tests one at a time
         done = {}
         for g in (args.group or GROUPS):
             if (WORK / g / ".mutmut-cache").exists():
-                done[g] = {str(pk): ok for pk, ok in rerun(g, "bad_survived").items()}
+                done[g] = {str(pk): ok for status in ("bad_survived", "untested")
+                           for pk, ok in rerun(g, status).items()}
         RECORD.mkdir(exist_ok=True)
         (RECORD / "recheck.json").write_text(json.dumps(done, indent=1))
         print(json.dumps(done, indent=1))
