@@ -108,7 +108,8 @@ def summary_lines(table: list[Row], stress_rows: list[tuple[str, Verdict]]) -> l
 
 
 def markdown(table: list[Row], stress_rows: list[tuple[str, Verdict]], full: dict[str, Estimate] | None,
-             sheets: dict[str, Any], full_sheet, runs: Path, wall_s: float) -> str:
+             sheets: dict[str, Any], full_sheet, runs: Path, wall_s: float,
+             turns: list[dict[str, bool]] | None = None) -> str:
     default_sheet = sheets["default"]
     versions = _versions(runs, default_sheet)
     hours = default_sheet.runs[0].case.duration / 3600.0
@@ -151,9 +152,15 @@ def markdown(table: list[Row], stress_rows: list[tuple[str, Verdict]], full: dic
     ]
     rows = [(_name(r), [v[t] for t in titles]) for r, _, v in table]
     rows += [(f"S1: {name} (run mean)", [None, v, None, None, None]) for name, v in stress_rows]
-    for name, verdicts in rows:
-        out.append(f"| {name} | " + " | ".join("as the default" if v is None else v.word for v in verdicts) + " |")
-    out += ["", "## Summary", "", *summary_lines(table, stress_rows), "",
+    marks = [[turns[i][t] for t in titles] if turns else [False] * len(titles) for i in range(len(table))]
+    marks += [[False] * len(titles)] * len(stress_rows)
+    for (name, verdicts), mark in zip(rows, marks):
+        out.append(f"| {name} | " + " | ".join("as the default" if v is None else v.word + (" †" if m else "")
+                                               for v, m in zip(verdicts, mark)) + " |")
+    out += ["", "†: the verdict turns once every experiment's distance and stress are corrected by the "
+            "screening's own error at the default reading (the fidelity section below)." if full is not None else
+            "The screening's error is not corrected for here: the full-fidelity days were not part of this call.",
+            "", "## Summary", "", *summary_lines(table, stress_rows), "",
             "## The deciding numbers", "",
             "Per reading, each conclusion's verdict and the numbers behind it (day distances in µm, mean "
             "stresses in Pa, polarity times in h).", ""]

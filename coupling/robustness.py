@@ -148,6 +148,32 @@ def with_seed_spread(e: dict[str, Estimate], default: dict[str, Estimate]) -> di
     return out
 
 
+def corrected(e: dict[str, Estimate], screen: dict[str, Estimate], full: dict[str, Estimate]) -> dict[str, Estimate]:
+    """``e`` with each experiment's distance and stress divided by the screening's own ratio to the
+    full-fidelity day at the default reading (experiments without both left as they are)."""
+    out = {}
+    for name, x in e.items():
+        s, f = screen.get(name), full.get(name)
+        if x.distance is not None and s and f and s.distance and f.distance and s.stress and f.stress:
+            k = f.distance / s.distance
+            x = replace(x, distance=x.distance * k, stress=x.stress * f.stress / s.stress,
+                        distance_range=tuple(d * k for d in x.distance_range))
+        out[name] = x
+    return out
+
+
+def fragile(table: list, screen: dict[str, Estimate], full: dict[str, Estimate] | None) -> list[dict[str, bool]]:
+    """Per row of ``table``, the conclusions whose verdict turns once the screening's error at the
+    default is corrected for (none without full-fidelity runs)."""
+    if full is None:
+        return [dict.fromkeys(CONCLUSIONS, False) for _ in table]
+    out = []
+    for _, e, v in table:
+        again = verdicts(corrected(e, screen, full))
+        out.append({t: v[t].holds is not None and again[t].holds != v[t].holds for t in CONCLUSIONS})
+    return out
+
+
 def verdicts(e: dict[str, Estimate]) -> dict[str, Verdict]:
     return {title: test(e) for title, test in CONCLUSIONS.items()}
 
@@ -181,7 +207,7 @@ def main(runs: Path, docs: Path, client=None, full: bool = True, log: Callable[[
     docs.mkdir(parents=True, exist_ok=True)
     figures_robustness.distance_png(docs / "robustness.png", table, EXPERIMENTS)
     text = figures_robustness.markdown(table, stress_rows, full_e, sheets, full_sheet, runs,
-                                       time.perf_counter() - start)
+                                       time.perf_counter() - start, fragile(table, default, full_e))
     path = docs / "robustness.md"
     tmp = path.with_suffix(".md.partial")
     tmp.write_text(text)
