@@ -131,12 +131,13 @@ def test_a_sheet_at_another_fidelity_is_one_line_and_nothing_runs(tmp_path: Path
 
 
 def test_a_verdict_that_turns_with_the_screenings_own_error_is_marked() -> None:
-    """At the default the screening gives r18 720 µm where the full day gives 600 (+20 %). A reading
+    """At the default the screening gives r18 720 µm where the full day gives 600 (+20 %; reversed r1
+    likewise). A reading
     screened at r18 = 1300 fails "r18 below half of wt (1240)"; corrected by 600/720 it is 1083 and
     holds: that verdict is marked, the others are not."""
     from coupling.robustness import corrected, fragile, verdicts
 
-    screen = {**PAPER, "leaders_r18": est(720)}
+    screen = {**PAPER, "leaders_r18": est(720), "reversed_r1": est(684)}     # both +20 %
     reading = {**PAPER, "leaders_r18": est(1300), "leaders_r17_r18": est(1400), "leaders_r16_r18": est(1500),
                "reversed_r1": est(1250), "reversed_r1_r2": est(1350), "reversed_r1_r3": est(1450)}
     assert corrected(reading, screen, PAPER)["leaders_r18"].distance == pytest.approx(1300 * 600 / 720)
