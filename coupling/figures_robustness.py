@@ -159,7 +159,7 @@ def markdown(table: list[Row], stress_rows: list[tuple[str, Verdict]], full: dic
                                                for v, m in zip(verdicts, mark)) + " |")
     out += ["", "†: the verdict turns once every experiment's distance and stress are corrected by the "
             "screening's own error at the default reading (the fidelity section below)." if full is not None else
-            "The screening's error is not corrected for here: the full-fidelity days were not part of this call.",
+            "The screening's error is not corrected for here: no full-fidelity day has been run yet.",
             "", "## Summary", "", *summary_lines(table, stress_rows), "",
             "## The deciding numbers", "",
             "Per reading, each conclusion's verdict and the numbers behind it (day distances in µm, mean "
@@ -238,7 +238,8 @@ def _distance(e: Estimate) -> str:
 
 def _fidelity_section(screen: dict[str, Estimate], full: dict[str, Estimate] | None, full_sheet) -> list[str]:
     if full is None:
-        return ["Not run in this call (`--no-full`): the screening's error is not measured here."]
+        return ["No full-fidelity day has been run yet (`llp robustness` without `--no-full` runs them, "
+                "about an hour of both cores): the screening's error is not measured here."]
     out = ["| experiment | full day (µm) | screening (µm) | difference | S1 stress, full (Pa) | screening (Pa) "
            "| difference |", "|---|---|---|---|---|---|---|"]
     errors = []

@@ -149,8 +149,8 @@ def with_seed_spread(e: dict[str, Estimate], default: dict[str, Estimate]) -> di
 
 
 def corrected(e: dict[str, Estimate], screen: dict[str, Estimate], full: dict[str, Estimate]) -> dict[str, Estimate]:
-    """``e`` with each experiment's distance and stress divided by the screening's own ratio to the
-    full-fidelity day at the default reading (experiments without both left as they are)."""
+    """``e`` with each experiment's distance and stress scaled by the ratio of the full-fidelity day to
+    the screening at the default reading (experiments without both left as they are)."""
     out = {}
     for name, x in e.items():
         s, f = screen.get(name), full.get(name)
@@ -191,10 +191,10 @@ def main(runs: Path, docs: Path, client=None, full: bool = True, log: Callable[[
 
     start = time.perf_counter()
     sheets, readings = load_sheets()
-    full_sheet = load_sweep(FULL) if full else None
+    full_sheet = load_sweep(FULL)
     if client is not None:
         run_sheets([sheets[DEFAULT], *(s for n, s in sheets.items() if n != DEFAULT),
-                    *([full_sheet] if full_sheet else [])], runs, client, log)
+                    *([full_sheet] if full else [])], runs, client, log)
     default = estimates(sheets[DEFAULT], runs, {})
     table = []
     for reading in readings:
@@ -203,7 +203,9 @@ def main(runs: Path, docs: Path, client=None, full: bool = True, log: Callable[[
         table.append((reading, e, verdicts(e)))
     stress_rows = [(name, stress_order(default, {n: e.stresses.get(name) for n, e in default.items()}))
                    for name in STRESS_READINGS]
-    full_e = estimates(full_sheet, runs, {}) if full_sheet else None
+    # the full-fidelity days wherever they exist, run in this call or an earlier one
+    full_e = estimates(full_sheet, runs, {})
+    full_e = full_e if any(x.distance is not None for x in full_e.values()) else None
     docs.mkdir(parents=True, exist_ok=True)
     figures_robustness.distance_png(docs / "robustness.png", table, EXPERIMENTS)
     text = figures_robustness.markdown(table, stress_rows, full_e, sheets, full_sheet, runs,
