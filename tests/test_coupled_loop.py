@@ -51,10 +51,12 @@ class Mechanics:
 
     def __init__(self, n_triangles: int = 3) -> None:
         self.calls: list[tuple[float, np.ndarray, np.ndarray]] = []
+        self.anchored: list[np.ndarray | None] = []
         self.sigma = np.zeros((n_triangles, 2, 2))
 
-    def step(self, dt: float, ea: np.ndarray, rates: np.ndarray):
+    def step(self, dt: float, ea: np.ndarray, rates: np.ndarray, anchored: np.ndarray | None = None):
         self.calls.append((dt, ea.copy(), rates.copy()))
+        self.anchored.append(anchored)
         return None
 
 
@@ -159,6 +161,18 @@ def test_reversed_leaders_start_the_wave_at_the_stern(base, layout: LLPLayout) -
     expected = expected_strain(layout, act, 240.0, chem.c4(240.0), 0.0, lead=1, rows={1, 2, 3})
     assert np.allclose(ea, expected, rtol=1e-12)
     assert set(layout.rows[views.seen[-1][3]]) == {1, 2, 3}
+
+
+def test_anchored_idle_rows_reach_the_mechanics_once_polarised(layout: LLPLayout) -> None:
+    """Ledger A3 "anchored": the loop hands the mechanics the rows the wave leaves idle (here all
+    but the leaders r1-r3) to grip with both caps; under the default reading it hands none."""
+
+    case = short(load_run_case(CASES / "run" / "reversed_r1_r3.toml"), 4)
+    mech_case = replace(case.mech, activation=replace(case.mech.activation, idle_rows="anchored"))
+    _, mech, _, _ = run(replace(case, mech=mech_case), layout, 0.0)
+    assert np.array_equal(mech.anchored[-1], (~np.isin(layout.rows, [1, 2, 3])).astype(float))
+    _, default, _, _ = run(case, layout, 0.0)
+    assert all(a is None for a in default.anchored)
 
 
 @pytest.mark.parametrize("reading", ["per_cell", "llp_mean", "front_mean", "none"])
