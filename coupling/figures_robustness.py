@@ -181,6 +181,9 @@ def markdown(table: list[Row], stress_rows: list[tuple[str, Verdict]], full: dic
         for x, est in e.items():
             if est.failed and (reading.sheet == "default" or est is not table[0][1].get(x)):
                 out.append(f"- {_name(reading)}, {x}: {est.failed}")
+    notes = [f"- **{sheet.ledger or name}** ({name}.toml): {sheet.note}" for name, sheet in sheets.items() if sheet.note]
+    if notes:
+        out += ["", "## Notes on the readings", "", *notes]
     out += ["", "## The screening fidelity against full-fidelity days (default reading)", ""]
     out += _fidelity_section(table[0][1], full, full_sheet)
     out += ["", "## Cost", "", *cost_lines(runs, sheets, full_sheet, wall_s), ""]

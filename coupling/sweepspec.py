@@ -5,6 +5,7 @@
     base = "wt"                 # a case of cases/run (kind "run") or cases/mech (kind "mech"), or a path,
                                 # or a list of them: every run is made of each
     ledger = "A5"               # optional: the ledger entry (docs/interpretation.md) the sweep reads
+    note = "..."                # optional: what a reader of its results must know
     kind = "run"                # run (coupled, llp run) or mech (llp mech)
     hours = 24                  # optional: simulated hours of each run (kind run); cycles = N for kind mech
     seeds = 1                   # seeds 0 .. N-1 of the uncoordinated cells, or a list such as [0, 4, 7]
@@ -38,7 +39,7 @@ from coupling.mechcase import MechCase, load_mech_case
 from coupling.runcase import CASES_DIR, RunCase, load_run_case
 
 KINDS = {"run": CASES_DIR / "run", "mech": CASES_DIR / "mech"}
-_KEYS = {"sweep": {"description", "base", "kind", "hours", "cycles", "seeds", "ledger"}}
+_KEYS = {"sweep": {"description", "base", "kind", "hours", "cycles", "seeds", "ledger", "note"}}
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,7 @@ class Sweep:
     runs: tuple[SweepRun, ...]
     fixed: dict[str, Any]
     ledger: str = ""
+    note: str = ""
 
 
 def _fail(path: Path, key: str, value: Any, why: str) -> CaseError:
@@ -171,11 +173,13 @@ def load_sweep(path: str | Path) -> Sweep:
             except CaseError as err:
                 raise CaseError(f"{where}: {err}") from None
             runs.append(SweepRun(name, base.stem, overrides, seed, case))
-    description, ledger = head.get("description", ""), head.get("ledger", "")
+    description, ledger, note = head.get("description", ""), head.get("ledger", ""), head.get("note", "")
     if not isinstance(ledger, str):
         raise _fail(path, "sweep.ledger", ledger, "must be a ledger entry such as \"A5\"")
+    if not isinstance(note, str):
+        raise _fail(path, "sweep.note", note, "must be text")
     return Sweep(path.stem, description if isinstance(description, str) else "", path, kind, tuple(bases),
-                 ("base", *swept) if len(bases) > 1 else swept, tuple(runs), dict(fixed), ledger)
+                 ("base", *swept) if len(bases) > 1 else swept, tuple(runs), dict(fixed), ledger, note)
 
 
 def _case(kind: str, base: Path, data: dict[str, Any], name: str, length: Any) -> RunCase | MechCase:
