@@ -17,6 +17,7 @@ import numpy as np
 
 from coupling import conclusions as C
 from coupling.conclusions import CONCLUSIONS, Estimate, Verdict
+from coupling.robustness import hours_of, run_folder
 
 SHORT = {"wt": "wt", "apc": "apc", "su5402": "SU5402", "dkk1": "dkk1", "leaders_r18": "r18",
          "leaders_r17_r18": "r17-18", "leaders_r16_r18": "r16-18", "leaders_front": "r14-18",
@@ -57,7 +58,7 @@ def distance_png(path: Path, table: list[Row], experiments: tuple[str, ...]) -> 
 
 def _versions(runs: Path, sheet) -> dict[str, Any]:
     for run in sheet.runs:
-        path = runs / sheet.name / "runs" / run.name / "versions.json"
+        path = run_folder(runs, sheet, run) / "versions.json"
         if path.exists():
             return json.loads(path.read_text())
     return {}
@@ -71,7 +72,7 @@ def _walls(runs: Path, sheets) -> list[float]:
     out = []
     for sheet in sheets:
         for run in sheet.runs:
-            path = runs / sheet.name / "runs" / run.name / "summary.json"
+            path = run_folder(runs, sheet, run) / "summary.json"
             if path.exists():
                 out.append(float(json.loads(path.read_text()).get("wall_s", 0.0)))
     return out
@@ -112,7 +113,7 @@ def markdown(table: list[Row], stress_rows: list[tuple[str, Verdict]], full: dic
              turns: list[dict[str, bool]] | None = None) -> str:
     default_sheet = sheets["default"]
     versions = _versions(runs, default_sheet)
-    hours = default_sheet.runs[0].case.duration / 3600.0
+    hours = hours_of(default_sheet)
     seeds = sorted({r.seed for r in default_sheet.runs})
     today = datetime.date.today().isoformat()
     titles = list(CONCLUSIONS)
@@ -211,10 +212,10 @@ def cost_lines(runs: Path, sheets: dict[str, Any], full_sheet, wall_s: float) ->
     # a sheet not run yet is priced at the mean screening run, scaled by its simulated hours
     every = [*sheets.values(), *([full_sheet] if full_sheet is not None else [])]
     screening = [w for name, ws in groups if name != getattr(full_sheet, "name", None) for w in ws]
-    hours = sheets["default"].runs[0].case.duration
+    hours = hours_of(sheets["default"])
     cost = []
     for sheet, (_, ws) in zip(every, groups):
-        each = np.mean(ws) if ws else np.mean(screening or walls) * sheet.runs[0].case.duration / hours
+        each = np.mean(ws) if ws else np.mean(screening or walls) * hours_of(sheet) / hours
         cost.append((len(sheet.runs) * each, max(ws) if ws else each))
     total = sum(c for c, _ in cost)
     out += ["", f"The whole map, {sum(len(s.runs) for s in every)} runs, costs about {total / 3600:.1f} core-hours "

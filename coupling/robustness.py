@@ -86,9 +86,9 @@ def load_sheets(folder: Path | None = None) -> tuple[dict[str, Sweep], list[Read
     for name, sheet in sheets.items():
         if name == DEFAULT:
             continue
-        if sheet.fixed != base.fixed or _hours(sheet) < _hours(base) or sheet.kind != "run":
+        if sheet.fixed != base.fixed or hours_of(sheet) < hours_of(base) or sheet.kind != "run":
             raise CaseError(f"{sheet.source}: its [set] must be the default's ({base.fixed}) and sweep.hours at "
-                            f"least the default's ({_hours(base):g} h): one screening fidelity for the map")
+                            f"least the default's ({hours_of(base):g} h): one screening fidelity for the map")
         unknown = {Path(b).stem for b in sheet.bases} - set(EXPERIMENTS)
         if unknown:
             raise CaseError(f"{sheet.source}: sweep.base = {sorted(unknown)}: not one of the twelve experiments")
@@ -103,8 +103,14 @@ def load_sheets(folder: Path | None = None) -> tuple[dict[str, Sweep], list[Read
     return sheets, sorted(readings, key=lambda r: order[r.ledger])
 
 
-def _hours(sheet: Sweep) -> float:
+def hours_of(sheet: Sweep) -> float:
+    """The simulated hours of a sheet's runs."""
     return sheet.runs[0].case.duration / 3600.0
+
+
+def run_folder(runs: Path, sheet: Sweep, run) -> Path:
+    """Where ``llp sweep`` writes ``run`` of ``sheet`` (coupling/sweep.py: OUT/<sweep>/runs/<run>)."""
+    return runs / sheet.name / "runs" / run.name
 
 
 def estimates(sheet: Sweep, runs: Path, overrides: dict[str, Any]) -> dict[str, Estimate]:
@@ -114,7 +120,7 @@ def estimates(sheet: Sweep, runs: Path, overrides: dict[str, Any]) -> dict[str, 
         chosen = [r for r in sheet.runs if r.base == base.stem and r.overrides == overrides]
         days, polarity, failed, ran = [], None, "", 0
         for run in chosen:
-            path = runs / sheet.name / "runs" / run.name / "summary.json"
+            path = run_folder(runs, sheet, run) / "summary.json"
             if not path.exists():
                 failed = failed or f"{run.name}: not run"
                 continue
