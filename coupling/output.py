@@ -164,5 +164,15 @@ def complete_run(case: Any, parent: Path) -> bool:
     except (OSError, ValueError):
         return False
     return (summary.get("status", "complete") == "complete"
-            and config == json.loads(json.dumps(case.resolved()))
+            and without_sources(config) == without_sources(json.loads(json.dumps(case.resolved())))
             and versions.get("physics_code") == source_version())
+
+
+def without_sources(config: Any) -> Any:
+    """``config`` without its ``source`` keys, at every level: where the case files lay when the run
+    was made (another checkout, a moved project) is provenance, not configuration."""
+    if isinstance(config, dict):
+        return {k: without_sources(v) for k, v in config.items() if k != "source"}
+    if isinstance(config, list):
+        return [without_sources(v) for v in config]
+    return config

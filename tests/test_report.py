@@ -67,3 +67,26 @@ def test_plan_and_reuse(tmp_path: Path) -> None:
     assert ("wt", ".") in names and ("wt", "c4_readings/per_cell") in names
     assert ("apc", "c4_readings/per_cell") not in names          # read off the day run
     assert all(not complete_run(case, parent) for case, parent in jobs)
+
+
+def test_a_complete_run_made_from_another_checkout_is_reused(tmp_path: Path) -> None:
+    """Reuse compares the configuration, not where the case files lay: a run made from another
+    checkout (every ``source`` path differs) is complete; one parameter changed makes it not."""
+    import json
+
+    from coupling.output import _ROOT, source_version
+
+    case, parent = plan(tmp_path)[0]
+    folder = parent / case.name
+    folder.mkdir(parents=True)
+    config = json.loads(json.dumps(case.resolved()))
+    elsewhere = json.loads(json.dumps(config).replace(str(_ROOT), "/elsewhere/checkout"))
+    elsewhere["source"] = "/elsewhere/checkout/cases/run/wt.toml"
+    assert elsewhere != config
+    (folder / "config.json").write_text(json.dumps(elsewhere))
+    (folder / "versions.json").write_text(json.dumps({"physics_code": source_version()}))
+    (folder / "summary.json").write_text(json.dumps({"status": "complete"}))
+    assert complete_run(case, parent)
+    elsewhere["duration_s"] = config["duration_s"] + 1
+    (folder / "config.json").write_text(json.dumps(elsewhere))
+    assert not complete_run(case, parent)
