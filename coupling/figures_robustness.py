@@ -218,10 +218,11 @@ def cost_lines(runs: Path, sheets: dict[str, Any], full_sheet, wall_s: float) ->
         each = np.mean(ws) if ws else np.mean(screening or walls) * hours_of(sheet) / hours
         cost.append((len(sheet.runs) * each, max(ws) if ws else each))
     total = sum(c for c, _ in cost)
-    out += ["", f"The whole map, {sum(len(s.runs) for s in every)} runs, costs about {total / 3600:.1f} core-hours "
-            "(sheets not run yet priced at the mean screening run, scaled by their simulated hours: an underestimate for "
-            "full-fidelity days, at a finer mesh and step). Its "
-            "projected wall time on N workers, the sheets one after another, each about max(its total / N, "
+    priced = (" (sheets not run yet priced at the mean screening run, scaled by their simulated hours: an "
+              "underestimate for full-fidelity days, at a finer mesh and step)"
+              if any(not ws for _, ws in groups) else ", every sheet as measured")
+    out += ["", f"The whole map, {sum(len(s.runs) for s in every)} runs, costs about {total / 3600:.1f} core-hours"
+            f"{priced}. Its projected wall time on N workers, the sheets one after another, each about max(its total / N, "
             "its longest run):", "",
             "| workers | " + " | ".join(str(n) for n in (2, 8, 32, 128)) + " |", "|---|---|---|---|---|",
             "| hours | " + " | ".join(f"{sum(max(c / n, m) for c, m in cost) / 3600:.2f}" for n in (2, 8, 32, 128))
