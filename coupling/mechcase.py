@@ -22,6 +22,8 @@ MODES = ("coordinated", "uncoordinated")
 #: Newton's start in each step (mech.quasistatic.QuasiStatic.predictor): "wave" extrapolates the
 #: activation's period exactly, "quadratic" is the plain extrapolation of the releases before it
 PREDICTORS = ("wave", "quadratic")
+#: the precision of the factorised tangent of Newton's corrections (mech/linear.py)
+FACTORS = ("double", "single")
 #: the 2D reading (ledger M2): plane strain, or plane stress through the equivalent constants
 PLANES = ("strain", "stress")
 
@@ -33,7 +35,7 @@ _SECTIONS = {
     "activation": {"mode", "alpha_c", "alpha_uc_max", "period", "period_uc", "phase_lag",
                    "rows_per_period", "coordinated_rows", "reversed", "idle_rows", "c4"},
     "run": {"cycles", "steps_per_cycle", "snapshots", "checkpoint_every"},
-    "solver": {"du_tol", "predictor", "refresh_ratio"},
+    "solver": {"du_tol", "predictor", "refresh_ratio", "factor"},
 }
 
 
@@ -65,6 +67,7 @@ class MechCase:
     du_tol: float
     predictor: str
     refresh_ratio: float
+    factor: str = "double"
 
     def with_overrides(self, cycles: int | None = None, mesh_size: float | None = None) -> MechCase:
         case = self
@@ -79,7 +82,8 @@ class MechCase:
     def newton(self) -> dict[str, Any]:
         """The Newton loop's options, as :class:`mech.quasistatic.QuasiStatic` takes them."""
         return {"du_tol": self.du_tol, "refresh_ratio": self.refresh_ratio,
-                "period": self.activation.period if self.predictor == "wave" else None}
+                "period": self.activation.period if self.predictor == "wave" else None,
+                "single_factor": self.factor == "single"}
 
     def resolved(self) -> dict[str, Any]:
         out = asdict(self)
@@ -177,4 +181,5 @@ def load_mech_case(path: str | Path, data: dict[str, Any] | None = None, where: 
         du_tol=r.quantity("solver", "du_tol", "length", default="1e-3 um", positive=True),
         predictor=r.name("solver", "predictor", PREDICTORS, default="wave"),
         refresh_ratio=r.number("solver", "refresh_ratio", default=0.6, positive=True, high=1.0),
+        factor=r.name("solver", "factor", FACTORS, default="double"),
     )

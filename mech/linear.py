@@ -9,6 +9,13 @@ and symbolic factorisation once per pattern, a numeric Cholesky per tangent
 arm64 build) SuperLU with a symmetric ordering is used instead; both give
 the same Newton iterates to the solve's rounding.
 
+``single``: the factor in single precision (float32), to be used where its
+solve is a Newton correction that the next iteration checks (mech/quasistatic.py):
+the factorisation takes 0.75 and a back-solve 0.6 of the double-precision time
+at 28.5k DOFs, and the solve's relative residual is about 1e-2 instead of 1e-11
+(docs/benchmarks.md).  Residuals are still formed in double precision, so the
+converged answer is the same to Newton's tolerance.
+
 MKL runs single-threaded: its threaded factorisation sums in an order that
 varies from run to run, which would break bit-for-bit reproducibility
 (measured: two different solutions of one system in six threaded runs).
@@ -39,10 +46,11 @@ class SymmetricSolver:
     """Factorise and solve symmetric positive definite matrices of one CSR pattern.
 
     ``pattern`` fixes indptr/indices (sorted); :meth:`factorise` takes a
-    matrix with exactly that pattern.
+    matrix with exactly that pattern.  ``single``: factorise in float32 (the solve
+    returns float64).
     """
 
-    def __init__(self, pattern: sp.csr_matrix, backend: str = "auto") -> None:
+    def __init__(self, pattern: sp.csr_matrix, backend: str = "auto", single: bool = False) -> None:
         if backend == "auto":
             backend = available_backends()[0]
         if backend not in available_backends():
@@ -50,6 +58,7 @@ class SymmetricSolver:
                              f"(have: {', '.join(available_backends())})")
         self.backend = backend
         self.n = pattern.shape[0]
+        self._dtype = np.float32 if single else np.float64
         rows = np.repeat(np.arange(self.n), np.diff(pattern.indptr))
         #: entries of the full pattern that form its upper triangle (PARDISO reads only those)
         self._upper = np.flatnonzero(pattern.indices >= rows)
@@ -61,7 +70,7 @@ class SymmetricSolver:
             # the upper triangle in PARDISO's 1-based CSR: index arrays once, values per factorisation
             self._ia = (np.searchsorted(self._upper, pattern.indptr) + 1).astype(np.int32)
             self._ja = (pattern.indices[self._upper] + 1).astype(np.int32)
-            self._data = np.ones(self._upper.size)
+            self._data = np.ones(self._upper.size, dtype=self._dtype)
             self._solver = pypardiso.PyPardisoSolver(mtype=2)       # real symmetric positive definite
             self._mkl = ThreadpoolController().select(internal_api="mkl")
             self._solver.set_iparm(1, 1)      # our settings below, zeros elsewhere
@@ -69,6 +78,7 @@ class SymmetricSolver:
             self._solver.set_iparm(8, 0)      # no iterative refinement: Newton corrects
             self._solver.set_iparm(24, 1)     # two-level factorisation (-15 %; 10 misses indefinite matrices)
             self._solver.set_iparm(25, 2)     # its forward/backward solve (-15 %)
+            self._solver.set_iparm(28, int(single))   # the precision of a, b, x and the factor
             self._pardiso(11)                 # ordering and symbolic factorisation, once
             # MKL keeps the factor until told: release it with the solver (several large
             # solvers left alive in one process made a later Newton loop fail to converge)
@@ -78,7 +88,7 @@ class SymmetricSolver:
         # MKL's pardiso() called as pypardiso does, on the index arrays made once
         # (pypardiso's own call converts the pattern at every solve)
         s, i32, f64 = self._solver, ctypes.POINTER(ctypes.c_int32), ctypes.POINTER(ctypes.c_double)
-        b = np.zeros(self.n) if b is None else np.ascontiguousarray(b, dtype=float)
+        b = np.zeros(self.n, self._dtype) if b is None else np.ascontiguousarray(b, dtype=self._dtype)
         x = np.empty_like(b)
         error = ctypes.c_int32(0)
         one = ctypes.byref(ctypes.c_int32(1))
@@ -105,10 +115,10 @@ class SymmetricSolver:
                 # not positive definite (a compressed sliver, say): LU takes this one
                 self.indefinite += 1
         # symmetric ordering with diagonal pivots: 35 % faster, 37 % less fill than COLAMD
-        self._lu = spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+        self._lu = spla.splu(K.tocsc().astype(self._dtype), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                              options={"SymmetricMode": True})
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         if self._lu is None:
-            return self._pardiso(33, b)
-        return self._lu.solve(b)
+            return self._pardiso(33, b).astype(float, copy=False)
+        return self._lu.solve(np.asarray(b, dtype=self._dtype)).astype(float, copy=False)

@@ -71,13 +71,15 @@ class QuasiStatic:
     ``cell_id`` per triangle (-1 = ECM), ``cap`` per triangle (+1 frontal,
     -1 rear, 0).  :meth:`step` takes per-cell active strain and grip flags.
     ``period``: the period (s) of the active strain's wave, if it has one; Newton's
-    predictor then extrapolates it exactly (:meth:`predictor`).
+    predictor then extrapolates it exactly (:meth:`predictor`).  ``single_factor``: the
+    reused tangent factorised in single precision (mech/linear.py); the residual that
+    decides convergence stays in double.
     """
 
     def __init__(self, points: np.ndarray, triangles: np.ndarray, cell_id: np.ndarray,
                  cap: np.ndarray, params: MechParams, du_tol: float = 1e-6,
                  max_iterations: int = 25, refresh_ratio: float = 0.6, solver: str = "auto",
-                 period: float | None = None) -> None:
+                 period: float | None = None, single_factor: bool = False) -> None:
         self.body = P1Body(points, triangles)
         self.cell_id = np.asarray(cell_id)
         self.cap = np.asarray(cap)
@@ -114,7 +116,7 @@ class QuasiStatic:
         stern, bow = self.body.axis_tips()
         self.pinned = np.array([2 * stern, 2 * stern + 1, 2 * bow + 1])
         pattern = self.body.matrix(np.zeros((ne, 36)))
-        self.linear = SymmetricSolver(pattern, solver)
+        self.linear = SymmetricSolver(pattern, solver, single_factor)
         pattern = pattern.tocoo()
         on_pin = np.isin(pattern.row, self.pinned) | np.isin(pattern.col, self.pinned)
         self._pin_entries = np.flatnonzero(on_pin)

@@ -101,6 +101,23 @@ def test_backends_solve_spd_systems(backend: str) -> None:
     assert solver.indefinite == 0
 
 
+@pytest.mark.parametrize("backend", available_backends())
+def test_a_single_precision_factor_solves_to_float32_accuracy(backend: str) -> None:
+    """The factor in float32: a solve in float64 whose residual is float32's (about 1e-7 of b),
+    not float64's."""
+    K = spd_matrix()
+    K.sort_indices()
+    b = RNG.standard_normal(K.shape[0])
+    single, double = SymmetricSolver(K, backend, single=True), SymmetricSolver(K, backend)
+    single.factorise(K)
+    double.factorise(K)
+    x = single.solve(b)
+    assert x.dtype == np.float64
+    error = np.abs(K @ x - b).max() / np.abs(b).max()
+    assert 1e-12 < error < 1e-5
+    assert np.abs(K @ double.solve(b) - b).max() / np.abs(b).max() < 1e-12
+
+
 @pytest.mark.skipif("pardiso" not in available_backends(), reason="no MKL on this platform")
 def test_pardiso_hands_an_indefinite_matrix_to_lu() -> None:
     K = spd_matrix()
