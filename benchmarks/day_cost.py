@@ -6,7 +6,7 @@ Configurations (issue 10):
 
 - reference: h = 0.75 µm, 80 steps per cycle, the quadratic predictor (the converged answer);
 - before: h = 1 µm, 20 steps per cycle, quadratic predictor, refactorisation at a
-  contraction of 0.3 (the cases' configuration before this change);
+  contraction of 0.3, double-precision factor (the cases' configuration before issue 10);
 - now: the cases' configuration today (mesh, steps per cycle, predictor, refactorisation ratio).
 
 1. Per-cycle bow displacement (µm, the mean of cycles 5-24 from rest; deterministic) of three
@@ -41,7 +41,7 @@ CASES = {"coordinated (all rows)": "coordinated", "uncoordinated": "uncoordinate
 
 def before(case: MechCase) -> MechCase:
     return replace(case, geometry=case.geometry.with_mesh_size(1.0), predictor="quadratic", refresh_ratio=0.3,
-                   run=replace(case.run, steps_per_cycle=20))
+                   factor="double", run=replace(case.run, steps_per_cycle=20))
 
 
 def reference(case: MechCase) -> MechCase:
@@ -79,7 +79,8 @@ def main() -> None:
     args = ap.parse_args()
     now_cfg = load_mech_case(CASES_DIR / "mech" / "coordinated.toml")
     print(f"now: h = {now_cfg.geometry.mesh_size:g} µm, {now_cfg.run.steps_per_cycle} steps per cycle, "
-          f"predictor {now_cfg.predictor}, refactorisation ratio {now_cfg.refresh_ratio:g}")
+          f"predictor {now_cfg.predictor}, refactorisation ratio {now_cfg.refresh_ratio:g}, "
+          f"{now_cfg.factor}-precision factor")
     print("\n| case | reference (µm/cycle) | before | vs reference | now | vs reference | s per cycle before | now |")
     print("|---|---|---|---|---|---|---|---|")
     for label, name in CASES.items():

@@ -192,3 +192,17 @@ def test_the_predictor_extrapolates_what_it_is_built_for_exactly(cell: LLPMesh, 
     if period is not None:
         quadratic = 3.0 * (qs.u - qs.u_prev) + qs.u_prev2
         assert np.abs(quadratic - state(3 * dt)).max() > 1e-3
+
+
+def test_a_single_precision_factor_reaches_the_same_equilibrium(cell: LLPMesh) -> None:
+    """The tangent factorised in float32 only steers Newton: the residual is formed in double,
+    so a cycle of the inchworm ends within Newton's tolerance of the double-precision run."""
+    runs = {}
+    for single in (False, True):
+        qs = QuasiStatic(cell.points, cell.triangles, cell.cell_id, cell.cap, PARAMS, du_tol=1e-6,
+                         single_factor=single)
+        cycle(qs, 0.1, 16)
+        runs[single] = qs
+    assert runs[True].linear._dtype == np.float32 and runs[False].linear._dtype == np.float64
+    assert np.abs(runs[True].u - runs[False].u).max() < 1e-5
+    assert np.abs(runs[True].x[:, 0].mean() - runs[False].x[:, 0].mean()) < 1e-6 * 2.0
