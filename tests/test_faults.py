@@ -78,10 +78,12 @@ def test_a_rerun_over_a_complete_run_says_it_replaces_it(tmp_path: Path) -> None
 def test_a_step_the_mechanics_cannot_take_fails_in_one_line_and_keeps_what_was_computed(
         tmp_path: Path, capsys) -> None:
     """A Newton tolerance of 1.5 µm (the loader takes any positive length), seed 1: at step 14
-    the corrections invert a triangle, from the last state too and in 8 sub-steps."""
+    the corrections invert a triangle, from the last state too and in 8 sub-steps (the
+    double-precision factor, whose iterates this path was found with)."""
     case = tmp_path / "loose.toml"
     case.write_text((CASES / "mech" / "coordinated.toml").read_text()
-                    .replace('du_tol = "1e-2 um"', 'du_tol = "1.5 um"').replace("seed = 0", "seed = 1", 1))
+                    .replace('du_tol = "1e-2 um"', 'du_tol = "1.5 um"').replace("seed = 0", "seed = 1", 1)
+                    .replace('factor = "single"', 'factor = "double"'))
     assert main(["mech", str(case), "--cycles", "1", "--mesh-size", "3", "--no-progress",
                  "--out", str(tmp_path / "out")]) == 1
     err = capsys.readouterr().err.strip()
@@ -109,7 +111,8 @@ def test_a_run_accepted_far_from_equilibrium_is_flagged(tmp_path: Path, capsys) 
     """A Newton tolerance of 1 µm that happens to get through (seed 0): its steps stop on small
     corrections far from equilibrium, and the run says so, in its summary and in one line."""
     case = tmp_path / "loose.toml"
-    case.write_text((CASES / "mech" / "coordinated.toml").read_text().replace('du_tol = "1e-2 um"', 'du_tol = "1 um"'))
+    case.write_text((CASES / "mech" / "coordinated.toml").read_text().replace('du_tol = "1e-2 um"', 'du_tol = "1 um"')
+                    .replace('factor = "single"', 'factor = "double"'))         # the iterates it was found with
     assert main(["mech", str(case), "--cycles", "1", "--mesh-size", "3", "--no-progress",
                  "--out", str(tmp_path / "out")]) == 0
     err = capsys.readouterr().err.strip()
