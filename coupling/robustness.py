@@ -109,8 +109,8 @@ def hours_of(sheet: Sweep) -> float:
 
 
 def run_folder(runs: Path, sheet: Sweep, run) -> Path:
-    """Where ``llp sweep`` writes ``run`` of ``sheet`` (coupling/sweep.py: OUT/<sweep>/runs/<run>)."""
-    return runs / sheet.name / "runs" / run.name
+    """Where ``llp sweep`` writes ``run`` of ``sheet``."""
+    return sheet.runs_folder(runs) / run.name
 
 
 def estimates(sheet: Sweep, runs: Path, overrides: dict[str, Any]) -> dict[str, Estimate]:

@@ -117,7 +117,7 @@ def run_sweep(sweep: Sweep, out: Path, client, log: Callable[[str], None] = prin
     """Every run of ``sweep`` not already complete in ``out/<sweep>/runs``, on ``client``; the rows."""
     from distributed import as_completed
 
-    parent = out / sweep.name / "runs"
+    parent = sweep.runs_folder(out)
     rows: dict[str, dict[str, Any]] = {}
     todo = []
     for run in sweep.runs:

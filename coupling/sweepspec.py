@@ -68,6 +68,10 @@ class Sweep:
     ledger: str = ""
     note: str = ""
 
+    def runs_folder(self, out: Path) -> Path:
+        """Where ``llp sweep --out OUT`` puts this sweep's run folders: OUT/<sweep>/runs."""
+        return out / self.name / "runs"
+
 
 def _fail(path: Path, key: str, value: Any, why: str) -> CaseError:
     return CaseError(f"{path}: {key} = {value!r}: {why}")

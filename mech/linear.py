@@ -11,8 +11,8 @@ the same Newton iterates to the solve's rounding.
 
 ``single``: the factor in single precision (float32), to be used where its
 solve is a Newton correction that the next iteration checks (mech/quasistatic.py):
-the factorisation takes 0.75 and a back-solve 0.6 of the double-precision time
-at 28.5k DOFs, and the solve's relative residual is about 1e-2 instead of 1e-11
+the factorisation takes 0.77 and a back-solve 0.62 of the double-precision time
+at 28.5k DOFs, and the solve's relative residual is about 1e-2 instead of 3e-11
 (docs/benchmarks.md).  Residuals are still formed in double precision, so the
 converged answer is the same to Newton's tolerance.
 
