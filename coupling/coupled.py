@@ -28,6 +28,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Protocol
 
 import numpy as np
@@ -36,7 +37,6 @@ from chem.model import SPECIES
 from coupling.activation import ActiveStrain
 from coupling.c4reading import C4_READINGS
 from coupling.chemsource import ChemistrySource
-from mech.material import von_mises
 from mech.quasistatic import QuasiStatic, StepFailed, StepInfo
 
 C4 = SPECIES.index("c4")
@@ -73,13 +73,18 @@ class StepView:
     t: float
     qs: QuasiStatic
     info: StepInfo
-    sigma: np.ndarray              # Cauchy stress per triangle (kPa)
     von_mises: np.ndarray          # per triangle (kPa)
+    trace: np.ndarray              # of the Cauchy stress, per triangle (kPa)
     c4: np.ndarray                 # the c4 that scaled each cell's strain (after the reading)
     coordinated: np.ndarray        # cells moving by the coordinated law at t
     polarity_time: float | None    # t0 of the wave (s), None while not (yet) polarised
     end_of_cycle: bool
     end_of_window: bool            # a synchronisation time: the chemistry is exactly at t
+
+    @cached_property
+    def sigma(self) -> np.ndarray:
+        """Cauchy stress per triangle (kPa), formed only for the trackers that ask (snapshots)."""
+        return self.qs.sigma
 
 
 class StepTracker(Protocol):
@@ -142,10 +147,9 @@ def co_simulate(clock: Schedule, chemistry: ChemistrySource, qs: QuasiStatic, ac
                 info = _advance(qs, act, c4_at, t0, t, t1, dt, c4_at(t), c1, 0)
             except StepFailed as err:
                 raise StepFailed(f"step {k}: {err}", t1) from None
-            sigma = qs.sigma
             coordinated = (act.coordinated & act.reached(t1, t0) if t0 is not None
                            else np.zeros_like(act.coordinated))
-            view = StepView(k, t1, qs, info, sigma, von_mises(sigma), c1, coordinated, t0,
+            view = StepView(k, t1, qs, info, *qs.invariants, c1, coordinated, t0,
                             k % n == 0, k % window == 0)
             for tracker in trackers:
                 tracker.handle(view)

@@ -35,7 +35,7 @@ _SECTIONS = {
     "activation": {"mode", "alpha_c", "alpha_uc_max", "period", "period_uc", "phase_lag",
                    "rows_per_period", "coordinated_rows", "reversed", "idle_rows", "c4"},
     "run": {"cycles", "steps_per_cycle", "snapshots", "checkpoint_every"},
-    "solver": {"du_tol", "predictor", "refresh_ratio", "factor"},
+    "solver": {"du_tol", "predictor", "refresh_ratio", "factor", "threads"},
 }
 
 
@@ -68,6 +68,8 @@ class MechCase:
     predictor: str
     refresh_ratio: float
     factor: str = "double"
+    #: the linear solver's threads: part of the configuration, since the bits depend on it
+    threads: int = 1
 
     def with_overrides(self, cycles: int | None = None, mesh_size: float | None = None) -> MechCase:
         case = self
@@ -83,7 +85,7 @@ class MechCase:
         """The Newton loop's options, as :class:`mech.quasistatic.QuasiStatic` takes them."""
         return {"du_tol": self.du_tol, "refresh_ratio": self.refresh_ratio,
                 "period": self.activation.period if self.predictor == "wave" else None,
-                "single_factor": self.factor == "single"}
+                "single_factor": self.factor == "single", "threads": self.threads}
 
     def resolved(self) -> dict[str, Any]:
         out = asdict(self)
@@ -182,4 +184,5 @@ def load_mech_case(path: str | Path, data: dict[str, Any] | None = None, where: 
         predictor=r.name("solver", "predictor", PREDICTORS, default="wave"),
         refresh_ratio=r.number("solver", "refresh_ratio", default=0.6, positive=True, high=1.0),
         factor=r.name("solver", "factor", FACTORS, default="double"),
+        threads=read_integer(r, "solver", "threads") if r.get("solver", "threads", None) is not None else 1,
     )

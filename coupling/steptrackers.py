@@ -97,10 +97,9 @@ class StressReadings(Attributes):
         self.last: dict[str, float] = {}
 
     def handle(self, v: StepView) -> None:
-        s = v.sigma
         llp, cells, ecm = (self.weights @ v.von_mises).tolist()
         now = {"von_mises_llp": llp, "von_mises_cells": cells, "von_mises_ecm": ecm,
-               "pressure_llp": -0.5 * float(self.weights[0] @ (s[:, 0, 0] + s[:, 1, 1]))}
+               "pressure_llp": -0.5 * float(self.weights[0] @ v.trace)}
         for name, value in now.items():
             self.sums[name] += value
             self.cycle[name] += value
@@ -112,6 +111,7 @@ class StressReadings(Attributes):
             for name in self.NAMES:
                 pc[name].append(self.cycle[name] / self.n)
                 self.cycle[name] = 0.0
+            s = v.sigma          # once a cycle: the alignment is not invariant under the rigid rotation
             diff = s[:, 0, 0] - s[:, 1, 1]
             spread = np.sqrt(diff**2 + 4.0 * s[:, 0, 1] ** 2) @ self.areas
             pc["alignment_axis"].append(float(np.abs(diff) @ self.areas / spread) if spread > 0 else 0.0)

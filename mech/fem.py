@@ -2,8 +2,11 @@
 
 Linear triangles have one constant deformation gradient per element, so the
 constitutive law is evaluated once per triangle (mech/body.py), the element
-loops are compiled (numba), and matrices are assembled by ``np.bincount``
-into a CSR pattern built once.  DOF numbering: 2 * node + component.  Lengths in µm, stresses in kPa.
+loops are compiled (numba), and matrices are assembled into a CSR pattern built
+once by a gather: each entry sums its element contributions in element order, as
+``np.bincount`` did (the same bits on any thread count), the entries in parallel
+(1.4 against 2.5 ms at h = 1 µm).  The internal force stays a sequential scatter:
+its gather, with scattered reads, was slower (0.31 against 0.23 ms).  DOF numbering: 2 * node + component.  Lengths in µm, stresses in kPa.
 """
 
 from __future__ import annotations
@@ -30,6 +33,20 @@ def _scatter(P, triangles, dN, area, f):
         for a in range(3):
             for i in range(2):
                 f[2 * triangles[e, a] + i] += area[e] * (P[e, i, 0] * dN[e, a, 0] + P[e, i, 1] * dN[e, a, 1])
+
+
+@njit(cache=True, parallel=True)
+def _entry_gather(values, order, start, out):
+    for k in prange(out.size):
+        v = 0.0
+        for j in range(start[k], start[k + 1]):
+            v += values[order[j]]
+        out[k] = v
+
+
+def _grouped(keys: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Positions of ``keys`` grouped by key (stable: each group in increasing position) and the group starts."""
+    return np.argsort(keys, kind="stable"), np.concatenate([[0], np.cumsum(np.bincount(keys, minlength=n))])
 
 
 @njit(cache=True, parallel=True)
@@ -71,6 +88,7 @@ class P1Body:
         self._indices = (unique % self.n_dofs).astype(np.int32)
         indptr = np.searchsorted(unique // self.n_dofs, np.arange(self.n_dofs + 1))
         self._indptr = indptr.astype(np.int32)
+        self._entry_order, self._entry_start = _grouped(self._slot, self._indices.size)
 
     def axis_tips(self) -> tuple[int, int]:
         """Nodes at the smallest and largest x, nearest y = 0 among ties (stern and bow tips)."""
@@ -98,7 +116,9 @@ class P1Body:
 
     def matrix(self, element_blocks: np.ndarray) -> sp.csr_matrix:
         """Assemble (ne, 36) element blocks (row-major 6x6) into the CSR pattern."""
-        data = np.bincount(self._slot, weights=element_blocks.ravel(), minlength=self._indices.size)
+        data = np.empty(self._indices.size)
+        _entry_gather(np.ascontiguousarray(element_blocks, dtype=float).ravel(), self._entry_order,
+                      self._entry_start, data)
         return sp.csr_matrix((data, self._indices, self._indptr), shape=(self.n_dofs, self.n_dofs))
 
     def lumped_area(self, weight: np.ndarray) -> np.ndarray:

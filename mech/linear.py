@@ -16,9 +16,16 @@ at 28.5k DOFs, and the solve's relative residual is about 1e-2 instead of 3e-11
 (docs/benchmarks.md).  Residuals are still formed in double precision, so the
 converged answer is the same to Newton's tolerance.
 
-MKL runs single-threaded: its threaded factorisation sums in an order that
-varies from run to run, which would break bit-for-bit reproducibility
-(measured: two different solutions of one system in six threaded runs).
+``threads``: the threads PARDISO runs on.  The ordering and symbolic factorisation
+are made for that count, which is what makes the threaded phases pay: at 28.5k DOFs
+on two threads the single-precision factorisation takes 10.6 against 20.2 ms and a
+back-solve 0.95 against 1.9 ms; with the ordering made on one thread, the numeric
+phases on two took 150 ms (docs/benchmarks.md).  For a fixed count the result is the
+same to the bit from run to run (measured: one solution in 20 solves in each of 3
+processes, also with 4 processes sharing the 2 cores), but it differs from that of
+another count in the last bits, and so in Newton's iterates: the count is part of a
+case's configuration, never taken from the machine.  MKL's dynamic adjustment, which
+may use fewer threads than asked, is switched off for that reason.
 """
 
 from __future__ import annotations
@@ -47,10 +54,11 @@ class SymmetricSolver:
 
     ``pattern`` fixes indptr/indices (sorted); :meth:`factorise` takes a
     matrix with exactly that pattern.  ``single``: factorise in float32 (the solve
-    returns float64).
+    returns float64).  ``threads``: PARDISO's thread count (SuperLU runs on one).
     """
 
-    def __init__(self, pattern: sp.csr_matrix, backend: str = "auto", single: bool = False) -> None:
+    def __init__(self, pattern: sp.csr_matrix, backend: str = "auto", single: bool = False,
+                 threads: int = 1) -> None:
         if backend == "auto":
             backend = available_backends()[0]
         if backend not in available_backends():
@@ -58,6 +66,7 @@ class SymmetricSolver:
                              f"(have: {', '.join(available_backends())})")
         self.backend = backend
         self.n = pattern.shape[0]
+        self.threads = threads
         self._dtype = np.float32 if single else np.float64
         rows = np.repeat(np.arange(self.n), np.diff(pattern.indptr))
         #: entries of the full pattern that form its upper triangle (PARDISO reads only those)
@@ -73,13 +82,14 @@ class SymmetricSolver:
             self._data = np.ones(self._upper.size, dtype=self._dtype)
             self._solver = pypardiso.PyPardisoSolver(mtype=2)       # real symmetric positive definite
             self._mkl = ThreadpoolController().select(internal_api="mkl")
+            self._solver.libmkl.MKL_Set_Dynamic(0)
             self._solver.set_iparm(1, 1)      # our settings below, zeros elsewhere
             self._solver.set_iparm(2, 2)      # nested-dissection ordering (METIS)
             self._solver.set_iparm(8, 0)      # no iterative refinement: Newton corrects
             self._solver.set_iparm(24, 1)     # two-level factorisation (-15 %; 10 misses indefinite matrices)
             self._solver.set_iparm(25, 2)     # its forward/backward solve (-15 %)
             self._solver.set_iparm(28, int(single))   # the precision of a, b, x and the factor
-            self._pardiso(11)                 # ordering and symbolic factorisation, once
+            self._pardiso(11)                 # ordering and symbolic factorisation, once, for ``threads``
             # MKL keeps the factor until told: release it with the solver (several large
             # solvers left alive in one process made a later Newton loop fail to converge)
             weakref.finalize(self, self._solver.free_memory, True)
@@ -92,7 +102,7 @@ class SymmetricSolver:
         x = np.empty_like(b)
         error = ctypes.c_int32(0)
         one = ctypes.byref(ctypes.c_int32(1))
-        with self._mkl.limit(limits=1):
+        with self._mkl.limit(limits=self.threads):
             s._mkl_pardiso(s.pt.ctypes.data_as(ctypes.POINTER(s._pt_type[0])), one, one,
                            ctypes.byref(ctypes.c_int32(s.mtype)), ctypes.byref(ctypes.c_int32(phase)),
                            ctypes.byref(ctypes.c_int32(self.n)), self._data.ctypes.data_as(f64),

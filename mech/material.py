@@ -282,6 +282,27 @@ def cauchy(F: np.ndarray, P: np.ndarray) -> np.ndarray:
     return sigma.reshape(shape)
 
 
+@njit(cache=True)
+def _invariants(F, P, vm, trace):
+    for e in range(F.shape[0]):
+        J = F[e, 0, 0] * F[e, 1, 1] - F[e, 0, 1] * F[e, 1, 0]
+        sxx = (P[e, 0, 0] * F[e, 0, 0] + P[e, 0, 1] * F[e, 0, 1]) / J
+        syy = (P[e, 1, 0] * F[e, 1, 0] + P[e, 1, 1] * F[e, 1, 1]) / J
+        sxy = (P[e, 0, 0] * F[e, 1, 0] + P[e, 0, 1] * F[e, 1, 1]) / J
+        vm[e] = np.sqrt(sxx * sxx - sxx * syy + syy * syy + 3.0 * sxy * sxy)
+        trace[e] = sxx + syy
+
+
+def stress_invariants(F: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Von Mises stress and trace of sigma = P F^T / J per element, (n, 2, 2) each, in one pass:
+    what a run reads at every step, where the rotated tensor itself is not needed."""
+    F = np.ascontiguousarray(F, dtype=float).reshape(-1, 2, 2)
+    P = np.ascontiguousarray(P, dtype=float).reshape(-1, 2, 2)
+    vm, trace = np.empty(F.shape[0]), np.empty(F.shape[0])
+    _invariants(F, P, vm, trace)
+    return vm, trace
+
+
 def von_mises(sigma: np.ndarray) -> np.ndarray:
     """In-plane von Mises stress sqrt(sxx² - sxx syy + syy² + 3 sxy²) (rotation invariant)."""
     sxx, syy, sxy = sigma[..., 0, 0], sigma[..., 1, 1], sigma[..., 0, 1]

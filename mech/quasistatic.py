@@ -22,13 +22,13 @@ from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
-from numba import njit
+from numba import njit, prange
 from threadpoolctl import ThreadpoolController
 
 from mech.body import body_stress, constants
 from mech.fem import P1Body
 from mech.linear import SymmetricSolver
-from mech.material import Elastic, cauchy, von_mises
+from mech.material import Elastic, cauchy, stress_invariants
 
 
 @dataclass(frozen=True)
@@ -73,13 +73,14 @@ class QuasiStatic:
     ``period``: the period (s) of the active strain's wave, if it has one; Newton's
     predictor then extrapolates it exactly (:meth:`predictor`).  ``single_factor``: the
     reused tangent factorised in single precision (mech/linear.py); the residual that
-    decides convergence stays in double.
+    decides convergence stays in double.  ``threads``: the linear solver's thread count
+    (mech/linear.py: the iterates depend on it in their last bits).
     """
 
     def __init__(self, points: np.ndarray, triangles: np.ndarray, cell_id: np.ndarray,
                  cap: np.ndarray, params: MechParams, du_tol: float = 1e-6,
                  max_iterations: int = 25, refresh_ratio: float = 0.6, solver: str = "auto",
-                 period: float | None = None, single_factor: bool = False) -> None:
+                 period: float | None = None, single_factor: bool = False, threads: int = 1) -> None:
         self.body = P1Body(points, triangles)
         self.cell_id = np.asarray(cell_id)
         self.cap = np.asarray(cap)
@@ -116,7 +117,7 @@ class QuasiStatic:
         stern, bow = self.body.axis_tips()
         self.pinned = np.array([2 * stern, 2 * stern + 1, 2 * bow + 1])
         pattern = self.body.matrix(np.zeros((ne, 36)))
-        self.linear = SymmetricSolver(pattern, solver, single_factor)
+        self.linear = SymmetricSolver(pattern, solver, single_factor, threads)
         pattern = pattern.tocoo()
         on_pin = np.isin(pattern.row, self.pinned) | np.isin(pattern.col, self.pinned)
         self._pin_entries = np.flatnonzero(on_pin)
@@ -133,9 +134,15 @@ class QuasiStatic:
         return sig
 
     @property
+    def invariants(self) -> tuple[np.ndarray, np.ndarray]:
+        """In-plane von Mises stress and trace of sigma per triangle (kPa) at the end of the last
+        step (invariant: the rigid rotation drops out, so :attr:`sigma` need not be formed)."""
+        return stress_invariants(self._F, self._P)
+
+    @property
     def von_mises(self) -> np.ndarray:
         """In-plane von Mises stress per triangle (kPa) at the end of the last step."""
-        return von_mises(cauchy(self._F, self._P))       # invariant: the rigid rotation drops out
+        return self.invariants[0]
 
     @property
     def x(self) -> np.ndarray:
@@ -181,7 +188,8 @@ class QuasiStatic:
             return self._ecm_rate
         omega = dt / self._dt_prev
         weight = (1.0 + 2.0 * omega) / (1.0 + omega)
-        E_ref = ((1.0 + omega) * self.E_prev - omega**2 / (1.0 + omega) * self.E_prev2) / weight
+        E_ref = np.empty_like(self.E_prev)
+        _combine(self.E_prev, self.E_prev2, (1.0 + omega) / weight, omega**2 / (1.0 + omega) / weight, E_ref)
         # the Newton loop asks for it at every stress evaluation of the step
         self._ecm_rate_of, self._ecm_rate = (self.steps, dt), (weight, E_ref)
         return weight, E_ref
@@ -357,6 +365,14 @@ class QuasiStatic:
 
 
 @njit(cache=True)
+def _combine(a, b, alpha, beta, out):
+    """out = alpha a - beta b in one pass (numpy's temporaries: 0.3 ms a step at h = 1 µm)."""
+    a, b, o = a.reshape(-1), b.reshape(-1), out.reshape(-1)
+    for i in range(o.size):
+        o[i] = alpha * a[i] - beta * b[i]
+
+
+@njit(cache=True)
 def _rotate(sigma, c, s):
     """sigma <- R sigma R^T in place, R the rotation by (c, s) = (cos, sin) of the superposed rigid
     motion: one compiled pass (numpy's temporaries cost 0.7 ms a step at h = 1 µm)."""
@@ -378,7 +394,7 @@ def _moved(X, u, R, shift):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _balance_parts(X, u_n, u_m, u_e, rho, nodes, bounds, weights):
     """Compose the friction balances of the parts [bounds[k], bounds[k+1]] of the step.
 
@@ -391,6 +407,10 @@ def _balance_parts(X, u_n, u_m, u_e, rho, nodes, bounds, weights):
     weighted centroids) leaves no net friction force; its torque about c0,
     -sum w (R p) x q with p = y1 - c1 and q = y0 - c0, vanishes for
     tan(theta) = sum w p x q / sum w p . q: the weighted Procrustes rotation, in closed form.
+    Cross and dot products do not change under the rigid motion of the earlier parts,
+    so every part's angle and centroids are found from the unmoved path, all parts at
+    once (each sums its nodes in order: the same bits on any thread count), and only
+    their composition runs in sequence.
     """
     n = nodes.size
     x_n, A, B = np.empty((n, 2)), np.empty((n, 2)), np.zeros((n, 2))
@@ -402,38 +422,49 @@ def _balance_parts(X, u_n, u_m, u_e, rho, nodes, bounds, weights):
             if rho > 0.0:
                 B[i, d] = (u_m[j] - u_n[j] + rho * A[i, d]) / (rho * (1.0 + rho))
                 A[i, d] -= B[i, d]
-    R_total, shift = np.eye(2), np.zeros(2)
-    y = np.empty((2, n, 2))
-    for k in range(bounds.size - 1):
+    parts = bounds.size - 1
+    theta = np.zeros(parts)
+    c = np.zeros((parts, 2, 2))          # part, bound (start, end), component: centroids on the unmoved path
+    total = np.zeros(parts)
+    for k in prange(parts):
         w = weights[k]
-        total = w.sum()
-        if total <= 0.0:
+        s0, s1 = bounds[k], bounds[k + 1]
+        W, a0, a1, b0, b1 = 0.0, 0.0, 0.0, 0.0, 0.0
+        for i in range(n):
+            if w[i] == 0.0:        # a cap not gripping in this part: no friction, no say
+                continue
+            W += w[i]
+            a0 += w[i] * (x_n[i, 0] + s0 * A[i, 0] + s0 * s0 * B[i, 0])
+            a1 += w[i] * (x_n[i, 1] + s0 * A[i, 1] + s0 * s0 * B[i, 1])
+            b0 += w[i] * (x_n[i, 0] + s1 * A[i, 0] + s1 * s1 * B[i, 0])
+            b1 += w[i] * (x_n[i, 1] + s1 * A[i, 1] + s1 * s1 * B[i, 1])
+        total[k] = W
+        if W <= 0.0:
             continue
-        c = np.zeros((2, 2))
-        for j in range(2):
-            s = bounds[k + j]
-            for i in range(n):
-                if w[i] == 0.0:        # a cap not gripping in this part: no friction, no say
-                    continue
-                p0 = x_n[i, 0] + s * A[i, 0] + s * s * B[i, 0]
-                p1 = x_n[i, 1] + s * A[i, 1] + s * s * B[i, 1]
-                y[j, i, 0] = R_total[0, 0] * p0 + R_total[0, 1] * p1 + shift[0]
-                y[j, i, 1] = R_total[1, 0] * p0 + R_total[1, 1] * p1 + shift[1]
-                c[j, 0] += w[i] * y[j, i, 0]
-                c[j, 1] += w[i] * y[j, i, 1]
-        c /= total
+        c[k, 0, 0], c[k, 0, 1], c[k, 1, 0], c[k, 1, 1] = a0 / W, a1 / W, b0 / W, b1 / W
         cross, dot = 0.0, 0.0
         for i in range(n):
             if w[i] == 0.0:
                 continue
-            p0, p1 = y[1, i, 0] - c[1, 0], y[1, i, 1] - c[1, 1]
-            q0, q1 = y[0, i, 0] - c[0, 0], y[0, i, 1] - c[0, 1]
+            q0 = x_n[i, 0] + s0 * A[i, 0] + s0 * s0 * B[i, 0] - c[k, 0, 0]
+            q1 = x_n[i, 1] + s0 * A[i, 1] + s0 * s0 * B[i, 1] - c[k, 0, 1]
+            p0 = x_n[i, 0] + s1 * A[i, 0] + s1 * s1 * B[i, 0] - c[k, 1, 0]
+            p1 = x_n[i, 1] + s1 * A[i, 1] + s1 * s1 * B[i, 1] - c[k, 1, 1]
             cross += w[i] * (p0 * q1 - p1 * q0)
             dot += w[i] * (p0 * q0 + p1 * q1)
-        theta = np.arctan2(cross, dot)
-        R = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
+        theta[k] = np.arctan2(cross, dot)
+    R_total, shift = np.eye(2), np.zeros(2)
+    for k in range(parts):
+        if total[k] <= 0.0:
+            continue
+        # the centroids where the earlier parts moved the body: y = R_total x + shift
+        y = np.empty((2, 2))
+        for j in range(2):
+            for d in range(2):
+                y[j, d] = R_total[d, 0] * c[k, j, 0] + R_total[d, 1] * c[k, j, 1] + shift[d]
+        R = np.array([[np.cos(theta[k]), -np.sin(theta[k])], [np.sin(theta[k]), np.cos(theta[k])]])
         R_total = R @ R_total
-        shift = R @ (shift - c[1]) + c[0]
+        shift = R @ (shift - y[1]) + y[0]
     return R_total, shift
 
 
@@ -457,7 +488,21 @@ class _GripMap:
     def weights(self, front: np.ndarray, rear: np.ndarray) -> np.ndarray:
         """Friction weights (parts, nodes) of :attr:`nodes` for per-cell coefficients (parts, cells) of the two caps."""
         n = self.front.shape[1]
-        return np.ascontiguousarray((self.front @ front[:, :n].T + self.rear @ rear[:, :n].T).T)
+        out = np.zeros((front.shape[0], self.nodes.size))
+        for caps, coefficient in ((self.front, front), (self.rear, rear)):
+            _add_rows(caps.indptr, caps.indices, caps.data, np.ascontiguousarray(coefficient[:, :n], dtype=float), out)
+        return out
+
+
+@njit(cache=True, parallel=True)
+def _add_rows(indptr, indices, data, coefficient, out):
+    """out[k] += M @ coefficient[k] for the CSR matrix M (a scipy product, compiled: 0.4 ms a step less)."""
+    for k in prange(coefficient.shape[0]):
+        for i in range(indptr.size - 1):
+            v = 0.0
+            for j in range(indptr[i], indptr[i + 1]):
+                v += data[j] * coefficient[k, indices[j]]
+            out[k, i] += v
 
 
 def grip_schedule(ea_rate: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

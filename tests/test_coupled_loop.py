@@ -53,6 +53,7 @@ class Mechanics:
         self.calls: list[tuple[float, np.ndarray, np.ndarray]] = []
         self.anchored: list[np.ndarray | None] = []
         self.sigma = np.zeros((n_triangles, 2, 2))
+        self.invariants = (np.zeros(n_triangles), np.zeros(n_triangles))
 
     def step(self, dt: float, ea: np.ndarray, rates: np.ndarray, anchored: np.ndarray | None = None):
         self.calls.append((dt, ea.copy(), rates.copy()))

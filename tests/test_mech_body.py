@@ -135,8 +135,8 @@ def test_unknown_backend_is_refused() -> None:
         SymmetricSolver(spd_matrix(), "cholmod")
 
 
-def run_steps(m: LLPMesh, backend: str = "auto") -> QuasiStatic:
-    qs = QuasiStatic(m.points, m.triangles, m.cell_id, m.cap, PARAMS, solver=backend)
+def run_steps(m: LLPMesh, backend: str = "auto", threads: int = 1) -> QuasiStatic:
+    qs = QuasiStatic(m.points, m.triangles, m.cell_id, m.cap, PARAMS, solver=backend, threads=threads)
     cycle(qs, 0.1, 6, cells=106)
     return qs
 
@@ -147,7 +147,31 @@ def test_backends_agree_on_the_llp(coarse_mesh: LLPMesh) -> None:
         assert np.abs(other.u - runs[0].u).max() < 1e-8
 
 
-def test_mechanics_repeats_bit_for_bit(coarse_mesh: LLPMesh) -> None:
-    a, b = run_steps(coarse_mesh), run_steps(coarse_mesh)
+@pytest.mark.parametrize("threads", [1, 2])
+def test_mechanics_repeats_bit_for_bit(coarse_mesh: LLPMesh, threads: int) -> None:
+    """Also with the linear solver on two threads, whose sums must not depend on which
+    thread finishes first."""
+    a, b = run_steps(coarse_mesh, threads=threads), run_steps(coarse_mesh, threads=threads)
+    assert a.linear.threads == threads
     assert np.array_equal(a.u, b.u) and np.array_equal(a.sigma, b.sigma)
     assert np.array_equal(a.Cv_inv, b.Cv_inv)
+
+
+@pytest.mark.skipif("pardiso" not in available_backends(), reason="no MKL on this platform")
+def test_two_threads_solve_what_one_does() -> None:
+    """A 2D Laplacian large enough for PARDISO to split its elimination tree: the same
+    solution to double-precision rounding, bit-identical over repeated factorisations."""
+    n = 120
+    T = sp.diags([-1.0, 2.0, -1.0], [-1, 0, 1], shape=(n, n))
+    K = sp.csr_matrix(sp.kron(T, sp.eye(n)) + sp.kron(sp.eye(n), T) + sp.eye(n * n) * 1e-3)
+    K.sort_indices()
+    b = RNG.standard_normal(n * n)
+    one, two = SymmetricSolver(K, "pardiso"), SymmetricSolver(K, "pardiso", threads=2)
+    one.factorise(K)
+    x1 = one.solve(b)
+    solutions = []
+    for _ in range(3):
+        two.factorise(K)
+        solutions.append(two.solve(b))
+    assert all(np.array_equal(solutions[0], x) for x in solutions[1:])
+    assert np.abs(solutions[0] - x1).max() < 1e-10 * np.abs(x1).max()

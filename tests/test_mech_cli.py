@@ -61,6 +61,8 @@ BAD = {
     "NaN friction": ('mu_f = "1e8 Pa s/m^2"', 'mu_f = "nan Pa s/m^2"', "mechanics.mu_f = 'nan Pa s/m^2'"),
     "unknown predictor": ('predictor = "wave"', 'predictor = "cubic"', "solver.predictor = 'cubic'"),
     "unknown factor precision": ('factor = "single"', 'factor = "half"', "solver.factor = 'half'"),
+    "no solver threads": ("threads = 2 ", "threads = 0 ", "solver.threads = 0"),
+    "solver threads not a whole number": ("threads = 2 ", "threads = 1.5 ", "solver.threads = 1.5"),
     "refresh ratio over 1": ("refresh_ratio = 0.6", "refresh_ratio = 1.5", "solver.refresh_ratio = 1.5"),
     "unknown plane": ('plane = "strain"', 'plane = "shell"', "mechanics.plane = 'shell'"),
     "unknown idle rows": ('idle_rows = "uncoordinated"', 'idle_rows = "asleep"', "activation.idle_rows = 'asleep'"),
