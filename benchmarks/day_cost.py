@@ -6,7 +6,8 @@ Configurations (issue 10):
 
 - reference: h = 0.75 µm, 80 steps per cycle, the quadratic predictor (the converged answer);
 - before: h = 1 µm, 20 steps per cycle, quadratic predictor, refactorisation at a
-  contraction of 0.3, double-precision factor (the cases' configuration before issue 10);
+  contraction of 0.3, double-precision factor on one thread (the cases' configuration before
+  issue 10);
 - now: the cases' configuration today (mesh, steps per cycle, predictor, refactorisation ratio).
 
 1. Per-cycle bow displacement (µm, the mean of cycles 5-24 from rest; deterministic) of three
@@ -14,7 +15,8 @@ Configurations (issue 10):
    leader case r18 (the leader rows move least and are the most sensitive), with each
    configuration's difference from the reference.
 2. Wall time of one simulated day of ``llp mech coordinated`` and of the coupled wild type
-   (``llp run wt``, live chemistry), before and now, with the coupled day's distance and mean
+   (``llp run wt``, live chemistry), before and now, as the commands run them (output folder,
+   fields, figures and checkpoints written), with the coupled day's distance and mean
    stress and their differences.  ``--quick`` runs 2 h of each instead and projects the day.
 
 Wall-clock times: run it on an otherwise idle machine (about 45 min; --quick about 12).
@@ -23,8 +25,10 @@ Wall-clock times: run it on an otherwise idle machine (about 45 min; --quick abo
 from __future__ import annotations
 
 import argparse
+import tempfile
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -41,7 +45,7 @@ CASES = {"coordinated (all rows)": "coordinated", "uncoordinated": "uncoordinate
 
 def before(case: MechCase) -> MechCase:
     return replace(case, geometry=case.geometry.with_mesh_size(1.0), predictor="quadratic", refresh_ratio=0.3,
-                   factor="double", run=replace(case.run, steps_per_cycle=20))
+                   factor="double", threads=1, run=replace(case.run, steps_per_cycle=20))
 
 
 def reference(case: MechCase) -> MechCase:
@@ -80,7 +84,7 @@ def main() -> None:
     now_cfg = load_mech_case(CASES_DIR / "mech" / "coordinated.toml")
     print(f"now: h = {now_cfg.geometry.mesh_size:g} µm, {now_cfg.run.steps_per_cycle} steps per cycle, "
           f"predictor {now_cfg.predictor}, refactorisation ratio {now_cfg.refresh_ratio:g}, "
-          f"{now_cfg.factor}-precision factor")
+          f"{now_cfg.factor}-precision factor on {now_cfg.threads} thread(s)")
     print("\n| case | reference (µm/cycle) | before | vs reference | now | vs reference | s per cycle before | now |")
     print("|---|---|---|---|---|---|---|---|")
     for label, name in CASES.items():
@@ -102,12 +106,14 @@ def main() -> None:
     results = {}
     for run_name in ("mech", "wt"):
         for label, pick in (("before", before), ("now", lambda c: c)):
-            start = time.perf_counter()
-            if run_name == "mech":
-                s = run_mech(pick(mech), None, progress=False).summary
-            else:
-                s = run_coupled(replace(wt, mech=pick(wt.mech)), None, progress=False, use_cache=False).summary
-            wall = time.perf_counter() - start
+            with tempfile.TemporaryDirectory() as out:       # as the commands run: folder, figures, checkpoints
+                start = time.perf_counter()
+                if run_name == "mech":
+                    s = run_mech(pick(mech), Path(out), progress=False).summary
+                else:
+                    s = run_coupled(replace(wt, mech=pick(wt.mech)), Path(out), progress=False,
+                                    use_cache=False).summary
+                wall = time.perf_counter() - start
             stress = float(np.mean(s["mean_stress_pa"][1:]))     # S1: day mean of the area-mean von Mises
             results[run_name, label] = (s["bow_displacement_um"], stress)
             print(f"| {'llp mech coordinated' if run_name == 'mech' else 'llp run wt'} | {label} | {wall:.1f} "
