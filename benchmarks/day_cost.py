@@ -27,7 +27,9 @@ from __future__ import annotations
 import argparse
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
+from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -77,9 +79,26 @@ def per_cycle(case: MechCase, cycles: int = 24, skip: int = 4) -> tuple[float, f
     return (xs[1] - xs[0]) / (cycles - skip), (time.perf_counter() - start) / cycles
 
 
+def day(run_name: str, label: str, hours: float) -> tuple[float, dict]:
+    """One day run (wall s, summary) as the command runs it: output folder, figures, checkpoints."""
+    pick = before if label == "before" else (lambda c: c)
+    wt = load_run_case(CASES_DIR / "run" / "wt.toml").with_overrides(hours=hours)
+    with tempfile.TemporaryDirectory() as out:
+        start = time.perf_counter()
+        if run_name == "mech":
+            mech = load_mech_case(CASES_DIR / "mech" / "coordinated.toml").with_overrides(cycles=wt.cycles)
+            s = run_mech(pick(mech), Path(out), progress=False).summary
+        else:
+            s = run_coupled(replace(wt, mech=pick(wt.mech)), Path(out), progress=False, use_cache=False).summary
+        return time.perf_counter() - start, s
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="2 simulated hours per day run, projected to a day")
+    ap.add_argument("--runs", nargs="+", choices=("mech", "wt"), default=["mech", "wt"],
+                    help="which day runs (default both)")
+    ap.add_argument("--days-only", action="store_true", help="skip the per-cycle table")
     args = ap.parse_args()
     now_cfg = load_mech_case(CASES_DIR / "mech" / "coordinated.toml")
     print(f"now: h = {now_cfg.geometry.mesh_size:g} µm, {now_cfg.run.steps_per_cycle} steps per cycle, "
@@ -87,7 +106,7 @@ def main() -> None:
           f"{now_cfg.factor}-precision factor on {now_cfg.threads} thread(s)")
     print("\n| case | reference (µm/cycle) | before | vs reference | now | vs reference | s per cycle before | now |")
     print("|---|---|---|---|---|---|---|---|")
-    for label, name in CASES.items():
+    for label, name in CASES.items() if not args.days_only else ():
         case = load_mech_case(CASES_DIR / "mech" / f"{name}.toml")
         ref, _ = per_cycle(reference(case))
         old, t_old = per_cycle(before(case))
@@ -96,30 +115,23 @@ def main() -> None:
               f"| {100 * (new / ref - 1):+.2f} % | {t_old:.3f} | {t_new:.3f} |", flush=True)
 
     hours = 2.0 if args.quick else 24.0
-    mech = load_mech_case(CASES_DIR / "mech" / "coordinated.toml")
-    wt = load_run_case(CASES_DIR / "run" / "wt.toml").with_overrides(hours=hours)
-    mech = mech.with_overrides(cycles=wt.cycles)
     print(f"\n{hours:g} simulated h each, per day projected x{24 / hours:g}")
     print("| run | configuration | wall (s) | per simulated day (min) | Newton iterations per step "
           "| bow (µm) | mean stress (Pa) |")
     print("|---|---|---|---|---|---|---|")
     results = {}
-    for run_name in ("mech", "wt"):
-        for label, pick in (("before", before), ("now", lambda c: c)):
-            with tempfile.TemporaryDirectory() as out:       # as the commands run: folder, figures, checkpoints
-                start = time.perf_counter()
-                if run_name == "mech":
-                    s = run_mech(pick(mech), Path(out), progress=False).summary
-                else:
-                    s = run_coupled(replace(wt, mech=pick(wt.mech)), Path(out), progress=False,
-                                    use_cache=False).summary
-                wall = time.perf_counter() - start
+    for run_name in args.runs:
+        for label in ("before", "now"):
+            # each day in a fresh process, as a user's command runs it: in one long process
+            # that had run the other configurations, the same day took 1.25-1.45x as long
+            with ProcessPoolExecutor(1, mp_context=get_context("spawn")) as pool:
+                wall, s = pool.submit(day, run_name, label, hours).result()
             stress = float(np.mean(s["mean_stress_pa"][1:]))     # S1: day mean of the area-mean von Mises
             results[run_name, label] = (s["bow_displacement_um"], stress)
             print(f"| {'llp mech coordinated' if run_name == 'mech' else 'llp run wt'} | {label} | {wall:.1f} "
                   f"| {wall * 24 / hours / 60:.2f} | {s['newton']['iterations_mean']:.2f} "
                   f"| {s['bow_displacement_um']:.1f} | {stress:.1f} |", flush=True)
-    for run_name in ("mech", "wt"):
+    for run_name in args.runs:
         (d0, s0), (d1, s1) = results[run_name, "before"], results[run_name, "now"]
         print(f"{run_name}: now vs before: distance {100 * (d1 / d0 - 1):+.2f} %, mean stress {100 * (s1 / s0 - 1):+.2f} %")
 

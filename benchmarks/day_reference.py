@@ -1,0 +1,54 @@
+"""The coupled wild-type day at the reference resolution, against the cases' configuration.
+
+    python benchmarks/day_reference.py [--hours T]
+
+Issue 10 asks the coupled day's distance and mean stress to stay within 2 % of the
+converged answer.  The reference here is the wild type's coupled day (live chemistry,
+24 h) with the mechanics at h = 0.75 µm and 80 steps per cycle, the resolution of
+benchmarks/day_cost.py's per-cycle reference; its solver options are the cases'
+(predictor, refactorisation ratio, single-precision factor, two threads), which change
+the answer only within Newton's tolerance (docs/benchmarks.md) and make the run
+affordable: about 40 min on these 2 cores, idle.  The cases' own configuration
+(h = 1 µm, 16 steps per cycle) runs after it, and the differences are printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from coupling.coupledrun import run_coupled
+from coupling.runcase import CASES_DIR, RunCase, load_run_case
+
+
+def reference(case: RunCase) -> RunCase:
+    mech = case.mech.with_overrides(mesh_size=0.75)
+    return replace(case, mech=replace(mech, run=replace(mech.run, steps_per_cycle=80)))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--hours", type=float, default=24.0, help="simulated hours (default: the day)")
+    args = ap.parse_args()
+    wt = load_run_case(CASES_DIR / "run" / "wt.toml").with_overrides(hours=args.hours)
+    print(f"llp run wt, {args.hours:g} h, live chemistry")
+    print("| configuration | h (µm) | steps per cycle | wall (s) | iterations per step | bow (µm) | mean stress (Pa) |")
+    print("|---|---|---|---|---|---|---|")
+    rows = {}
+    for label, case in (("reference", reference(wt)), ("cases", wt)):
+        start = time.perf_counter()
+        s = run_coupled(case, None, progress=False, use_cache=False).summary
+        wall = time.perf_counter() - start
+        stress = float(np.mean(s["mean_stress_pa"][1:]))     # S1: the run mean of the area-mean von Mises
+        rows[label] = (s["bow_displacement_um"], stress)
+        print(f"| {label} | {case.mech.geometry.mesh_size:g} | {case.mech.run.steps_per_cycle} | {wall:.1f} "
+              f"| {s['newton']['iterations_mean']:.2f} | {s['bow_displacement_um']:.2f} | {stress:.2f} |", flush=True)
+    (d0, s0), (d1, s1) = rows["reference"], rows["cases"]
+    print(f"cases vs reference: distance {100 * (d1 / d0 - 1):+.2f} %, mean stress {100 * (s1 / s0 - 1):+.2f} %")
+
+
+if __name__ == "__main__":
+    main()
