@@ -6,7 +6,8 @@ loops are compiled (numba), and matrices are assembled into a CSR pattern built
 once by a gather: each entry sums its element contributions in element order, as
 ``np.bincount`` did (the same bits on any thread count), the entries in parallel
 (1.4 against 2.5 ms at h = 1 µm).  The internal force stays a sequential scatter:
-its gather, with scattered reads, was slower (0.31 against 0.23 ms).  DOF numbering: 2 * node + component.  Lengths in µm, stresses in kPa.
+its gather, with scattered reads, was slower (0.31 against 0.23 ms).
+DOF numbering: 2 * node + component.  Lengths in µm, stresses in kPa.
 """
 
 from __future__ import annotations
