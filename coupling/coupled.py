@@ -83,7 +83,7 @@ class StepView:
 
     @cached_property
     def sigma(self) -> np.ndarray:
-        """Cauchy stress per triangle (kPa), formed only for the trackers that ask (snapshots)."""
+        """Cauchy stress per triangle (kPa), formed only where a tracker asks (snapshots, cycle ends)."""
         return self.qs.sigma
 
 
