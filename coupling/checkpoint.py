@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from coupling.coupled import StepView
+from coupling.output import owned_prefix, remove_orphans
 
 #: default wall time between checkpoints (s) when no cycle count is given
 EVERY_SECONDS = 300.0
@@ -76,7 +77,7 @@ def checkpoint_path(out_root: Path, name: str) -> Path:
 def write(path: Path, payload: dict[str, Any]) -> None:
     """Pickle ``payload`` to ``path`` atomically: temporary file, fsync, rename, fsync of the folder."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=owned_prefix(path), suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
             pickle.dump(payload, f, protocol=pickle.HIGHEST_PROTOCOL)
@@ -173,6 +174,7 @@ class Checkpointing:
                 start: int) -> Checkpointer | None:
         if self.path is None:
             return None
+        remove_orphans(self.path, ".tmp")     # what a run killed while writing its checkpoint left
         writer = Checkpointer(self.path, key, parts, steps_per_cycle, total_steps, self.every_cycles)
         writer.start_at(start)
         return writer

@@ -339,6 +339,15 @@ def _interrupt(signum: int, _frame: object) -> None:
     raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
+def _interruption(error: BaseException) -> KeyboardInterrupt | None:
+    """The Ctrl-C or SIGTERM behind ``error``, if any. A signal handler that runs while a compiled
+    (numba) function calls back into Python has its KeyboardInterrupt wrapped in a SystemError."""
+    seen: BaseException | None = error
+    while seen is not None and not isinstance(seen, KeyboardInterrupt):
+        seen = seen.__cause__ or seen.__context__
+    return seen
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     out = getattr(args, "out", None) or getattr(args, "runs", None)
@@ -356,7 +365,9 @@ def main(argv: list[str] | None = None) -> int:
     except RunFailed as failed:
         sys.stderr.write(f"llp: error: {failed}\n")
         return 1
-    except KeyboardInterrupt as stop:
+    except (KeyboardInterrupt, SystemError) as error:
+        if (stop := _interruption(error)) is None:
+            raise
         hint = "; a run that checkpointed continues with --resume" if hasattr(args, "resume") else ""
         sys.stderr.write(f"llp: stopped by {str(stop) or 'SIGINT'}; the run in progress was not written{hint}\n")
         return 130

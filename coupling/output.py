@@ -77,19 +77,26 @@ def write_json(path: Path, data: Any) -> None:
     path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n")
 
 
-def _remove_orphans(target: Path) -> None:
-    """Remove the temporary folders of ``target`` left by runs of this host that were killed
-    (named after their host and process, see :func:`run_folder`; a live process keeps its own)."""
-    host = socket.gethostname()
-    for tmp in target.parent.glob(f".{target.name}.*.partial"):
-        owner = tmp.name[len(target.name) + 2:].split(".")[0]
-        name, _, pid = owner.rpartition("-")
-        if name != host or not pid.isdigit():
+def owned_prefix(target: Path) -> str:
+    """The name prefix of a temporary beside ``target`` owned by this process (see :func:`remove_orphans`)."""
+    return f".{target.name}.{socket.gethostname()}-{os.getpid()}."
+
+
+def remove_orphans(target: Path, suffix: str) -> None:
+    """Remove the temporaries of ``target`` (named ``owned_prefix(target) + ... + suffix``) left by
+    processes of this host that were killed; a live process keeps its own."""
+    mine = f".{target.name}.{socket.gethostname()}-"
+    for tmp in target.parent.glob(f".{target.name}.*{suffix}"):
+        pid = tmp.name[len(mine):].split(".")[0] if tmp.name.startswith(mine) else ""
+        if not pid.isdigit():
             continue
         try:
             os.kill(int(pid), 0)
         except ProcessLookupError:
-            shutil.rmtree(tmp, ignore_errors=True)
+            if tmp.is_dir():
+                shutil.rmtree(tmp, ignore_errors=True)
+            else:
+                tmp.unlink(missing_ok=True)
         except PermissionError:
             pass                     # alive, another user's
 
@@ -103,11 +110,10 @@ def run_folder(target: Path) -> Iterator[Path]:
     (which cannot clean up) is removed by the next run of the same target.
     """
     target.parent.mkdir(parents=True, exist_ok=True)
-    _remove_orphans(target)
+    remove_orphans(target, ".partial")
     if target.exists():
         sys.stderr.write(f"llp: {target} holds an earlier run: it is replaced when this one is complete\n")
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.{socket.gethostname()}-{os.getpid()}.",
-                                suffix=".partial", dir=target.parent))
+    tmp = Path(tempfile.mkdtemp(prefix=owned_prefix(target), suffix=".partial", dir=target.parent))
     try:
         yield tmp
     except BaseException:

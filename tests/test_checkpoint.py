@@ -7,6 +7,7 @@ import json
 import os
 import pickle
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -16,11 +17,12 @@ import meshio
 import numpy as np
 import pytest
 
-from coupling.checkpoint import checkpoint_path
+from coupling.checkpoint import Checkpointing, checkpoint_path
 from coupling.cli import main
 from coupling.coupledrun import run_coupled
 from coupling.mechcase import load_mech_case
 from coupling.mechrun import run_mech
+from coupling.output import run_folder
 from coupling.runcase import load_run_case
 
 from .conftest import CASES
@@ -160,3 +162,24 @@ def test_a_killed_process_resumes_bit_identical(tmp_path: Path) -> None:
                           capture_output=True).returncode == 0
     assert_same(tmp_path / "whole" / "coordinated", tmp_path / "killed" / "coordinated")
     assert sorted(p.name for p in (tmp_path / "killed").iterdir()) == ["coordinated"]
+
+
+def test_a_run_removes_the_temporaries_that_killed_runs_of_its_target_left(tmp_path: Path) -> None:
+    """SIGKILL in the middle of a checkpoint's write or of a run leaves a temporary named after the
+    host and process; the next run of the same target removes those of dead processes only."""
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+    host = socket.gethostname()
+    saved = checkpoint_path(tmp_path, "coordinated")
+    dead_file = tmp_path / f".{saved.name}.{host}-{gone.pid}.x1.tmp"
+    live_file = tmp_path / f".{saved.name}.{host}-{os.getpid()}.x2.tmp"
+    other_host = tmp_path / f".{saved.name}.elsewhere-{gone.pid}.x3.tmp"
+    dead_folder = tmp_path / f".coordinated.{host}-{gone.pid}.x4.partial"
+    for f in (dead_file, live_file, other_host):
+        f.write_bytes(b"torn")
+    dead_folder.mkdir()
+    Checkpointing(saved).tracker("key", {}, 16, 32, 0)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([live_file.name, other_host.name, dead_folder.name])
+    with run_folder(tmp_path / "coordinated") as folder:
+        assert folder.name.startswith(f".coordinated.{host}-{os.getpid()}.")
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([live_file.name, other_host.name, "coordinated"])

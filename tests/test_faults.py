@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from coupling.cli import main
+from coupling.cli import COMMANDS, main
 from coupling.output import run_folder
 
 from .conftest import CASES
@@ -60,6 +60,28 @@ def test_an_interrupted_run_says_so_in_one_line_and_leaves_nothing(sig: signal.S
     assert proc.returncode == 130, err
     assert err.strip().count("\n") == 0 and f"stopped by {sig.name}" in err and "Traceback" not in err
     assert [p.name for p in tmp_path.iterdir()] == [saved.name]   # no folder, no partial; the checkpoint kept
+
+
+def test_an_interrupt_wrapped_by_a_compiled_call_is_still_a_stop(monkeypatch, tmp_path: Path, capsys) -> None:
+    """The CI's SIGTERM once landed while numba's dispatcher was calling back into Python: the
+    handler's KeyboardInterrupt reached ``main`` as the cause of a SystemError."""
+    def interrupted(_args) -> int:
+        try:
+            raise KeyboardInterrupt("SIGTERM")
+        except KeyboardInterrupt as stop:
+            raise SystemError("CPUDispatcher(<function _balance_parts>) returned a result with an exception set") \
+                from stop
+
+    def broken(_args) -> int:
+        raise SystemError("a SystemError of its own")
+
+    monkeypatch.setitem(COMMANDS, "mech", interrupted)
+    assert main([*FAST_MECH, "--out", str(tmp_path)]) == 130
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "stopped by SIGTERM" in err
+    monkeypatch.setitem(COMMANDS, "mech", broken)
+    with pytest.raises(SystemError, match="of its own"):
+        main([*FAST_MECH, "--out", str(tmp_path)])
 
 
 def test_a_rerun_over_a_complete_run_says_it_replaces_it(tmp_path: Path) -> None:
