@@ -1,6 +1,6 @@
 """The coupled wild-type day at the reference resolution, against the cases' configuration.
 
-    python benchmarks/day_reference.py [--hours T]
+    python benchmarks/day_reference.py [--hours T] [--steps N ...]
 
 Issue 10 asks the coupled day's distance and mean stress to stay within 2 % of the
 converged answer.  The reference here is the wild type's coupled day (live chemistry,
@@ -9,7 +9,8 @@ benchmarks/day_cost.py's per-cycle reference; its solver options are the cases'
 (predictor, refactorisation ratio, single-precision factor, two threads), which change
 the answer only within Newton's tolerance (docs/benchmarks.md) and make the run
 affordable: about 40 min on these 2 cores, idle.  The cases' own configuration
-(h = 1 µm, 16 steps per cycle) runs after it, and the differences are printed.
+(h = 1 µm, 16 steps per cycle) runs after it, and the differences are printed;
+``--steps`` runs it at other step counts per cycle as well.
 """
 
 from __future__ import annotations
@@ -32,13 +33,18 @@ def reference(case: RunCase) -> RunCase:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hours", type=float, default=24.0, help="simulated hours (default: the day)")
+    ap.add_argument("--steps", type=int, nargs="+", help="steps per cycle of the cases' configuration "
+                    "(default: the cases' own)")
     args = ap.parse_args()
     wt = load_run_case(CASES_DIR / "run" / "wt.toml").with_overrides(hours=args.hours)
+    runs = [("reference", reference(wt))] + [
+        (f"cases, {n} steps", replace(wt, mech=replace(wt.mech, run=replace(wt.mech.run, steps_per_cycle=n))))
+        for n in (args.steps or [wt.mech.run.steps_per_cycle])]
     print(f"llp run wt, {args.hours:g} h, live chemistry")
     print("| configuration | h (µm) | steps per cycle | wall (s) | iterations per step | bow (µm) | mean stress (Pa) |")
     print("|---|---|---|---|---|---|---|")
     rows = {}
-    for label, case in (("reference", reference(wt)), ("cases", wt)):
+    for label, case in runs:
         start = time.perf_counter()
         s = run_coupled(case, None, progress=False, use_cache=False).summary
         wall = time.perf_counter() - start
@@ -46,8 +52,9 @@ def main() -> None:
         rows[label] = (s["bow_displacement_um"], stress)
         print(f"| {label} | {case.mech.geometry.mesh_size:g} | {case.mech.run.steps_per_cycle} | {wall:.1f} "
               f"| {s['newton']['iterations_mean']:.2f} | {s['bow_displacement_um']:.2f} | {stress:.2f} |", flush=True)
-    (d0, s0), (d1, s1) = rows["reference"], rows["cases"]
-    print(f"cases vs reference: distance {100 * (d1 / d0 - 1):+.2f} %, mean stress {100 * (s1 / s0 - 1):+.2f} %")
+    d0, s0 = rows.pop("reference")
+    for label, (d1, s1) in rows.items():
+        print(f"{label} vs reference: distance {100 * (d1 / d0 - 1):+.2f} %, mean stress {100 * (s1 / s0 - 1):+.2f} %")
 
 
 if __name__ == "__main__":
