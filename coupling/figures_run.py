@@ -10,6 +10,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.collections import PolyCollection  # noqa: E402
 from matplotlib.tri import Triangulation  # noqa: E402
 
 from coupling import figures  # noqa: E402
@@ -111,26 +112,56 @@ def region_means_png(path: Path, series: dict[str, list[float]], polarity_h: flo
     figures.region_means_png(path, series, polarity_h, "", title)
 
 
+def outline(triangles: np.ndarray) -> np.ndarray:
+    """The nodes, in order, of the one closed boundary of a simply connected set of triangles."""
+    edges = np.sort(np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]]), axis=1)
+    unique, count = np.unique(edges, axis=0, return_counts=True)
+    boundary = unique[count == 1]
+    neighbours: dict[int, list[int]] = {}
+    for a, b in boundary.tolist():
+        neighbours.setdefault(a, []).append(b)
+        neighbours.setdefault(b, []).append(a)
+    loop, previous = [int(boundary[0, 0])], -1
+    while len(loop) <= len(boundary):
+        here = neighbours[loop[-1]]
+        if len(here) != 2:
+            break
+        loop.append(here[1] if here[0] == previous else here[0])
+        previous = loop[-2]
+        if loop[-1] == loop[0]:
+            break
+    if loop[-1] != loop[0] or len(loop) != len(boundary) + 1:
+        raise ValueError("the triangles are not bounded by one simple loop")
+    return np.asarray(loop[:-1])
+
+
 def movie(path: Path, mesh: LLPMesh, frames: list[tuple[float, np.ndarray, np.ndarray, float | None]],
           title: str) -> str | None:
-    """The deformed LLP coloured by the active c4, the view following it; MP4, or GIF without ffmpeg."""
+    """The deformed LLP coloured by the active c4, the view following it; MP4, or GIF without ffmpeg.
+
+    Every cell has one c4, so each is drawn as its filled outline, over the LLP's outline in grey:
+    the picture its triangles make, from one polygon a cell instead of every triangle."""
     import imageio.v2 as imageio
 
     if not frames:
         return None
-    cells = mesh.cell_id >= 0
+    loops = [outline(mesh.triangles[mesh.cell_id == k]) for k in range(int(mesh.cell_id.max()) + 1)]
+    whole = outline(mesh.triangles)
     images = []
     fig, ax = plt.subplots(figsize=(6.4, 2.4), dpi=100)
+    ax.set_aspect("equal")
+    ax.set_ylim(-40, 40)
+    llp = PolyCollection([], facecolors=[plt.get_cmap("Greys")(0.25)], edgecolors="none")
+    cells = PolyCollection([], cmap="magma", edgecolors="none")
+    cells.set_clim(0, 1)
+    ax.add_collection(llp)
+    ax.add_collection(cells)
     for t, x, c4, pol in frames:
-        ax.clear()
-        ax.tripcolor(Triangulation(x[:, 0], x[:, 1], mesh.triangles[~cells]),
-                     facecolors=np.ones((~cells).sum()), cmap="Greys", vmin=0, vmax=4)
-        ax.tripcolor(Triangulation(x[:, 0], x[:, 1], mesh.triangles[cells]),
-                     facecolors=on_triangles(c4, mesh.cell_id)[cells], vmin=0, vmax=1, cmap="magma")
+        llp.set_verts([x[whole]])
+        cells.set_verts([x[loop] for loop in loops])
+        cells.set_array(np.asarray(c4, float))
         mid = float(x[:, 0].mean())
         ax.set_xlim(mid - 110, mid + 110)
-        ax.set_ylim(-40, 40)
-        ax.set_aspect("equal")
         state = "coordinated" if pol is not None and t >= pol else "uncoordinated"
         ax.set_title(f"{title[:60]}   t = {t / 3600:5.2f} h   centre x = {mid:6.0f} µm   ({state})", fontsize=7)
         fig.canvas.draw()
