@@ -8,8 +8,8 @@ converged answer.  The reference here is the wild type's coupled day (live chemi
 benchmarks/day_cost.py's per-cycle reference; its solver options are the cases'
 (predictor, refactorisation ratio, single-precision factor, two threads), which change
 the answer only within Newton's tolerance (docs/benchmarks.md) and make the run
-affordable: about 40 min on these 2 cores, idle.  The cases' own configuration
-(h = 1 µm, 16 steps per cycle) runs after it, and the differences are printed;
+affordable: about 45 min on these 2 cores.  The cases' own configuration
+(h = 1 µm, 20 steps per cycle) runs after it, and the differences are printed;
 ``--steps`` runs it at other step counts per cycle as well.
 """
 

@@ -88,13 +88,13 @@ def test_a_coupled_run_stopped_after_a_checkpoint_resumes_bit_identical(coupled_
     run_coupled(case, tmp_path / "whole", progress=False, use_cache=False)
     stopped = tmp_path / "stopped"
     with pytest.raises(Killed):
-        # checkpoints after cycles 2 and 4 (steps 32 and 64); stopped at step 80
-        run_coupled(case, stopped, progress=False, use_cache=False, checkpoint_every=2, trackers=[KillAt(80)])
+        # checkpoints after cycles 2 and 4 (steps 40 and 80); stopped at step 100
+        run_coupled(case, stopped, progress=False, use_cache=False, checkpoint_every=2, trackers=[KillAt(100)])
     saved = checkpoint_path(stopped, "wt")
     assert not (stopped / "wt").exists() and [p.name for p in stopped.iterdir()] == [saved.name]
     with saved.open("rb") as f:
         payload = pickle.load(f)
-    assert payload["step"] == 64 and payload["parts"]["chemistry"]["kind"] == "live"
+    assert payload["step"] == 80 and payload["parts"]["chemistry"]["kind"] == "live"
     run_coupled(case, stopped, progress=False, use_cache=False, checkpoint_every=2, resume=True)
     assert not saved.exists()                    # removed once the run folder is in place
     assert_same(tmp_path / "whole" / "wt", stopped / "wt")

@@ -28,7 +28,7 @@ def test_short_coordinated_run(tmp_path: Path, capsys: pytest.CaptureFixture) ->
         "deformed.png", "bow.png"}
     s = json.loads((folder / "summary.json").read_text())
     n = len(s["t_s"])
-    assert n == 2 * 16 + 1 and s["steps"] == 32          # the case's 16 steps per cycle
+    assert n == 2 * 20 + 1 and s["steps"] == 40          # the case's 20 steps per cycle
     assert len(s["bow_x_um"]) == len(s["centroid_x_um"]) == len(s["mean_stress_pa"]) == n
     assert len(s["per_cycle_bow_um"]) == 2
     assert s["centroid_x_um"][-1] > s["centroid_x_um"][0]          # it crawls toward +x

@@ -113,7 +113,8 @@ def test_a_sweep_survives_a_failing_run_and_a_killed_worker_and_skips_complete_r
     from coupling.sweep import local_cluster, run_sweep
 
     spec = sweep_file(tmp_path, f'seeds = 2\n[grid]\n"geometry.mesh_size" = ["3 um"]\n'
-                                f'"solver.du_tol" = ["1e-2 um", "{FAILING}", "5e-3 um"]\n')
+                                f'"solver.du_tol" = ["1e-2 um", "{FAILING}", "5e-3 um"]\n'
+                                '[set]\n"run.steps_per_cycle" = 16\n')      # the step count FAILING was found at
     sweep = load_sweep(spec)
     out = tmp_path / "out"
     killed: list[str] = []
