@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -15,7 +16,6 @@ from matplotlib.tri import Triangulation  # noqa: E402
 
 from coupling import figures  # noqa: E402
 from coupling.mesh import LLPMesh  # noqa: E402
-from coupling.steptrackers import on_triangles  # noqa: E402
 
 
 def _polarity_line(ax, polarity_h: float | None, unit: float = 1.0) -> None:
@@ -51,26 +51,24 @@ def deformed_png(path: Path, mesh: LLPMesh, frames: list[dict[str, Any]], kind: 
         return
     pick = [frames[i] for i in np.unique(np.linspace(0, len(frames) - 1, min(panels, len(frames))).round().astype(int))]
     if kind == "c4":
-        values = [on_triangles(f["c4_cell"], mesh.cell_id) for f in pick]
-        vmin, vmax, label, cmap = 0.0, 1.0, "c4 scaling each cell (ECM: grey)", "magma"
+        shapes = CellOutlines.of(mesh)
+        label = "c4 scaling each cell (ECM: grey)"
     else:
         values = [1e3 * f["von_mises"] for f in pick]
-        vmin, vmax = 0.0, max(float(np.percentile(v, 99)) for v in values)
-        label, cmap = "von Mises stress (Pa)", "viridis"
+        vmax = max(float(np.percentile(v, 99)) for v in values)
+        label = "von Mises stress (Pa)"
     fig, axes = plt.subplots(len(pick), 1, figsize=(8, 2.1 * len(pick) + 0.6), constrained_layout=True,
                              squeeze=False)
     image = None
     cells = mesh.cell_id >= 0
-    for ax, f, v in zip(axes[:, 0], pick, values):
+    for k, (ax, f) in enumerate(zip(axes[:, 0], pick)):
         x = f["x"]
-        if kind == "c4":        # cells coloured by their c4, the ECM (which has none) light grey
-            ax.tripcolor(Triangulation(x[:, 0], x[:, 1], mesh.triangles[~cells]),
-                         facecolors=np.ones((~cells).sum()), cmap="Greys", vmin=0, vmax=4)
-            shown, colours = mesh.triangles[cells], v[cells]
+        if kind == "c4":
+            image = shapes.add_to(ax, x, f["c4_cell"])[1]
+            ax.autoscale_view()
         else:
-            shown, colours = mesh.triangles, v
-        image = ax.tripcolor(Triangulation(x[:, 0], x[:, 1], shown), facecolors=colours,
-                             vmin=vmin, vmax=vmax, cmap=cmap)
+            image = ax.tripcolor(Triangulation(x[:, 0], x[:, 1], mesh.triangles), facecolors=values[k],
+                                 vmin=0.0, vmax=vmax, cmap="viridis")
         centre = x[mesh.triangles].mean(axis=1)
         per_cell = np.bincount(mesh.cell_id[cells], minlength=mesh.cell_id.max() + 1)
         cx = np.bincount(mesh.cell_id[cells], weights=centre[cells, 0]) / per_cell
@@ -135,31 +133,54 @@ def outline(triangles: np.ndarray) -> np.ndarray:
     return np.asarray(loop[:-1])
 
 
+@dataclass(frozen=True)
+class CellOutlines:
+    """The LLP's outline and every cell's, as node loops: how the c4 pictures draw the LLP.
+
+    Every cell has one c4, so each is drawn as its filled outline over the LLP's outline in
+    grey: the picture its triangles make, from one polygon a cell instead of every triangle
+    (a day's 96 movie frames: 5.2 s, docs/benchmarks.md)."""
+
+    whole: np.ndarray
+    cells: list[np.ndarray]
+
+    @classmethod
+    def of(cls, mesh: LLPMesh) -> CellOutlines:
+        return cls(outline(mesh.triangles),
+                   [outline(mesh.triangles[mesh.cell_id == k]) for k in range(int(mesh.cell_id.max()) + 1)])
+
+    def add_to(self, ax, x: np.ndarray, c4: np.ndarray) -> tuple[PolyCollection, PolyCollection]:
+        """The grey LLP and its cells coloured by ``c4`` (0 to 1, magma) at positions ``x``, added to ``ax``."""
+        llp = PolyCollection([x[self.whole]], facecolors=[plt.get_cmap("Greys")(0.25)], edgecolors="none")
+        cells = PolyCollection([x[loop] for loop in self.cells], array=np.asarray(c4, float), cmap="magma",
+                               edgecolors="none")
+        cells.set_clim(0, 1)
+        ax.add_collection(llp)
+        ax.add_collection(cells)
+        return llp, cells
+
+    def move(self, llp: PolyCollection, cells: PolyCollection, x: np.ndarray, c4: np.ndarray) -> None:
+        """Put the layers of :meth:`add_to` at positions ``x`` with ``c4``."""
+        llp.set_verts([x[self.whole]])
+        cells.set_verts([x[loop] for loop in self.cells])
+        cells.set_array(np.asarray(c4, float))
+
+
 def movie(path: Path, mesh: LLPMesh, frames: list[tuple[float, np.ndarray, np.ndarray, float | None]],
           title: str) -> str | None:
-    """The deformed LLP coloured by the active c4, the view following it; MP4, or GIF without ffmpeg.
-
-    Every cell has one c4, so each is drawn as its filled outline, over the LLP's outline in grey:
-    the picture its triangles make, from one polygon a cell instead of every triangle."""
+    """The deformed LLP coloured by the active c4, the view following it; MP4, or GIF without ffmpeg."""
     import imageio.v2 as imageio
 
     if not frames:
         return None
-    loops = [outline(mesh.triangles[mesh.cell_id == k]) for k in range(int(mesh.cell_id.max()) + 1)]
-    whole = outline(mesh.triangles)
+    shapes = CellOutlines.of(mesh)
     images = []
     fig, ax = plt.subplots(figsize=(6.4, 2.4), dpi=100)
     ax.set_aspect("equal")
     ax.set_ylim(-40, 40)
-    llp = PolyCollection([], facecolors=[plt.get_cmap("Greys")(0.25)], edgecolors="none")
-    cells = PolyCollection([], cmap="magma", edgecolors="none")
-    cells.set_clim(0, 1)
-    ax.add_collection(llp)
-    ax.add_collection(cells)
+    llp, cells = shapes.add_to(ax, frames[0][1], frames[0][2])
     for t, x, c4, pol in frames:
-        llp.set_verts([x[whole]])
-        cells.set_verts([x[loop] for loop in loops])
-        cells.set_array(np.asarray(c4, float))
+        shapes.move(llp, cells, x, c4)
         mid = float(x[:, 0].mean())
         ax.set_xlim(mid - 110, mid + 110)
         state = "coordinated" if pol is not None and t >= pol else "uncoordinated"
