@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 from coupling.coupledrun import prepare_chemistry, run_coupled
+from coupling.mesh import cache_dir
 from coupling.runcase import CASES_DIR, load_run_case
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,7 +54,7 @@ def main() -> None:
                 f"s = time.perf_counter(); prepare_chemistry(case); print(time.perf_counter() - s)")
         env = dict(os.environ, LLP_CACHE_DIR=cache, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1",
                    OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
-        for mesh in (Path(os.environ.get("LLP_CACHE_DIR", Path.home() / ".cache/llp/meshes"))).glob("*.npz"):
+        for mesh in cache_dir().glob("*.npz"):
             os.symlink(mesh, Path(cache) / mesh.name)          # the meshes, not the chemistry
         child = subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, text=True)
         overlap = timed(True)

@@ -25,9 +25,10 @@ from coupling.coupledrun import run_coupled
 from coupling.runcase import CASES_DIR, RunCase, load_run_case
 
 
-def reference(case: RunCase) -> RunCase:
-    mech = case.mech.with_overrides(mesh_size=0.75)
-    return replace(case, mech=replace(mech, run=replace(mech.run, steps_per_cycle=80)))
+def at(case: RunCase, steps_per_cycle: int, mesh_size: float | None = None) -> RunCase:
+    """``case`` with its mechanics at ``steps_per_cycle`` (and ``mesh_size``, µm, if given)."""
+    mech = case.mech if mesh_size is None else case.mech.with_overrides(mesh_size=mesh_size)
+    return replace(case, mech=replace(mech, run=replace(mech.run, steps_per_cycle=steps_per_cycle)))
 
 
 def main() -> None:
@@ -37,9 +38,8 @@ def main() -> None:
                     "(default: the cases' own)")
     args = ap.parse_args()
     wt = load_run_case(CASES_DIR / "run" / "wt.toml").with_overrides(hours=args.hours)
-    runs = [("reference", reference(wt))] + [
-        (f"cases, {n} steps", replace(wt, mech=replace(wt.mech, run=replace(wt.mech.run, steps_per_cycle=n))))
-        for n in (args.steps or [wt.mech.run.steps_per_cycle])]
+    runs = [("reference", at(wt, 80, mesh_size=0.75))] + [
+        (f"cases, {n} steps", at(wt, n)) for n in (args.steps or [wt.mech.run.steps_per_cycle])]
     print(f"llp run wt, {args.hours:g} h, live chemistry")
     print("| configuration | h (µm) | steps per cycle | wall (s) | iterations per step | bow (µm) | mean stress (Pa) |")
     print("|---|---|---|---|---|---|---|")
