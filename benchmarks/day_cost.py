@@ -4,11 +4,12 @@
 
 Configurations (issue 10):
 
-- reference: h = 0.75 µm, 80 steps per cycle, the quadratic predictor (the converged answer);
-- before: h = 1 µm, 20 steps per cycle, quadratic predictor, refactorisation at a
-  contraction of 0.3, double-precision factor on one thread (the cases' configuration before
-  issue 10);
-- now: the cases' configuration today (mesh, steps per cycle, predictor, refactorisation ratio).
+- reference: h = 0.75 µm, 80 steps per cycle, otherwise as before (the converged answer);
+- before: h = 1 µm, 20 steps per cycle, quadratic predictor, the ECM rate by BDF2,
+  refactorisation at a contraction of 0.3, double-precision factor on one thread (the cases'
+  configuration before issue 10);
+- now: the cases' configuration today (mesh, steps per cycle, predictor, ECM rate,
+  refactorisation ratio, factor, threads).
 
 1. Per-cycle bow displacement (µm, the mean of cycles 5-24 from rest; deterministic) of three
    mechanics cases: the all-rows coordinated wave, the uncoordinated case and the
@@ -47,7 +48,7 @@ CASES = {"coordinated (all rows)": "coordinated", "uncoordinated": "uncoordinate
 
 def before(case: MechCase) -> MechCase:
     return replace(case, geometry=case.geometry.with_mesh_size(1.0), predictor="quadratic", refresh_ratio=0.3,
-                   factor="double", threads=1, run=replace(case.run, steps_per_cycle=20))
+                   factor="double", threads=1, ecm_rate="bdf2", run=replace(case.run, steps_per_cycle=20))
 
 
 def reference(case: MechCase) -> MechCase:
@@ -102,7 +103,7 @@ def main() -> None:
     args = ap.parse_args()
     now_cfg = load_mech_case(CASES_DIR / "mech" / "coordinated.toml")
     print(f"now: h = {now_cfg.geometry.mesh_size:g} µm, {now_cfg.run.steps_per_cycle} steps per cycle, "
-          f"predictor {now_cfg.predictor}, refactorisation ratio {now_cfg.refresh_ratio:g}, "
+          f"predictor {now_cfg.predictor}, ECM rate {now_cfg.ecm_rate}, refactorisation ratio {now_cfg.refresh_ratio:g}, "
           f"{now_cfg.factor}-precision factor on {now_cfg.threads} thread(s)")
     print("\n| case | reference (µm/cycle) | before | vs reference | now | vs reference | s per cycle before | now |")
     print("|---|---|---|---|---|---|---|---|")

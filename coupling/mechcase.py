@@ -20,10 +20,13 @@ from mech.quasistatic import MechParams
 
 MODES = ("coordinated", "uncoordinated")
 #: Newton's start in each step (mech.quasistatic.QuasiStatic.predictor): "wave" extrapolates the
-#: activation's period exactly, "quadratic" is the plain extrapolation of the releases before it
-PREDICTORS = ("wave", "quadratic")
+#: activation's period exactly, "quadratic" is the plain extrapolation of the releases before it,
+#: "cycle" the better of the wave's and the last cycle's (QuasiStatic.cycle_prediction)
+PREDICTORS = ("wave", "quadratic", "cycle")
 #: the precision of the factorised tangent of Newton's corrections (mech/linear.py)
 FACTORS = ("double", "single")
+#: the BDF formula of the ECM's strain rate (mech.quasistatic.QuasiStatic.ecm_rate), by its order
+ECM_RATES = {f"bdf{k}": k for k in range(2, 7)}
 #: the 2D reading (ledger M2): plane strain, or plane stress through the equivalent constants
 PLANES = ("strain", "stress")
 
@@ -35,7 +38,7 @@ _SECTIONS = {
     "activation": {"mode", "alpha_c", "alpha_uc_max", "period", "period_uc", "phase_lag",
                    "rows_per_period", "coordinated_rows", "reversed", "idle_rows", "c4"},
     "run": {"cycles", "steps_per_cycle", "snapshots", "checkpoint_every"},
-    "solver": {"du_tol", "predictor", "refresh_ratio", "factor", "threads"},
+    "solver": {"du_tol", "predictor", "refresh_ratio", "factor", "threads", "ecm_rate"},
 }
 
 
@@ -70,6 +73,8 @@ class MechCase:
     factor: str = "double"
     #: the linear solver's threads: part of the configuration, since the bits depend on it
     threads: int = 1
+    #: the ECM strain rate's BDF formula (:data:`ECM_RATES`)
+    ecm_rate: str = "bdf2"
 
     def with_overrides(self, cycles: int | None = None, mesh_size: float | None = None) -> MechCase:
         case = self
@@ -84,8 +89,12 @@ class MechCase:
     def newton(self) -> dict[str, Any]:
         """The Newton loop's options, as :class:`mech.quasistatic.QuasiStatic` takes them."""
         return {"du_tol": self.du_tol, "refresh_ratio": self.refresh_ratio,
-                "period": self.activation.period if self.predictor == "wave" else None,
-                "single_factor": self.factor == "single", "threads": self.threads}
+                "period": self.activation.period if self.predictor in ("wave", "cycle") else None,
+                "cycle_predictor": self.predictor == "cycle",
+                "single_factor": self.factor == "single", "threads": self.threads,
+                "ecm_order": ECM_RATES[self.ecm_rate],
+                # the accepted state's own residual once a cycle: the run's health (coupling/steptrackers.py)
+                "audit_every": self.run.steps_per_cycle}
 
     def resolved(self) -> dict[str, Any]:
         out = asdict(self)
@@ -185,4 +194,5 @@ def load_mech_case(path: str | Path, data: dict[str, Any] | None = None, where: 
         refresh_ratio=r.number("solver", "refresh_ratio", default=0.6, positive=True, high=1.0),
         factor=r.name("solver", "factor", FACTORS, default="double"),
         threads=read_integer(r, "solver", "threads") if r.get("solver", "threads", None) is not None else 1,
+        ecm_rate=r.name("solver", "ecm_rate", ECM_RATES, default="bdf2"),
     )

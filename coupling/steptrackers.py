@@ -24,22 +24,25 @@ def on_triangles(per_cell: np.ndarray, cell_id: np.ndarray, ecm: float = np.nan)
     return np.where(cell_id >= 0, np.asarray(per_cell)[np.maximum(cell_id, 0)], ecm)
 
 
-#: the largest relative residual of an accepted step in the shipped cases' days (0.005 over the
-#: 9-run wild-type sweep of docs/sweeps.md); ten times it marks a run as suspect
-HEALTHY_RESIDUAL = 0.005
+#: the relative residual of accepted states that healthy runs stay below, audited once a cycle
+#: (mech.quasistatic.StepInfo.audited): 0.034 at most in the shipped wild-type day (docs/mechanics.md)
+HEALTHY_RESIDUAL = 0.04
+#: above it a run is suspect: a Newton tolerance of 1 µm reaches 0.39 in 3 cycles (tests/test_faults.py)
+SUSPECT_RESIDUAL = 0.1
 
 
 class Series(Attributes):
     """Per step: bow and centroid x (µm), area-mean von Mises (Pa); counts of Newton iterations."""
 
-    CHECKPOINTED = ("data", "iterations", "residuals")
+    CHECKPOINTED = ("data", "iterations", "audits")
 
     def __init__(self, bow_node: int, X: np.ndarray, areas: np.ndarray, centroid_x: float) -> None:
         self.bow, self.X, self.areas = bow_node, X, areas
         self.data: dict[str, list[float]] = {"t_s": [0.0], "bow_x_um": [float(X[bow_node, 0])],
                                              "centroid_x_um": [centroid_x], "mean_stress_pa": [0.0]}
         self.iterations: list[int] = []
-        self.residuals: list[float] = []
+        #: the accepted states' own residuals, where audited (once a cycle)
+        self.audits: list[float] = []
 
     def handle(self, v: StepView) -> None:
         d = self.data
@@ -48,16 +51,17 @@ class Series(Attributes):
         d["centroid_x_um"].append(float(v.qs.centroid[0]))
         d["mean_stress_pa"].append(1e3 * float(v.von_mises @ self.areas) / self.areas.sum())
         self.iterations.append(v.info.iterations)
-        self.residuals.append(v.info.residual)
+        if v.info.audited is not None:
+            self.audits.append(v.info.audited)
 
     def newton(self, qs) -> dict[str, Any]:
         """The Newton counts of the steps taken (none when the first step failed), and a warning
         where steps were accepted far from equilibrium."""
         done = bool(self.iterations)
-        worst = float(np.max(self.residuals)) if done else None
+        worst = float(np.max(self.audits)) if self.audits else None
         warning = (f"steps accepted with a relative residual up to {worst:.3g} (healthy runs stay below "
                    f"{HEALTHY_RESIDUAL:g}): the state drifted from equilibrium, read its numbers with care"
-                   if worst is not None and worst > 10 * HEALTHY_RESIDUAL else None)
+                   if worst is not None and worst > SUSPECT_RESIDUAL else None)
         return {"iterations_mean": float(np.mean(self.iterations)) if done else None,
                 "iterations_max": int(np.max(self.iterations)) if done else None,
                 "residual_max": worst, "factorisations": qs.factorisations, "retries": qs.retries,

@@ -23,7 +23,7 @@ def body_stress(F, ea, slot, Cv, E_ref, solid, fluid, ecm, dt, rate_weight, P, A
     ``solid``, ``fluid``, ``ecm`` are (mu, lam, bulk, viscosity) rows
     (:func:`constants`).  The ECM strain rate is taken as
     dE/dt = rate_weight (E - E_ref) / dt: backward Euler with rate_weight = 1
-    and E_ref = E_n, BDF2 with the weights of :meth:`QuasiStatic.ecm_rate`.
+    and E_ref = E_n, the BDF formulas with the weights of :meth:`QuasiStatic.ecm_rate`.
     """
     mu_s, lam_s = solid[0], solid[1]
     mu_f, lam_f, K_f, mu_fv = fluid[0], fluid[1], fluid[2], fluid[3]

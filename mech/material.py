@@ -158,7 +158,7 @@ def add_kelvin_voigt(F, e, E_ref, eta, P, A, E_new, tangent):
     """Add F S, S = 2 eta (E - E_ref), at element e; write E.
 
     With eta = mu_ecm / dt and E_ref = E_n this is backward Euler of
-    S = 2 mu_ecm dE/dt; mech/body.py passes the BDF2 weights.
+    S = 2 mu_ecm dE/dt; mech/body.py passes the BDF weights.
     """
     f00, f01, f10, f11 = F[e, 0, 0], F[e, 0, 1], F[e, 1, 0], F[e, 1, 1]
     E00 = 0.5 * (f00 * f00 + f10 * f10 - 1.0)

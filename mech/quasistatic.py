@@ -60,9 +60,13 @@ class StepFailed(RuntimeError):
 @dataclass
 class StepInfo:
     iterations: int
+    #: the relative residual of the last evaluated iterate, the one before the final correction
     residual: float
     translation: np.ndarray
     rotation: float
+    #: the relative residual of the accepted state itself, on the steps :attr:`QuasiStatic.audit_every`
+    #: picks (None on the others)
+    audited: float | None = None
 
 
 class QuasiStatic:
@@ -74,13 +78,20 @@ class QuasiStatic:
     predictor then extrapolates it exactly (:meth:`predictor`).  ``single_factor``: the
     reused tangent factorised in single precision (mech/linear.py); the residual that
     decides convergence stays in double.  ``threads``: the linear solver's thread count
-    (mech/linear.py: the iterates depend on it in their last bits).
+    (mech/linear.py: the iterates depend on it in their last bits).  ``ecm_order``: the order
+    of the BDF formula for the ECM's strain rate (:meth:`ecm_rate`).  ``cycle_predictor``
+    (with a period): Newton may start from the last cycle's state instead (:meth:`cycle_prediction`).
+    ``audit_every``: every so many steps the accepted state is evaluated once more, its stresses
+    kept and its own residual reported (:attr:`StepInfo.audited`).
     """
 
     def __init__(self, points: np.ndarray, triangles: np.ndarray, cell_id: np.ndarray,
                  cap: np.ndarray, params: MechParams, du_tol: float = 1e-6,
                  max_iterations: int = 25, refresh_ratio: float = 0.6, solver: str = "auto",
-                 period: float | None = None, single_factor: bool = False, threads: int = 1) -> None:
+                 period: float | None = None, single_factor: bool = False, threads: int = 1,
+                 ecm_order: int = 2, cycle_predictor: bool = False, audit_every: int | None = None) -> None:
+        if ecm_order not in range(1, 7):
+            raise ValueError(f"ecm_order must be 1 to 6 (BDF formulas beyond 6 are unstable), got {ecm_order!r}")
         self.body = P1Body(points, triangles)
         self.cell_id = np.asarray(cell_id)
         self.cap = np.asarray(cap)
@@ -93,6 +104,14 @@ class QuasiStatic:
         self.max_iterations = max_iterations
         self.refresh_ratio = refresh_ratio
         self.period = period
+        self.ecm_order = ecm_order
+        self.audit_every = audit_every
+        self.cycle_predictor = cycle_predictor and period is not None
+        #: the states after the last steps of equal length ``_cycle_dt``, oldest first (one cycle and one)
+        self._cycle: list[np.ndarray] = []
+        self._cycle_dt = 0.0
+        #: whether the last cycle's state predicted the last step better than the wave's extrapolation
+        self._prefer_cycle = False
         ne = self.body.triangles.shape[0]
         self.u = np.zeros(self.body.n_dofs)
         self.u_prev = self.u.copy()
@@ -108,9 +127,12 @@ class QuasiStatic:
         self._K: sp.csr_matrix | None = None
         #: inverse viscous metric of the fluid branch, per cell triangle
         self.Cv_inv = np.broadcast_to(np.eye(3), (int(self.is_cell.sum()), 3, 3)).copy()
-        self.E_prev = np.zeros((ne, 2, 2))
-        self.E_prev2 = self.E_prev.copy()
-        self._dt_prev = 0.0
+        #: the ECM's Green strain of the last ``ecm_order`` steps, a ring: E_n at row ``_E_newest``,
+        #: E_n-j at row (_E_newest + j) % ecm_order
+        self._E_history = np.zeros((ecm_order, ne, 2, 2))
+        self._E_newest = 0
+        #: the last steps' lengths, the latest first
+        self._gaps = np.zeros(ecm_order)
         self._ecm_rate_of: tuple[int, float] | None = None
         # Pin the stern-most node (x, y) and the bow-most node (y): on the LLP mesh both
         # lie on the symmetry axis, so the pinned solve keeps the mirror symmetry.
@@ -165,7 +187,7 @@ class QuasiStatic:
         P = np.empty_like(F)
         A = np.empty(F.shape + (2, 2)) if tangent else np.empty((1, 2, 2, 2, 2))
         Cv_new = np.empty_like(self.Cv_inv)
-        E = np.empty_like(self.E_prev)
+        E = np.empty((F.shape[0], 2, 2))
         weight, E_ref = self.ecm_rate(dt)
         inverted = body_stress(F, np.ascontiguousarray(ea_element, dtype=float), self._fluid_row, self.Cv_inv,
                                E_ref, *self._constants, dt, weight, P, A, Cv_new, E, tangent)
@@ -176,23 +198,29 @@ class QuasiStatic:
     def ecm_rate(self, dt: float) -> tuple[float, np.ndarray]:
         """Weight w and reference E_ref of the ECM strain rate dE/dt = w (E - E_ref) / dt.
 
-        BDF2 on the last two steps (variable-step weights, omega = dt / dt_n):
-        dE/dt = [(1 + 2 omega)/(1 + omega) E - (1 + omega) E_n + omega²/(1 + omega) E_n-1] / dt,
-        second order where backward Euler would leave a first-order error of the ECM's
-        viscous stress in the per-cycle displacement (measured: docs/benchmarks.md); the
-        first step is backward Euler.
+        The BDF formula of order k = min(:attr:`ecm_order`, steps + 1) on the last k states
+        (variable-step weights, :func:`bdf_weights`): BDF2 reads
+        dE/dt = [(1 + 2 omega)/(1 + omega) E - (1 + omega) E_n + omega²/(1 + omega) E_n-1] / dt
+        with omega = dt / dt_n.  Order 2 or more, since backward Euler leaves a first-order
+        error of the ECM's viscous stress in the per-cycle displacement (measured:
+        docs/benchmarks.md); the first step is backward Euler.
         """
-        if self.steps == 0:
-            return 1.0, self.E_prev
         if self._ecm_rate_of == (self.steps, dt):
             return self._ecm_rate
-        omega = dt / self._dt_prev
-        weight = (1.0 + 2.0 * omega) / (1.0 + omega)
-        E_ref = np.empty_like(self.E_prev)
-        _combine(self.E_prev, self.E_prev2, (1.0 + omega) / weight, omega**2 / (1.0 + omega) / weight, E_ref)
+        order = min(self.ecm_order, self.steps + 1)
+        w = bdf_weights(np.concatenate([[dt], self._gaps[:order - 1]])) * dt
+        rows = (self._E_newest + np.arange(order)) % self.ecm_order
+        E_ref = np.empty(self._E_history.shape[1:])
+        _combine(self._E_history, rows, -w[1:] / w[0], E_ref)
         # the Newton loop asks for it at every stress evaluation of the step
-        self._ecm_rate_of, self._ecm_rate = (self.steps, dt), (weight, E_ref)
-        return weight, E_ref
+        self._ecm_rate_of, self._ecm_rate = (self.steps, dt), (float(w[0]), E_ref)
+        return self._ecm_rate
+
+    def _record_ecm(self, E: np.ndarray, dt: float) -> None:
+        """Keep the ECM strain ``E`` reached by a step of length ``dt`` for the next steps' rates."""
+        self._E_newest = (self._E_newest - 1) % self.ecm_order
+        self._E_history[self._E_newest] = E
+        self._gaps = np.concatenate([[dt], self._gaps[:-1]])
 
     def step(self, dt: float, ea_cell: np.ndarray, ea_rate: np.ndarray,
              anchored: np.ndarray | None = None) -> StepInfo:
@@ -231,6 +259,9 @@ class QuasiStatic:
             front, rear = np.maximum(front, anchored), np.maximum(rear, anchored)
         ea_element = np.where(self.is_cell, np.asarray(ea_cell)[np.maximum(self.cell_id, 0)], 0.0)
         u = self.predictor(dt)
+        u_cycle = self.cycle_prediction(dt) if self.cycle_predictor else None
+        start = u_cycle.copy() if u_cycle is not None and self._prefer_cycle else u.copy()
+        u_wave, u = u, start
         try:
             try:
                 u, F, P, Cv_new, E, iteration, residual = self._newton(u, ea_element, dt, self.steps >= 1, False)
@@ -242,12 +273,27 @@ class QuasiStatic:
             raise StepFailed(f"{error}, also by full Newton from the last state") from None
         except FloatingPointError as error:
             raise StepFailed(f"{error} from the last state") from None
+        audited = None
+        if self.audit_every and (self.steps + 1) % self.audit_every == 0:
+            try:
+                F = self.body.deformation_gradient(u)
+                P, _, Cv_new, E = self.stresses(u, ea_element, dt, tangent=False, F=F)
+            except FloatingPointError as error:
+                raise StepFailed(f"{error} at the accepted state") from None
+            r = self.body.internal_force(P)
+            r[self.pinned] = 0.0
+            audited = float(np.abs(r).max()) / (self.params.solid.E * np.sqrt(self.body.area.sum()))
         translation, rotation, u = self._rigid_step(u, bounds, front, rear, dt)
         self._F, self._P, self._rotation = F, P, rotation
         self.u_prev2, self.u_prev, self.u = self.u_prev, self.u, u
-        self.Cv_inv, self.E_prev2, self.E_prev, self._dt_prev = Cv_new, self.E_prev, E, dt
+        self.Cv_inv = Cv_new
+        self._record_ecm(E, dt)
+        if self.cycle_predictor:
+            if u_cycle is not None:
+                self._prefer_cycle = bool(np.abs(u - u_cycle).max() < np.abs(u - u_wave).max())
+            self._remember(u, dt)
         self.steps += 1
-        return StepInfo(iteration, residual, translation, rotation)
+        return StepInfo(iteration, residual, translation, rotation, audited)
 
     def predictor(self, dt: float) -> np.ndarray:
         """Newton's start: u_n+1 = a (u_n - u_n-1) + u_n-2 from the last three states.
@@ -265,6 +311,28 @@ class QuasiStatic:
         if self.steps == 1:
             return 2.0 * self.u - self.u_prev
         return self.u.copy()
+
+    def cycle_prediction(self, dt: float) -> np.ndarray | None:
+        """u_n+1 = u_n+1-N + (u_n - u_n-N), N = T / dt steps a cycle: exact for any T-periodic state
+        plus a linear drift, harmonics included, where :meth:`predictor` is exact for the fundamental
+        only; None unless the last N + 1 steps all had this ``dt`` and N is whole.
+
+        At 10 steps per cycle the all-rows wave's first Newton correction is 0.014 µm from it against
+        0.25 from the wave's extrapolation, but 0.96 against 0.12 for uncoordinated cells, whose
+        periods are their own; so :meth:`step` starts from whichever of the two predicted the last
+        step better (docs/benchmarks.md).
+        """
+        N = int(round(self.period / dt))
+        if (N < 2 or abs(N * dt - self.period) > 1e-9 * self.period or len(self._cycle) < N + 1
+                or dt != self._cycle_dt):
+            return None
+        h = self._cycle
+        return h[-N] + (h[-1] - h[-N - 1])
+
+    def _remember(self, u: np.ndarray, dt: float) -> None:
+        if dt != self._cycle_dt:
+            self._cycle, self._cycle_dt = [], dt
+        self._cycle = (self._cycle + [u])[-(int(round(self.period / dt)) + 1):]
 
     def _newton(self, u: np.ndarray, ea_element: np.ndarray, dt: float, predicted: bool, fresh: bool
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, float]:
@@ -325,7 +393,7 @@ class QuasiStatic:
 
     #: what the next step depends on (the reused tangent aside): :meth:`state`
     _STATE = ("u", "u_prev", "u_prev2", "steps", "factorisations", "retries", "_F", "_P", "_rotation",
-              "Cv_inv", "E_prev", "E_prev2", "_dt_prev")
+              "Cv_inv", "_E_history", "_E_newest", "_gaps", "_cycle", "_cycle_dt", "_prefer_cycle")
 
     def state(self) -> dict[str, Any]:
         """The body's state after the last step, with the factorised tangent that Newton reuses."""
@@ -355,7 +423,7 @@ class QuasiStatic:
         10 steps per cycle when every cell switches mid-step; docs/benchmarks.md.)
         """
         p = self.params
-        rho = self._dt_prev / dt if self.steps >= 1 and bounds.size > 2 else 0.0
+        rho = self._gaps[0] / dt if self.steps >= 1 and bounds.size > 2 else 0.0
         weights = self._grip.weights(p.mu_front * front, p.mu_rear * rear)
         R_total, shift = _balance_parts(self.body.X, self.u, self.u_prev, u, rho, self._grip.nodes, bounds, weights)
         x_end = self.body.X + u.reshape(-1, 2)
@@ -364,12 +432,29 @@ class QuasiStatic:
         return translation, float(np.arctan2(R_total[1, 0], R_total[0, 0])), _moved(self.body.X, u, R_total, shift)
 
 
+def bdf_weights(gaps: tuple[float, ...]) -> np.ndarray:
+    """Weights w_j of the BDF derivative at t_n+1, dE/dt = sum_j w_j E_n+1-j (j = 0..k), from the
+    k gaps t_n+1 - t_n, t_n - t_n-1, ...: the derivative at t_n+1 of the polynomial through the
+    k + 1 states (Lagrange), of order k."""
+    x = -np.concatenate([[0.0], np.cumsum(gaps)])
+    w = np.empty(x.size)
+    w[0] = np.sum(1.0 / (x[0] - x[1:]))
+    for j in range(1, x.size):
+        others = np.delete(x, j)
+        w[j] = np.prod(x[0] - others[1:]) / np.prod(x[j] - others)
+    return w
+
+
 @njit(cache=True)
-def _combine(a, b, alpha, beta, out):
-    """out = alpha a - beta b in one pass (numpy's temporaries: 0.3 ms a step at h = 1 µm)."""
-    a, b, o = a.reshape(-1), b.reshape(-1), out.reshape(-1)
+def _combine(history, rows, coefficients, out):
+    """out = sum_j coefficients[j] history[rows[j]] in one pass (numpy's temporaries: 0.3 ms a step
+    at h = 1 µm)."""
+    h, o = history.reshape(history.shape[0], -1), out.reshape(-1)
     for i in range(o.size):
-        o[i] = alpha * a[i] - beta * b[i]
+        v = 0.0
+        for j in range(rows.size):
+            v += coefficients[j] * h[rows[j], i]
+        o[i] = v
 
 
 @njit(cache=True)

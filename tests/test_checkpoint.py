@@ -87,14 +87,15 @@ def test_a_coupled_run_stopped_after_a_checkpoint_resumes_bit_identical(coupled_
     case = load_run_case(coupled_case).with_overrides(hours=0.1, mesh_size=2.0)
     run_coupled(case, tmp_path / "whole", progress=False, use_cache=False)
     stopped = tmp_path / "stopped"
+    n = case.mech.run.steps_per_cycle
     with pytest.raises(Killed):
-        # checkpoints after cycles 2 and 4 (steps 40 and 80); stopped at step 100
-        run_coupled(case, stopped, progress=False, use_cache=False, checkpoint_every=2, trackers=[KillAt(100)])
+        # checkpoints after cycles 2 and 4; stopped in cycle 5
+        run_coupled(case, stopped, progress=False, use_cache=False, checkpoint_every=2, trackers=[KillAt(5 * n)])
     saved = checkpoint_path(stopped, "wt")
     assert not (stopped / "wt").exists() and [p.name for p in stopped.iterdir()] == [saved.name]
     with saved.open("rb") as f:
         payload = pickle.load(f)
-    assert payload["step"] == 80 and payload["parts"]["chemistry"]["kind"] == "live"
+    assert payload["step"] == 4 * n and payload["parts"]["chemistry"]["kind"] == "live"
     run_coupled(case, stopped, progress=False, use_cache=False, checkpoint_every=2, resume=True)
     assert not saved.exists()                    # removed once the run folder is in place
     assert_same(tmp_path / "whole" / "wt", stopped / "wt")
@@ -104,7 +105,9 @@ def test_a_mechanics_run_resumes_bit_identical(tmp_path: Path) -> None:
     case = load_mech_case(CASES / "mech" / "uncoordinated.toml").with_overrides(cycles=4, mesh_size=2.0)
     run_mech(case, tmp_path / "whole", progress=False)
     with pytest.raises(Killed):
-        run_mech(case, tmp_path / "stopped", progress=False, checkpoint_every=1, trackers=[KillAt(50)])
+        # in the third cycle: the checkpoint of cycle 2 holds a whole cycle of states (the predictor's)
+        run_mech(case, tmp_path / "stopped", progress=False, checkpoint_every=1,
+                 trackers=[KillAt(2 * case.run.steps_per_cycle + 5)])
     run_mech(case, tmp_path / "stopped", progress=False, checkpoint_every=1, resume=True)
     assert_same(tmp_path / "whole" / case.name, tmp_path / "stopped" / case.name)
 
@@ -121,7 +124,7 @@ def test_a_checkpoint_of_another_run_is_refused_in_one_line(tmp_path: Path, caps
             "--checkpoint-every", "1"]
     case = load_mech_case(CASES / "mech" / "coordinated.toml").with_overrides(cycles=3, mesh_size=3.0)
     with pytest.raises(Killed):
-        run_mech(case, tmp_path, progress=False, checkpoint_every=1, trackers=[KillAt(45)])
+        run_mech(case, tmp_path, progress=False, checkpoint_every=1, trackers=[KillAt(2 * case.run.steps_per_cycle + 5)])
     saved = checkpoint_path(tmp_path, "coordinated")
     assert saved.exists()
     # another configuration (2 cycles, not 3) must not continue this checkpoint

@@ -19,8 +19,18 @@ from coupling.output import run_folder
 from .conftest import CASES
 
 ROOT = Path(__file__).resolve().parents[1]
-#: the step count the failure paths below were found at (the cases took 16 steps per cycle then)
-AT_16_STEPS = ("steps_per_cycle = 20", "steps_per_cycle = 16")
+#: the configuration the failure paths below were found with (the cases' then): 16 steps per cycle,
+#: the wave predictor and the ECM rate's BDF2
+AS_FOUND = [("steps_per_cycle = 10", "steps_per_cycle = 16"), ('predictor = "cycle"', 'predictor = "wave"'),
+            ('ecm_rate = "bdf4"', 'ecm_rate = "bdf2"')]
+
+
+def as_found(text: str) -> str:
+    """A case file's text at :data:`AS_FOUND`."""
+    for old, new in AS_FOUND:
+        assert old in text, old
+        text = text.replace(old, new)
+    return text
 FAST_MECH = ["mech", "coordinated", "--cycles", "1", "--mesh-size", "3", "--no-progress"]
 
 
@@ -105,7 +115,7 @@ def test_a_step_the_mechanics_cannot_take_fails_in_one_line_and_keeps_what_was_c
     the corrections invert a triangle, from the last state too and in 8 sub-steps (the
     double-precision factor, whose iterates this path was found with)."""
     case = tmp_path / "loose.toml"
-    case.write_text((CASES / "mech" / "coordinated.toml").read_text().replace(*AT_16_STEPS)
+    case.write_text(as_found((CASES / "mech" / "coordinated.toml").read_text())
                     .replace('du_tol = "1e-2 um"', 'du_tol = "1.5 um"').replace("seed = 0", "seed = 1", 1)
                     .replace('factor = "single"', 'factor = "double"'))
     assert main(["mech", str(case), "--cycles", "1", "--mesh-size", "3", "--no-progress",
@@ -123,7 +133,7 @@ def test_a_step_newton_cannot_take_whole_is_taken_in_halves(tmp_path: Path) -> N
     """A nearly incompressible solid (nu_se = 0.499, within the loader's bound): on P1 triangles
     neither Newton nor full Newton takes the first 3.75-s step from rest; its halves go through."""
     case = tmp_path / "stiff.toml"
-    case.write_text((CASES / "mech" / "coordinated.toml").read_text().replace(*AT_16_STEPS).replace("nu_se = 0.3", "nu_se = 0.499"))
+    case.write_text(as_found((CASES / "mech" / "coordinated.toml").read_text()).replace("nu_se = 0.3", "nu_se = 0.499"))
     assert main(["mech", str(case), "--cycles", "1", "--mesh-size", "3", "--no-progress",
                  "--out", str(tmp_path / "out")]) == 0
     summary = json.loads((tmp_path / "out" / "stiff" / "summary.json").read_text())
@@ -133,13 +143,14 @@ def test_a_step_newton_cannot_take_whole_is_taken_in_halves(tmp_path: Path) -> N
 
 def test_a_run_accepted_far_from_equilibrium_is_flagged(tmp_path: Path, capsys) -> None:
     """A Newton tolerance of 1 µm that happens to get through (seed 0): its steps stop on small
-    corrections far from equilibrium, and the run says so, in its summary and in one line."""
+    corrections far from equilibrium, and the run says so, in its summary and in one line (the
+    accepted states' residual is audited once a cycle; the first cycle's end is still near)."""
     case = tmp_path / "loose.toml"
-    case.write_text((CASES / "mech" / "coordinated.toml").read_text().replace(*AT_16_STEPS).replace('du_tol = "1e-2 um"', 'du_tol = "1 um"')
+    case.write_text(as_found((CASES / "mech" / "coordinated.toml").read_text()).replace('du_tol = "1e-2 um"', 'du_tol = "1 um"')
                     .replace('factor = "single"', 'factor = "double"'))         # the iterates it was found with
-    assert main(["mech", str(case), "--cycles", "1", "--mesh-size", "3", "--no-progress",
+    assert main(["mech", str(case), "--cycles", "3", "--mesh-size", "3", "--no-progress",
                  "--out", str(tmp_path / "out")]) == 0
     err = capsys.readouterr().err.strip()
-    assert err.startswith("llp: warning: loose: steps accepted with a relative residual up to 0.51") and "\n" not in err
+    assert err.startswith("llp: warning: loose: steps accepted with a relative residual up to 0.386") and "\n" not in err
     newton = json.loads((tmp_path / "out" / "loose" / "summary.json").read_text())["newton"]
-    assert newton["residual_max"] > 0.5 and newton["warning"] in err
+    assert newton["residual_max"] > 0.3 and newton["warning"] in err

@@ -28,7 +28,7 @@ def test_short_coordinated_run(tmp_path: Path, capsys: pytest.CaptureFixture) ->
         "deformed.png", "bow.png"}
     s = json.loads((folder / "summary.json").read_text())
     n = len(s["t_s"])
-    assert n == 2 * 20 + 1 and s["steps"] == 40          # the case's 20 steps per cycle
+    assert n == 2 * 10 + 1 and s["steps"] == 20          # the case's 10 steps per cycle
     assert len(s["bow_x_um"]) == len(s["centroid_x_um"]) == len(s["mean_stress_pa"]) == n
     assert len(s["per_cycle_bow_um"]) == 2
     assert s["centroid_x_um"][-1] > s["centroid_x_um"][0]          # it crawls toward +x
@@ -59,7 +59,8 @@ BAD = {
     "bad row": ("coordinated_rows = []", "coordinated_rows = [19]", "activation.coordinated_rows = [19]"),
     "wrong unit": ('period = "60 s"', 'period = "60 um"', "activation.period = '60 um'"),
     "NaN friction": ('mu_f = "1e8 Pa s/m^2"', 'mu_f = "nan Pa s/m^2"', "mechanics.mu_f = 'nan Pa s/m^2'"),
-    "unknown predictor": ('predictor = "wave"', 'predictor = "cubic"', "solver.predictor = 'cubic'"),
+    "unknown predictor": ('predictor = "cycle"', 'predictor = "cubic"', "solver.predictor = 'cubic'"),
+    "unknown ECM rate": ('ecm_rate = "bdf4"', 'ecm_rate = "bdf7"', "solver.ecm_rate = 'bdf7'"),
     "unknown factor precision": ('factor = "single"', 'factor = "half"', "solver.factor = 'half'"),
     "no solver threads": ("threads = 2 ", "threads = 0 ", "solver.threads = 0"),
     "solver threads not a whole number": ("threads = 2 ", "threads = 1.5 ", "solver.threads = 1.5"),

@@ -8,7 +8,7 @@ import pytest
 
 from coupling.mesh import LLPMesh, single_cell_mesh
 from mech.material import Elastic, cauchy, solid_stress
-from mech.quasistatic import MechParams, QuasiStatic, _balance_parts
+from mech.quasistatic import MechParams, QuasiStatic, _balance_parts, bdf_weights
 
 PARAMS = MechParams(solid=Elastic(10.0, 0.3), fluid=Elastic(0.1, 0.4), mu_fv=300.0,
                     ecm=Elastic(1.0, 0.3), mu_ecm=300.0, mu_front=0.1, mu_rear=0.1)
@@ -206,3 +206,78 @@ def test_a_single_precision_factor_reaches_the_same_equilibrium(cell: LLPMesh) -
     assert runs[True].linear._dtype == np.float32 and runs[False].linear._dtype == np.float64
     assert np.abs(runs[True].u - runs[False].u).max() < 1e-5
     assert np.abs(runs[True].x[:, 0].mean() - runs[False].x[:, 0].mean()) < 1e-6 * 2.0
+
+
+@pytest.mark.parametrize("order", range(1, 7))
+def test_the_bdf_weights_differentiate_polynomials_of_their_order_exactly(order: int) -> None:
+    """dE/dt = sum_j w_j E_n+1-j on uneven steps is the derivative at t_n+1 of the polynomial through
+    the order + 1 states: exact for every polynomial of degree <= order, not for degree order + 1."""
+    gaps = np.random.default_rng(order).uniform(0.5, 1.5, order)
+    t = -np.concatenate([[0.0], np.cumsum(gaps)])           # t_n+1 = 0, t_n, t_n-1, ...
+    w = bdf_weights(tuple(gaps))
+    for degree in range(order + 1):
+        assert w @ t**degree == pytest.approx(1.0 if degree == 1 else 0.0, abs=1e-10)
+    assert abs(w @ t ** (order + 1)) > 1e-3
+
+
+@pytest.mark.parametrize("order", range(1, 7))
+def test_the_ecm_rate_converges_at_its_bdf_order(cell: LLPMesh, order: int) -> None:
+    """Observed order of the ECM's strain rate as the solver forms it (its ring of past strains and
+    of the steps' lengths): along E(t) = sin(omega t) M the rate's largest error over a cycle, once
+    the history allows the full order, falls as dt^order.  (The variable-step weights are exact
+    on polynomials: the test above.)"""
+    M = np.array([[1.0, 0.3], [0.3, -0.5]])
+    omega = 2 * np.pi / 60.0
+
+    def error(steps: int) -> float:
+        qs = QuasiStatic(cell.points, cell.triangles, cell.cell_id, cell.cap, PARAMS, ecm_order=order)
+        ne = qs.body.triangles.shape[0]
+        dt, worst = 60.0 / steps, 0.0
+        for n in range(steps + order):
+            if n >= order:
+                weight, E_ref = qs.ecm_rate(dt)
+                rate = weight * (np.sin(omega * (n + 1) * dt) * M - E_ref) / dt
+                worst = max(worst, float(np.abs(rate - omega * np.cos(omega * (n + 1) * dt) * M).max()))
+            qs._record_ecm(np.broadcast_to(np.sin(omega * (n + 1) * dt) * M, (ne, 2, 2)).copy(), dt)
+            qs.steps += 1
+        return worst
+
+    errors = np.array([error(n) for n in (16, 32, 64)])
+    observed = np.log2(errors[:-1] / errors[1:])
+    assert np.all(np.abs(observed - order) < 0.3), observed
+
+
+def test_the_cycle_prediction_continues_a_periodic_state_with_drift_exactly(cell: LLPMesh) -> None:
+    """u_n+1 = u_n+1-N + (u_n - u_n-N) is exact for any T-periodic state (harmonics included) plus
+    a linear drift, where the wave's extrapolation is exact for the fundamental only; with too short
+    a history, or a step that does not divide the period, there is none."""
+    T, N = 60.0, 10
+    dt = T / N
+    qs = QuasiStatic(cell.points, cell.triangles, cell.cell_id, cell.cap, PARAMS, period=T,
+                     cycle_predictor=True)
+    rng = np.random.default_rng(5)
+    c, A, B, D = (rng.standard_normal(qs.body.n_dofs) for _ in range(4))
+    w = 2 * np.pi / T
+    state = lambda t: c + A * np.sin(w * t) + B * np.cos(3 * w * t) + D * t / T    # noqa: E731
+    for k in range(N):
+        qs._remember(state(k * dt), dt)
+    assert qs.cycle_prediction(dt) is None
+    qs._remember(state(N * dt), dt)
+    assert np.allclose(qs.cycle_prediction(dt), state((N + 1) * dt), rtol=0, atol=1e-12)
+    assert qs.cycle_prediction(7.0) is None
+    qs.u_prev2, qs.u_prev, qs.u, qs.steps = state((N - 2) * dt), state((N - 1) * dt), state(N * dt), N + 1
+    assert np.abs(qs.predictor(dt) - state((N + 1) * dt)).max() > 1e-2
+
+
+def test_the_cycle_predictor_reaches_the_wave_predictors_equilibrium(cell: LLPMesh) -> None:
+    """Only Newton's start differs: three cycles of the inchworm end within Newton's tolerance of
+    each other, and on this periodic motion the last cycle's state is the start Newton takes."""
+    runs = {}
+    for cycle_predictor in (False, True):
+        qs = QuasiStatic(cell.points, cell.triangles, cell.cell_id, cell.cap, PARAMS, du_tol=1e-6,
+                         period=60.0, cycle_predictor=cycle_predictor)
+        for _ in range(3):
+            cycle(qs, 0.1, 10)
+        runs[cycle_predictor] = qs
+    assert runs[True]._prefer_cycle
+    assert np.abs(runs[True].u - runs[False].u).max() < 1e-5

@@ -37,7 +37,7 @@ def test_a_short_coupled_run_writes_a_complete_folder(short_runs: Path) -> None:
     names = {p.name for p in folder.iterdir()}
     assert FILES <= names and ({"movie.mp4"} <= names or {"movie.gif"} <= names)
     s = json.loads((folder / "summary.json").read_text())
-    assert s["cycles"] == 3 and s["steps"] == 60 and len(s["t_s"]) == 61 and s["t_s"][-1] == 180.0
+    assert s["cycles"] == 3 and s["steps"] == 30 and len(s["t_s"]) == 31 and s["t_s"][-1] == 180.0   # 10 steps a cycle
     assert len(s["per_cycle_bow_um"]) == 3
     assert s["bow_displacement_um"] == pytest.approx(s["bow_x_um"][-1] - s["bow_x_um"][0])
     assert s["polarity"]["reading"] == "contrast" and s["polarity"]["source"] == "chemistry"
