@@ -108,9 +108,8 @@ def _advance(qs: QuasiStatic, act: ActiveStrain, c4_at, t0: float | None, t: flo
     first = _advance(qs, act, c4_at, t0, t, middle, 0.5 * dt, c0, cm, halvings + 1)
     second = _advance(qs, act, c4_at, t0, middle, t1, 0.5 * dt, cm, c1, halvings + 1)
     audits = [i.audited for i in (first, second) if i.audited is not None]
-    return StepInfo(first.iterations + second.iterations, max(first.residual, second.residual),
-                    first.translation + second.translation, first.rotation + second.rotation,
-                    max(audits) if audits else None)
+    return StepInfo(first.iterations + second.iterations, first.translation + second.translation,
+                    first.rotation + second.rotation, max(audits) if audits else None)
 
 
 def co_simulate(clock: Schedule, chemistry: ChemistrySource, qs: QuasiStatic, act: ActiveStrain,

@@ -60,8 +60,6 @@ class StepFailed(RuntimeError):
 @dataclass
 class StepInfo:
     iterations: int
-    #: the relative residual of the last evaluated iterate, the one before the final correction
-    residual: float
     translation: np.ndarray
     rotation: float
     #: the relative residual of the accepted state itself, on the steps :attr:`QuasiStatic.audit_every`
@@ -252,7 +250,9 @@ class QuasiStatic:
         :attr:`retries`).  Converged when the largest displacement
         correction is below ``du_tol`` µm; the stresses and internal variables
         kept are those of the last evaluated iterate (that final correction is
-        below ``du_tol`` and not re-evaluated: one stress evaluation per step less).
+        below ``du_tol`` and not re-evaluated: one stress evaluation per step less),
+        except on the steps :attr:`audit_every` picks, where the accepted state is
+        evaluated and its own residual reported.
         """
         bounds, front, rear = grip_schedule(ea_rate)
         if anchored is not None:
@@ -264,11 +264,11 @@ class QuasiStatic:
         u_wave, u = u, start
         try:
             try:
-                u, F, P, Cv_new, E, iteration, residual = self._newton(u, ea_element, dt, self.steps >= 1, False)
+                u, F, P, Cv_new, E, iteration = self._newton(u, ea_element, dt, self.steps >= 1, False)
             except _NotConverged:
                 # rare (a sliver near inversion at a long step): full Newton from the last state
                 self.retries += 1
-                u, F, P, Cv_new, E, iteration, residual = self._newton(self.u.copy(), ea_element, dt, False, True)
+                u, F, P, Cv_new, E, iteration = self._newton(self.u.copy(), ea_element, dt, False, True)
         except _NotConverged as error:
             raise StepFailed(f"{error}, also by full Newton from the last state") from None
         except FloatingPointError as error:
@@ -293,7 +293,7 @@ class QuasiStatic:
                 self._prefer_cycle = bool(np.abs(u - u_cycle).max() < np.abs(u - u_wave).max())
             self._remember(u, dt)
         self.steps += 1
-        return StepInfo(iteration, residual, translation, rotation, audited)
+        return StepInfo(iteration, translation, rotation, audited)
 
     def predictor(self, dt: float) -> np.ndarray:
         """Newton's start: u_n+1 = a (u_n - u_n-1) + u_n-2 from the last three states.
@@ -336,13 +336,12 @@ class QuasiStatic:
 
     def _newton(self, u: np.ndarray, ea_element: np.ndarray, dt: float, predicted: bool, fresh: bool
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, float]:
-        """Equilibrium from ``u``: u, F, P, Cv^-1 and E of the last evaluation, iterations, residual.
+        """Equilibrium from ``u``: u, F, P, Cv^-1 and E of the last evaluation, and the iterations.
 
         ``fresh``: a new tangent at every iteration (full Newton) instead of the
         reused factorisation.
         """
         previous = np.inf
-        scale = self.params.solid.E * np.sqrt(self.body.area.sum())
         du = None
         size = np.inf
         for iteration in range(1, self.max_iterations + 1):
@@ -365,7 +364,6 @@ class QuasiStatic:
                 continue
             r = self.body.internal_force(P)
             r[self.pinned] = 0.0
-            residual = float(np.abs(r).max()) / scale
             if fresh or not self._factorised:
                 self._factorise(self.stresses(u, ea_element, dt, F=F)[1])
             du = self.linear.solve(r)
@@ -378,7 +376,7 @@ class QuasiStatic:
             u -= du
             previous = size
             if size < self.du_tol:
-                return u, F, P, Cv_new, E, iteration, residual
+                return u, F, P, Cv_new, E, iteration
         raise _NotConverged(f"Newton did not converge in {self.max_iterations} iterations "
                             f"(last correction {size:.3g} µm)")
 
