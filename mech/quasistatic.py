@@ -16,7 +16,7 @@ of the elastic forces, which has two consequences this solver is built on:
 from __future__ import annotations
 
 import copy
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -258,10 +258,11 @@ class QuasiStatic:
         if anchored is not None:
             front, rear = np.maximum(front, anchored), np.maximum(rear, anchored)
         ea_element = np.where(self.is_cell, np.asarray(ea_cell)[np.maximum(self.cell_id, 0)], 0.0)
-        u = self.predictor(dt)
+        u_wave = self.predictor(dt)
         u_cycle = self.cycle_prediction(dt) if self.cycle_predictor else None
-        start = u_cycle.copy() if u_cycle is not None and self._prefer_cycle else u.copy()
-        u_wave, u = u, start
+        # Newton corrects its start in place: where both predictions are made, both are kept for
+        # the choice of the next step's
+        u = u_wave if u_cycle is None else (u_cycle if self._prefer_cycle else u_wave).copy()
         try:
             try:
                 u, F, P, Cv_new, E, iteration = self._newton(u, ea_element, dt, self.steps >= 1, False)
@@ -335,7 +336,7 @@ class QuasiStatic:
         self._cycle = (self._cycle + [u])[-(int(round(self.period / dt)) + 1):]
 
     def _newton(self, u: np.ndarray, ea_element: np.ndarray, dt: float, predicted: bool, fresh: bool
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, float]:
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
         """Equilibrium from ``u``: u, F, P, Cv^-1 and E of the last evaluation, and the iterations.
 
         ``fresh``: a new tangent at every iteration (full Newton) instead of the
@@ -430,7 +431,7 @@ class QuasiStatic:
         return translation, float(np.arctan2(R_total[1, 0], R_total[0, 0])), _moved(self.body.X, u, R_total, shift)
 
 
-def bdf_weights(gaps: tuple[float, ...]) -> np.ndarray:
+def bdf_weights(gaps: Sequence[float]) -> np.ndarray:
     """Weights w_j of the BDF derivative at t_n+1, dE/dt = sum_j w_j E_n+1-j (j = 0..k), from the
     k gaps t_n+1 - t_n, t_n - t_n-1, ...: the derivative at t_n+1 of the polynomial through the
     k + 1 states (Lagrange), of order k."""

@@ -31,6 +31,8 @@ def as_found(text: str) -> str:
         assert old in text, old
         text = text.replace(old, new)
     return text
+
+
 FAST_MECH = ["mech", "coordinated", "--cycles", "1", "--mesh-size", "3", "--no-progress"]
 
 
