@@ -110,8 +110,9 @@ def _base(path: Path, kind: str, raw: Any) -> Path:
 def _seeds(path: Path, raw: Any) -> list[int]:
     if isinstance(raw, int) and not isinstance(raw, bool) and raw >= 1:
         return list(range(raw))
-    if (isinstance(raw, list) and raw and len(set(raw)) == len(raw)
-            and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in raw)):
+    if (isinstance(raw, list) and raw
+            and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in raw)
+            and len(set(raw)) == len(raw)):
         return list(raw)
     raise _fail(path, "sweep.seeds", raw, "give a count >= 1 or a list of distinct whole numbers >= 0")
 
@@ -147,7 +148,7 @@ def load_sweep(path: str | Path) -> Sweep:
     for key in set(head) - _KEYS["sweep"]:
         raise _fail(path, f"sweep.{key}", head[key], f"unknown key (known: {', '.join(sorted(_KEYS['sweep']))})")
     kind = head.get("kind", "run")
-    if kind not in KINDS:
+    if not isinstance(kind, str) or kind not in KINDS:
         raise _fail(path, "sweep.kind", kind, f"must be one of {', '.join(KINDS)}")
     bases = _bases(path, kind, head.get("base"))
     if len({b.stem for b in bases}) < len(bases):
@@ -178,11 +179,13 @@ def load_sweep(path: str | Path) -> Sweep:
                 raise CaseError(f"{where}: {err}") from None
             runs.append(SweepRun(name, base.stem, overrides, seed, case))
     description, ledger, note = head.get("description", ""), head.get("ledger", ""), head.get("note", "")
+    if not isinstance(description, str):
+        raise _fail(path, "sweep.description", description, "must be text")
     if not isinstance(ledger, str):
         raise _fail(path, "sweep.ledger", ledger, "must be a ledger entry such as \"A5\"")
     if not isinstance(note, str):
         raise _fail(path, "sweep.note", note, "must be text")
-    return Sweep(path.stem, description if isinstance(description, str) else "", path, kind, tuple(bases),
+    return Sweep(path.stem, description, path, kind, tuple(bases),
                  ("base", *swept) if len(bases) > 1 else swept, tuple(runs), dict(fixed), ledger, note)
 
 

@@ -60,6 +60,36 @@ def test_a_bad_sweep_file_is_one_line_and_nothing_starts(body: str, says: str, t
     assert not out.exists()
 
 
+#: a value of every TOML type, for the keys that expect another
+ANY_TYPE = ['["mech"]', '{ a = 1 }', "true", "3", "1.5", '"x"', "1979-05-27", '[]', '[{ a = 1 }]']
+SWEEP_KEYS = {"description": '"test"', "base": f'"{CASES / "mech" / "coordinated.toml"}"', "kind": '"mech"',
+              "cycles": "1", "hours": None, "seeds": "1", "ledger": '"A5"', "note": '"n"'}
+
+
+@pytest.mark.parametrize("where", [*(f"sweep.{k}" for k in SWEEP_KEYS), "grid", "set", "runs"])
+def test_a_value_of_any_toml_type_anywhere_is_a_case_error_or_a_sweep(where: str, tmp_path: Path) -> None:
+    """The class of a mistyped value (``kind = ["mech"]`` was a TypeError traceback): every key of
+    [sweep], and the entries of [grid], [set] and [[runs]], given each TOML type in turn."""
+    for value in ANY_TYPE:
+        head = {k: v for k, v in SWEEP_KEYS.items() if v is not None}
+        tables = {"grid": '"mechanics.E_ecm" = ["1 kPa"]'}
+        if where.startswith("sweep."):
+            head[where.split(".")[1]] = value
+        elif where == "grid":
+            tables = {"grid": f'"mechanics.E_ecm" = {value}'}
+        elif where == "set":
+            tables["set"] = f'"mechanics.E_ecm" = {value}'
+        else:
+            tables = {"runs": f'"mechanics.E_ecm" = {value}'}
+        text = "[sweep]\n" + "".join(f"{k} = {v}\n" for k, v in head.items()) + "".join(
+            f"[[{t}]]\n{b}\n" if t == "runs" else f"[{t}]\n{b}\n" for t, b in tables.items())
+        spec = sweep_file(tmp_path, "", head=text)
+        try:
+            load_sweep(spec)
+        except CaseError as err:
+            assert "\n" not in str(err) and str(spec) in str(err), (where, value, err)
+
+
 def test_an_unreachable_scheduler_is_one_line(tmp_path: Path, capsys) -> None:
     spec = sweep_file(tmp_path, '[grid]\n"mechanics.E_ecm" = ["1 kPa"]\n')
     assert main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--scheduler", "tcp://127.0.0.1:9"]) == 2
