@@ -239,6 +239,9 @@ def _robustness(args: argparse.Namespace) -> int:
         return 2
     try:
         path = robustness.main(args.runs, args.docs, client, full=not args.no_full)
+    except CaseError as err:
+        sys.stderr.write(f"llp: error: {err}\n")
+        return 2
     finally:
         if client is not None:
             if not args.scheduler:

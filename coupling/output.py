@@ -130,6 +130,23 @@ def run_folder(target: Path) -> Iterator[Path]:
 
 
 @contextmanager
+def replaced_together(*targets: Path) -> Iterator[list[Path]]:
+    """Temporaries for ``targets`` (beside each, with its suffix, so writers that go by the suffix
+    still work), which replace the targets only once all have been written: a study's page and its
+    figures are never left half old, half new, and a failure leaves the old ones untouched."""
+    tmps = [t.with_name(f".{t.stem}.partial{t.suffix}") for t in targets]
+    try:
+        for t in targets:
+            t.parent.mkdir(parents=True, exist_ok=True)
+        yield tmps
+        for tmp, target in zip(tmps, targets):
+            tmp.replace(target)
+    finally:
+        for tmp in tmps:
+            tmp.unlink(missing_ok=True)
+
+
+@contextmanager
 def open_run(target: Path, case_file: str | Path, resolved: dict[str, Any],
              extra_versions: dict[str, Any] | None = None) -> Iterator[Path]:
     """A run folder (see :func:`run_folder`) that already holds the run's preamble.

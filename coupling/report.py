@@ -17,7 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from coupling.c4reading import C4_READINGS
-from coupling.output import complete_run
+from coupling.case import CaseError
+from coupling.output import complete_run, replaced_together
 from coupling.threads import environment, single_threaded
 from coupling.runcase import CASES_DIR, RunCase, load_run_case
 
@@ -98,8 +99,16 @@ def run_all(runs: Path, jobs_at_once: int, hours: float | None = None, leader_ho
 
 def load_summaries(runs: Path, hours: float | None = None, leader_hours: float | None = None
                    ) -> dict[str, dict[str, Any]]:
+    """The summaries of the report's runs in ``runs``; a CaseError naming those missing when any
+    of the twelve experiments has none (a report is made from runs, never from an empty folder)."""
+    jobs = plan(runs, hours, leader_hours)
+    missing = [f"{p.relative_to(runs) / c.name}".removeprefix("./") for c, p in jobs[:len(FIG4 + FIG5)]
+               if not (p / c.name / "summary.json").is_file()]
+    if missing:
+        raise CaseError(f"--runs {runs}: no run of {', '.join(missing)} ({len(missing)} of {len(FIG4 + FIG5)} "
+                        f"experiments missing); run llp report without --no-run to make them")
     out = {}
-    for case, parent in plan(runs, hours, leader_hours):
+    for case, parent in jobs:
         key = case.name if parent == runs or case.name in FIG5 else f"{parent.name}/{case.name}"
         path = parent / case.name / "summary.json"
         if path.exists() or "/" not in key:          # the c4-reading runs may be missing (--no-run)
@@ -117,14 +126,11 @@ def main(runs: Path, jobs_at_once: int, hours: float | None = None, docs: Path =
     timing = (run_all(runs, jobs_at_once, hours, leader_hours) if run
               else {"total_s": 0.0, "runs_s": {}, "ran": 0, "reused": len(plan(runs, hours, leader_hours))})
     summaries = load_summaries(runs, hours, leader_hours)
-    docs.mkdir(parents=True, exist_ok=True)
-    figures_report.fig4_png(docs / "reproduction_fig4.png", summaries, PAPER)
-    figures_report.fig5_png(docs / "reproduction_fig5.png", summaries, FIG5, leader_hours)
     versions = json.loads((runs / "wt" / "versions.json").read_text())
-    text = figures_report.markdown(summaries, PAPER, FIG4, FIG5, tuple(C4_READINGS), C4_HOURS, timing,
-                                   hours, runs, versions, leader_hours)
     path = docs / "reproduction.md"
-    tmp = path.with_suffix(".md.partial")
-    tmp.write_text(text)
-    tmp.replace(path)
+    with replaced_together(path, docs / "reproduction_fig4.png", docs / "reproduction_fig5.png") as (md, fig4, fig5):
+        figures_report.fig4_png(fig4, summaries, PAPER)
+        figures_report.fig5_png(fig5, summaries, FIG5, leader_hours)
+        md.write_text(figures_report.markdown(summaries, PAPER, FIG4, FIG5, tuple(C4_READINGS), C4_HOURS, timing,
+                                              hours, runs, versions, leader_hours))
     return path

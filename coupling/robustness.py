@@ -30,6 +30,7 @@ import numpy as np
 
 from coupling.case import CaseError
 from coupling.conclusions import CONCLUSIONS, Estimate, Verdict, stress_order
+from coupling.output import replaced_together
 from coupling.runcase import CASES_DIR
 from coupling.sweepspec import Sweep, load_sweep
 
@@ -202,6 +203,10 @@ def main(runs: Path, docs: Path, client=None, full: bool = True, log: Callable[[
         run_sheets([sheets[DEFAULT], *(s for n, s in sheets.items() if n != DEFAULT),
                     *([full_sheet] if full else [])], runs, client, log)
     default = estimates(sheets[DEFAULT], runs, {})
+    if not any(e.ran for e in default.values()):
+        # a map of n/a cells would replace the page made from runs
+        raise CaseError(f"--runs {runs}: holds no run of the default reading ({sheets[DEFAULT].source}); "
+                        "nothing written (run llp robustness without --no-run, or give the --runs of a run)")
     table = []
     for reading in readings:
         e = default if reading.sheet == DEFAULT else {**default, **with_seed_spread(
@@ -212,12 +217,9 @@ def main(runs: Path, docs: Path, client=None, full: bool = True, log: Callable[[
     # the full-fidelity days wherever they exist, run in this call or an earlier one
     full_e = estimates(full_sheet, runs, {})
     full_e = full_e if any(x.distance is not None for x in full_e.values()) else None
-    docs.mkdir(parents=True, exist_ok=True)
-    figures_robustness.distance_png(docs / "robustness.png", table, EXPERIMENTS)
-    text = figures_robustness.markdown(table, stress_rows, full_e, sheets, full_sheet, runs,
-                                       time.perf_counter() - start, fragile(table, default, full_e))
     path = docs / "robustness.md"
-    tmp = path.with_suffix(".md.partial")
-    tmp.write_text(text)
-    tmp.replace(path)
+    with replaced_together(path, docs / "robustness.png") as (md, png):
+        figures_robustness.distance_png(png, table, EXPERIMENTS)
+        md.write_text(figures_robustness.markdown(table, stress_rows, full_e, sheets, full_sheet, runs,
+                                                  time.perf_counter() - start, fragile(table, default, full_e)))
     return path
