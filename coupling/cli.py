@@ -58,13 +58,7 @@ def _mech(args: argparse.Namespace) -> int:
     print(f"{case.name}: bow {s['bow_displacement_um']:.3f} µm in {s['cycles']} cycles "
           f"(last cycle {s['per_cycle_bow_um'][-1]:.3f} µm); mean stress {s['mean_stress_last_cycle_pa']:.0f} Pa; "
           f"{s['wall_s']:.1f} s -> {result.folder}")
-    _warn(case.name, s)
     return 0
-
-
-def _warn(name: str, summary: dict) -> None:
-    if summary["newton"]["warning"]:
-        sys.stderr.write(f"llp: warning: {name}: {summary['newton']['warning']}\n")
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -92,7 +86,6 @@ def _run(args: argparse.Namespace) -> int:
         print(f"{case.name}: bow {s['bow_displacement_um']:.1f} µm in {case.duration / 3600:g} h; polarity "
               f"{'never' if when is None else f'{when:.2f} h'} ({s['polarity']['source']}); mean stress "
               f"{s['stress_readings']['von_mises_llp']['run_mean_pa']:.0f} Pa; {s['wall_s']:.0f} s -> {result.folder}")
-        _warn(case.name, s)
     return 0
 
 

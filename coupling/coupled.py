@@ -57,6 +57,14 @@ class Schedule:
     polarity_time: float | None = None
 
 
+#: the relative residual of accepted states that healthy runs stay below, audited once a cycle
+#: (mech.quasistatic.StepInfo.audited): 0.034 at most in the shipped wild-type day (docs/mechanics.md)
+HEALTHY_RESIDUAL = 0.04
+#: past it an accepted state is no equilibrium and the run fails at that step: a Newton tolerance of
+#: 1 µm reaches 0.39 in 3 cycles, an E_se of 1e-6 Pa 5.9e3 (tests/test_faults.py)
+SUSPECT_RESIDUAL = 0.1
+
+
 @dataclass(frozen=True)
 class CellWeights:
     """Per-cell area (µm², on the mechanics mesh) and front mask, for the LLP- and front-mean readings."""
@@ -148,6 +156,11 @@ def co_simulate(clock: Schedule, chemistry: ChemistrySource, qs: QuasiStatic, ac
                 info = _advance(qs, act, c4_at, t0, t, t1, dt, c4_at(t), c1, 0)
             except StepFailed as err:
                 raise StepFailed(f"step {k}: {err}", t1) from None
+            if info.audited is not None and info.audited > SUSPECT_RESIDUAL:
+                # not an equilibrium: the run fails here rather than carry it (and report it) as a result
+                raise StepFailed(f"step {k}: the accepted state is far from equilibrium (relative residual "
+                                 f"{info.audited:.3g}; healthy runs stay below {HEALTHY_RESIDUAL:g}, a run fails "
+                                 f"above {SUSPECT_RESIDUAL:g})", t1)
             coordinated = (act.coordinated & act.reached(t1, t0) if t0 is not None
                            else np.zeros_like(act.coordinated))
             view = StepView(k, t1, qs, info, *qs.invariants, c1, coordinated, t0,

@@ -24,13 +24,6 @@ def on_triangles(per_cell: np.ndarray, cell_id: np.ndarray, ecm: float = np.nan)
     return np.where(cell_id >= 0, np.asarray(per_cell)[np.maximum(cell_id, 0)], ecm)
 
 
-#: the relative residual of accepted states that healthy runs stay below, audited once a cycle
-#: (mech.quasistatic.StepInfo.audited): 0.034 at most in the shipped wild-type day (docs/mechanics.md)
-HEALTHY_RESIDUAL = 0.04
-#: above it a run is suspect: a Newton tolerance of 1 µm reaches 0.39 in 3 cycles (tests/test_faults.py)
-SUSPECT_RESIDUAL = 0.1
-
-
 class Series(Attributes):
     """Per step: bow and centroid x (µm), area-mean von Mises (Pa); counts of Newton iterations."""
 
@@ -55,17 +48,14 @@ class Series(Attributes):
             self.audits.append(v.info.audited)
 
     def newton(self, qs) -> dict[str, Any]:
-        """The Newton counts of the steps taken (none when the first step failed), and a warning
-        where steps were accepted far from equilibrium."""
+        """The Newton counts of the steps taken (none when the first step failed) and the largest
+        audited residual of the states kept (a state past :data:`coupling.coupled.SUSPECT_RESIDUAL`
+        fails the run instead)."""
         done = bool(self.iterations)
-        worst = float(np.max(self.audits)) if self.audits else None
-        warning = (f"steps accepted with a relative residual up to {worst:.3g} (healthy runs stay below "
-                   f"{HEALTHY_RESIDUAL:g}): the state drifted from equilibrium, read its numbers with care"
-                   if worst is not None and worst > SUSPECT_RESIDUAL else None)
         return {"iterations_mean": float(np.mean(self.iterations)) if done else None,
                 "iterations_max": int(np.max(self.iterations)) if done else None,
-                "residual_max": worst, "factorisations": qs.factorisations, "retries": qs.retries,
-                "warning": warning}
+                "residual_max": float(np.max(self.audits)) if self.audits else None,
+                "factorisations": qs.factorisations, "retries": qs.retries}
 
     def finalize(self) -> None:
         pass

@@ -39,7 +39,7 @@ from coupling.sweepspec import Sweep, SweepRun
 
 STRESS = ("von_mises_llp", "von_mises_cells", "von_mises_ecm", "pressure_llp")
 FIELDS = ("name", "seed", "status", "distance_um", "mean_stress_pa", "von_mises_llp_pa", "von_mises_cells_pa",
-          "von_mises_ecm_pa", "pressure_llp_pa", "polarity_h", "wall_s", "reused", "error", "warning")
+          "von_mises_ecm_pa", "pressure_llp_pa", "polarity_h", "wall_s", "reused", "error")
 
 
 def row(run: SweepRun, summary: dict[str, Any] | None, status: str, error: str, wall: float,
@@ -52,8 +52,7 @@ def row(run: SweepRun, summary: dict[str, Any] | None, status: str, error: str, 
             "distance_um": s.get("bow_displacement_um"),
             "mean_stress_pa": sum(per_step) / len(per_step) if per_step else None,
             **{f"{name}_pa": readings.get(name) for name in STRESS},
-            "polarity_h": s.get("polarity", {}).get("time_h"), "wall_s": wall, "reused": reused, "error": error,
-            "warning": s.get("newton", {}).get("warning")}
+            "polarity_h": s.get("polarity", {}).get("time_h"), "wall_s": wall, "reused": reused, "error": error}
 
 
 def reused(run: SweepRun, parent: Path) -> dict[str, Any] | None:

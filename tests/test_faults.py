@@ -143,16 +143,30 @@ def test_a_step_newton_cannot_take_whole_is_taken_in_halves(tmp_path: Path) -> N
     assert summary["newton"]["retries"] >= 1 and summary["newton"]["warning"] is None
 
 
-def test_a_run_accepted_far_from_equilibrium_is_flagged(tmp_path: Path, capsys) -> None:
-    """A Newton tolerance of 1 µm that happens to get through (seed 0): its steps stop on small
-    corrections far from equilibrium, and the run says so, in its summary and in one line (the
-    accepted states' residual is audited once a cycle; the first cycle's end is still near)."""
+@pytest.mark.parametrize("change, cycles", [
+    # a Newton tolerance of 1 µm that happens to get through (seed 0): its steps stop on small
+    # corrections far from equilibrium (the double-precision factor, whose iterates it was found with)
+    ([('du_tol = "1e-2 um"', 'du_tol = "1 um"'), ('factor = "single"', 'factor = "double"')], 3),
+    # a solid of no stiffness (the loader takes any positive modulus): the residual is relative to E_se
+    ([('E_se = "1e4 Pa"', 'E_se = "1e-6 Pa"')], 1)])
+def test_a_run_that_leaves_equilibrium_fails_there(change, cycles: int, tmp_path: Path, capsys) -> None:
+    """An accepted state whose audited residual (once a cycle) passes the suspect bound is not a
+    result: the run ends failed at that step (exit 1, ``status: failed``), the series before it kept."""
+    from coupling.coupled import SUSPECT_RESIDUAL
+
+    text = as_found((CASES / "mech" / "coordinated.toml").read_text())
+    for old, new in change:
+        assert old in text, old
+        text = text.replace(old, new)
     case = tmp_path / "loose.toml"
-    case.write_text(as_found((CASES / "mech" / "coordinated.toml").read_text()).replace('du_tol = "1e-2 um"', 'du_tol = "1 um"')
-                    .replace('factor = "single"', 'factor = "double"'))         # the iterates it was found with
-    assert main(["mech", str(case), "--cycles", "3", "--mesh-size", "3", "--no-progress",
-                 "--out", str(tmp_path / "out")]) == 0
+    case.write_text(text)
+    assert main(["mech", str(case), "--cycles", str(cycles), "--mesh-size", "3", "--no-progress",
+                 "--out", str(tmp_path / "out")]) == 1
     err = capsys.readouterr().err.strip()
-    assert err.startswith("llp: warning: loose: steps accepted with a relative residual up to 0.386") and "\n" not in err
-    newton = json.loads((tmp_path / "out" / "loose" / "summary.json").read_text())["newton"]
-    assert newton["residual_max"] > 0.3 and newton["warning"] in err
+    assert err.startswith("llp: error: loose: step ") and "\n" not in err, err
+    assert "the accepted state is far from equilibrium (relative residual " in err and "status failed" in err
+    summary = json.loads((tmp_path / "out" / "loose" / "summary.json").read_text())
+    assert summary["status"] == "failed" and summary["error"] in err
+    step = int(err.split("step ")[1].split(":")[0])
+    assert step % 16 == 0 and summary["t_s"] == [3.75 * k for k in range(step)]     # audited at cycle ends
+    assert summary["newton"]["residual_max"] is None or summary["newton"]["residual_max"] <= SUSPECT_RESIDUAL
