@@ -21,6 +21,7 @@ from coupling.c4reading import C4_READINGS
 from coupling.coupled import CellWeights, co_simulate
 from coupling.geometry import LLPLayout
 from coupling.runcase import CouplingConfig, load_run_case
+from mech.quasistatic import StepInfo
 from tests.conftest import CASES
 
 C4 = SPECIES.index("c4")
@@ -58,7 +59,7 @@ class Mechanics:
     def step(self, dt: float, ea: np.ndarray, rates: np.ndarray, anchored: np.ndarray | None = None):
         self.calls.append((dt, ea.copy(), rates.copy()))
         self.anchored.append(anchored)
-        return None
+        return StepInfo(1, np.zeros(2), 0.0)          # the loop reads the audit (none here)
 
 
 class Views:
