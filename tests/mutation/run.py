@@ -2,6 +2,7 @@
 
     python tests/mutation/run.py                 # mutate, test, write docs/testing.md's table
     python tests/mutation/run.py --group chem    # one work tree only (chem, mech-material, mech-kernels, coupling)
+    python tests/mutation/run.py --module coupling/transfer.py   # only these modules (repeatable; with --recheck too)
     python tests/mutation/run.py --recheck       # re-run the recorded survivors and untested, one at a time
     python tests/mutation/run.py --verify 40     # re-run 40 recorded kills per tree, one at a time
     python tests/mutation/run.py --report        # only rewrite the report from the last results
@@ -41,6 +42,7 @@ import sqlite3
 import subprocess
 import sys
 import tempfile
+import threading
 import tomllib
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
@@ -108,8 +110,18 @@ def locked(group: str):
         yield tree
 
 
+#: a stop (:func:`_stop`) and the group's own end both keep its cache: one at a time (two backups
+#: into one temporary failed with "disk I/O error")
+_KEEPING = threading.Lock()
+
+
 def keep(group: str) -> None:
     """Copy the group's cache into :data:`RECORD` (sqlite's backup: consistent while mutmut writes)."""
+    with _KEEPING:
+        _keep(group)
+
+
+def _keep(group: str) -> None:
     cache = WORK / group / ".mutmut-cache"
     if not cache.exists():
         return
@@ -126,21 +138,25 @@ def keep(group: str) -> None:
     tmp.replace(RECORD / f"{group}.sqlite")
 
 
-def run_group(group: str) -> int:
+def run_group(group: str, only: list[str] | None = None) -> int:
+    """Mutate the group's modules (``only``: those of them alone; mutmut keeps the others' results)."""
+    chosen = [rel for rel in modules(group) if only is None or rel in only]
+    if not chosen:
+        return 0
     with locked(group) as tree:
         try:
-            return _run_locked(tree, group)
+            return _run_locked(tree, group, chosen)
         finally:
             keep(group)
 
 
-def _run_locked(tree: Path, group: str) -> int:
+def _run_locked(tree: Path, group: str, chosen: list[str]) -> int:
     check_isolation(tree)
-    # the baseline runs every test of the group on the unmutated tree and fills the warm numba cache
+    # the baseline runs every test of the chosen modules on the unmutated tree and fills the warm numba cache
     shutil.rmtree(tree / WARM, ignore_errors=True)
-    tests = {t for rel in modules(group) for t in TESTS[rel]}
+    tests = {t for rel in chosen for t in TESTS[rel]}
     every_test = sorted(t for t in tests if t.split("::")[0] == t or t.split("::")[0] not in tests)
-    args = [sys.executable, "-m", "mutmut", "run", "--paths-to-mutate", ",".join(modules(group)),
+    args = [sys.executable, "-m", "mutmut", "run", "--paths-to-mutate", ",".join(chosen),
             "--runner", command(every_test, tree / WARM), "--tests-dir", "tests",
             "--disable-mutation-types", "string,fstring,decorator", "--simple-output"]
     with (WORK / f"{group}.log").open("w") as log:
@@ -302,11 +318,13 @@ def write_report(text: str) -> None:
     tmp.replace(doc)
 
 
-def rerun(group: str, status: str, pick=lambda pks: pks) -> dict[int, bool]:
-    """Apply each chosen mutant of ``status`` alone to a clean tree and run its tests: True where they fail."""
+def rerun(group: str, status: str, pick=lambda pks: pks, only: list[str] | None = None) -> dict[int, bool]:
+    """Apply each chosen mutant of ``status`` (of the modules ``only``, default all) alone to a clean
+    tree and run its tests: True where they fail."""
     failed, cwd = {}, Path.cwd()
     with locked(group) as tree:
-        chosen = {pk: rel for pk, rel, _, st in mutants(tree, group) if st == status}
+        chosen = {pk: rel for pk, rel, _, st in mutants(tree, group)
+                  if st == status and (only is None or rel in only)}
         os.chdir(tree)
         try:
             for pk in pick(sorted(chosen)):
@@ -335,26 +353,30 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--report", action="store_true", help="only rewrite the report from the last run")
     parser.add_argument("--group", choices=GROUPS, action="append", help="work tree(s) to run (default: all)")
+    parser.add_argument("--module", action="append", metavar="PATH", choices=TESTS,
+                        help="only this module (e.g. coupling/transfer.py; repeatable), in its group's tree")
     parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="work trees at a time")
     parser.add_argument("--recheck", action="store_true",
                         help="re-run the recorded survivors against the current tests, one at a time")
     parser.add_argument("--verify", type=int, metavar="N",
                         help="re-run N recorded kills per work tree in a clean tree (after a run)")
     args = parser.parse_args(argv)
+    groups = args.group or ([g for g in GROUPS if any(m.startswith(GROUPS[g]) for m in args.module)]
+                            if args.module else list(GROUPS))
     if args.recheck:
         # survivors recorded against older tests, and mutants mutmut left untested, re-run against
-        # the current tests one at a time
-        done = {}
-        for g in (args.group or GROUPS):
+        # the current tests one at a time; the record keeps the earlier rechecks of other groups and modules
+        done = json.loads((RECORD / "recheck.json").read_text()) if (RECORD / "recheck.json").exists() else {}
+        for g in groups:
             if (WORK / g / ".mutmut-cache").exists():
-                done[g] = {str(pk): ok for status in ("bad_survived", "untested")
-                           for pk, ok in rerun(g, status).items()}
+                done.setdefault(g, {}).update({str(pk): ok for status in ("bad_survived", "untested")
+                                               for pk, ok in rerun(g, status, only=args.module).items()})
         RECORD.mkdir(exist_ok=True)
         (RECORD / "recheck.json").write_text(json.dumps(done, indent=1))
         print(json.dumps(done, indent=1))
         return 0
     if args.verify:
-        checks = [verify(g, args.verify) for g in (args.group or GROUPS) if (WORK / g / ".mutmut-cache").exists()]
+        checks = [verify(g, args.verify) for g in groups if (WORK / g / ".mutmut-cache").exists()]
         RECORD.mkdir(exist_ok=True)
         (RECORD / "verify.json").write_text(json.dumps(checks, indent=1))
         print(json.dumps(checks, indent=1))
@@ -363,7 +385,7 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, _stop)
         signal.signal(signal.SIGINT, _stop)
         with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-            list(pool.map(run_group, args.group or GROUPS))
+            list(pool.map(lambda g: run_group(g, args.module), groups))
     entries = results()
     (WORK / "results.json").write_text(json.dumps(entries, indent=1))
     text = report(entries)
