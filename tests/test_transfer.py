@@ -93,3 +93,41 @@ def test_cell_mean_matrix_by_hand_and_missing_cells() -> None:
 def test_triangle_areas() -> None:
     pts = np.array([[0.0, 0.0], [2.0, 0.0], [0.0, 3.0]])
     assert triangle_areas(pts, np.array([[0, 1, 2], [0, 2, 1]])).tolist() == [3.0, 3.0]
+
+
+def test_triangle_areas_away_from_the_origin() -> None:
+    """Half the cross product of two edges from one vertex: (3, 1) x (1, 4) = 11 for the triangle
+    (1, 2), (4, 3), (2, 6), whichever vertex comes first; its mirror image has the same area."""
+    pts = np.array([[1.0, 2.0], [4.0, 3.0], [2.0, 6.0], [-1.0, 2.0], [-4.0, 3.0], [-2.0, 6.0]])
+    tris = np.array([[0, 1, 2], [1, 2, 0], [2, 0, 1], [3, 4, 5]])
+    assert triangle_areas(pts, tris).tolist() == [5.5, 5.5, 5.5, 5.5]
+
+
+def test_cell_means_of_cells_smaller_than_a_unit_area() -> None:
+    """A cell of 0.5 µm² is a cell: its mean is (0.2 x 2 + 0.3 x 4) / 0.5 = 3.2; only a cell
+    with no triangle at all is refused, and named alone."""
+    cell_id = np.array([0, 0, 1])
+    areas = np.array([0.2, 0.3, 2.0])
+    M = cell_mean_matrix(cell_id, areas, 2)
+    assert np.allclose(M @ np.array([2.0, 4.0, 5.0]), [3.2, 5.0])
+    with pytest.raises(ValueError, match=r"cells without triangles: \[2\]$"):
+        cell_mean_matrix(cell_id, areas, 3)
+
+
+def test_triangles_that_only_touch_take_no_entry() -> None:
+    """The target is source triangle 0 itself: it touches triangle 1 along the diagonal (zero
+    area), which gives no entry (on a mesh every triangle touches a dozen neighbours so)."""
+    pts = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    T = P0Transfer(pts, np.array([[0, 1, 2], [0, 2, 3]]), pts, np.array([[0, 1, 2]]))
+    assert T.matrix.nnz == 1 and T.matrix.toarray().tolist() == [[1.0, 0.0]]
+
+
+def test_a_target_triangle_outside_the_source_takes_its_nearest_source_triangle() -> None:
+    """Target 0 lies 2 units right of source triangle 0 (the nearest point of triangle 1 is
+    sqrt(5) away): it takes triangle 0's value and is uncovered; target 1 is source triangle 1."""
+    pts = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    far = np.array([[3.0, -1.0], [4.0, -1.0], [3.0, 0.0], [0.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    T = P0Transfer(pts, np.array([[0, 1, 2], [0, 2, 3]]), far, np.array([[0, 1, 2], [3, 4, 5]]))
+    assert T.matrix.toarray().tolist() == [[1.0, 0.0], [0.0, 1.0]]
+    assert T.covered.tolist() == [0.0, 1.0]
+    assert T([5.0, 7.0]).tolist() == [5.0, 7.0]

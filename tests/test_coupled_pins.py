@@ -1,0 +1,168 @@
+"""The coupled loop's own decisions (coupling/coupled.py) on fakes small enough to follow by hand:
+a failed step taken again in halves, the run failed where an accepted state is far from
+equilibrium, and a run resumed at a synchronisation time."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from chem.model import SPECIES
+from coupling.coupled import MAX_HALVINGS, CellWeights, Schedule, _advance, co_simulate
+from mech.quasistatic import StepFailed, StepInfo
+
+C4 = SPECIES.index("c4")
+
+
+class Act:
+    """Strain [t1, c4], rates [t, c4] at each end; one cell, coordinated once t0 is reached."""
+
+    coordinated = np.array([True])
+
+    def strain(self, t1, c, t0):
+        return np.array([t1, c[0]])
+
+    def rate(self, t, c, t0):
+        return np.array([t, c[0]])
+
+    def anchored(self, t1, t0):
+        return None
+
+    def reached(self, t1, t0):
+        return np.array([t1 >= t0])
+
+
+class Mech:
+    """Fails every step longer than ``longest``; audits the steps ending at ``audit`` (t -> residual)."""
+
+    def __init__(self, longest: float = np.inf, audit: dict[float, float] | None = None) -> None:
+        self.longest, self.audit, self.calls = longest, audit or {}, []
+        self.invariants = (np.zeros(1), np.zeros(1))
+
+    def step(self, dt, ea, rates, anchored=None):
+        self.calls.append((dt, ea.tolist(), rates.tolist()))
+        if dt > self.longest:
+            raise StepFailed("Newton failed")
+        return StepInfo(2, np.array([dt, 0.0]), dt, self.audit.get(float(ea[0])))
+
+
+def test_a_failed_step_is_taken_again_as_two_halves_down_to_three_halvings() -> None:
+    """From t = 0 to 4 with c4 = 10 t and steps of at most 1 s: 4 fails, 0-2 fails (1 halving),
+    0-1 and 1-2 go; 2-4 fails, 2-3 and 3-4 go.  Each half sees c4 and the rates at its own ends."""
+    mech = Mech(longest=1.0, audit={2.0: 0.02, 4.0: 0.04})
+    info = _advance(mech, Act(), lambda t: np.array([10.0 * t]), 0.0, 0.0, 4.0, 4.0,
+                    np.array([0.0]), np.array([40.0]), 0)
+    assert [c[0] for c in mech.calls] == [4.0, 2.0, 1.0, 1.0, 2.0, 1.0, 1.0]
+    taken = [c for c in mech.calls if c[0] == 1.0]
+    assert [c[1] for c in taken] == [[1.0, 10.0], [2.0, 20.0], [3.0, 30.0], [4.0, 40.0]]
+    assert [c[2] for c in taken] == [[[0.0, 0.0], [1.0, 10.0]], [[1.0, 10.0], [2.0, 20.0]],
+                                     [[2.0, 20.0], [3.0, 30.0]], [[3.0, 30.0], [4.0, 40.0]]]
+    # four steps of 2 iterations, translations and rotations adding up to the whole step; the worst audit
+    assert info.iterations == 8 and info.translation.tolist() == [4.0, 0.0] and info.rotation == 4.0
+    assert info.audited == 0.04
+    unaudited = _advance(Mech(longest=2.0), Act(), lambda t: np.array([t]), 0.0, 0.0, 4.0, 4.0,
+                         np.array([0.0]), np.array([4.0]), 0)
+    assert unaudited.audited is None and unaudited.iterations == 4
+    # 8 s in 1-s steps needs all three halvings; 16 s would need a fourth
+    assert MAX_HALVINGS == 3
+    _advance(Mech(longest=1.0), Act(), lambda t: np.array([t]), 0.0, 0.0, 8.0, 8.0, np.array([0.0]),
+             np.array([8.0]), 0)
+    with pytest.raises(StepFailed, match=r"Newton failed; also in 8 steps of 2 s"):
+        _advance(Mech(longest=1.0), Act(), lambda t: np.array([t]), 0.0, 0.0, 16.0, 16.0, np.array([0.0]),
+                 np.array([16.0]), 0)
+
+
+class Chem:
+    """One cell whose c4 is 1 + t / 60; polarised from ``t_p``."""
+
+    def __init__(self, t_p: float | None = 0.0) -> None:
+        self.t_p, self.asked, self.latest_asked = t_p, [], 0
+
+    def advance_to(self, t):
+        self.asked.append(t)
+        self.reached = t
+        return self.latest()
+
+    def latest(self):
+        self.latest_asked += 1
+        out = np.zeros((len(SPECIES), 1))
+        out[C4] = 1.0 + self.reached / 60.0
+        return out
+
+    def polarity_time(self):
+        return self.t_p
+
+
+class Seen:
+    def __init__(self) -> None:
+        self.views, self.closed = [], False
+
+    def handle(self, v) -> None:
+        self.views.append((v.k, v.t, v.c4.tolist(), v.end_of_cycle, v.end_of_window, v.info.audited))
+
+    def finalize(self) -> None:
+        self.closed = True
+
+
+CLOCK = Schedule(period=60.0, steps_per_cycle=2, cycles=3, sync_interval=120.0)     # windows of 4 steps
+WEIGHTS = CellWeights(np.ones(1), np.ones(1, bool))
+
+
+def test_a_state_past_the_suspect_residual_fails_the_run_at_its_step() -> None:
+    """Audits: none at 30 s, 0.1 (the threshold itself: kept) at 60 s, just above it at 90 s."""
+    seen = Seen()
+    mech = Mech(audit={30.0: None, 60.0: 0.1, 90.0: 0.1000001})
+    with pytest.raises(StepFailed, match=r"step 3: the accepted state is far from equilibrium") as err:
+        co_simulate(CLOCK, Chem(), mech, Act(), WEIGHTS, [seen])
+    assert err.value.t == 90.0
+    assert [v[0] for v in seen.views] == [1, 2] and seen.views[1][5] == 0.1 and seen.closed
+
+
+def test_the_loop_meets_the_chemistry_at_each_window_and_interpolates_c4_between() -> None:
+    seen = Seen()
+    chem = Chem()
+    co_simulate(CLOCK, chem, Mech(), Act(), WEIGHTS, [seen])
+    assert chem.asked == [0.0, 120.0, 240.0]
+    # c4 = 1 + t / 60 at the windows' ends, linear in between
+    assert [v[2][0] for v in seen.views] == pytest.approx([1.5, 2.0, 2.5, 3.0, 3.5, 4.0])
+    assert [v[3] for v in seen.views] == [False, True] * 3
+    assert [v[4] for v in seen.views] == [False, False, False, True, False, False]
+    assert seen.closed
+
+
+def test_a_resumed_run_starts_after_its_step_from_the_chemistry_it_holds() -> None:
+    seen, chem = Seen(), Chem()
+    chem.reached = 120.0              # restored from a checkpoint at step 4 (t = 120 s)
+    co_simulate(CLOCK, chem, Mech(), Act(), WEIGHTS, [seen], start=4)
+    assert chem.asked == [240.0] and chem.latest_asked == 2        # its state, then the window's end
+    assert [v[0] for v in seen.views] == [5, 6] and [v[1] for v in seen.views] == [150.0, 180.0]
+    assert [v[2][0] for v in seen.views] == pytest.approx([3.5, 4.0])
+    with pytest.raises(ValueError, match="not at step 3"):
+        co_simulate(CLOCK, Chem(), Mech(), Act(), WEIGHTS, [Seen()], start=3)
+
+
+def test_an_unchanged_c4_is_kept_exactly_and_the_wave_waits_for_the_latch() -> None:
+    class Still(Chem):
+        def latest(self):
+            out = np.zeros((len(SPECIES), 1))
+            out[C4] = 0.9
+            return out
+
+    seen = SimpleNamespace(views=[])
+    seen.handle = lambda v: seen.views.append((v.c4.tolist(), v.coordinated.tolist(), v.polarity_time))
+    seen.finalize = lambda: None
+    thirds = Schedule(60.0, 3, 2, 60.0)            # windows of 3 steps: tau = 1/3, 2/3, 1
+    co_simulate(thirds, Still(t_p=None), Mech(), Act(), WEIGHTS, [seen])
+    # (1 - 1/3) 0.9 + (1/3) 0.9 rounds to 0.9000000000000001: the loop keeps 0.9 itself
+    assert (1 - 1 / 3) * 0.9 + (1 / 3) * 0.9 != 0.9
+    assert len(seen.views) == 6 and all(v[0] == [0.9] for v in seen.views)
+    assert all(v[1] == [False] and v[2] is None for v in seen.views)
+    fixed = SimpleNamespace(views=[])
+    fixed.handle = lambda v: fixed.views.append((v.coordinated.tolist(), v.polarity_time))
+    fixed.finalize = lambda: None
+    co_simulate(Schedule(60.0, 3, 2, 60.0, polarity_time=50.0), Still(t_p=None), Mech(), Act(), WEIGHTS,
+                [fixed])
+    assert [v[0] for v in fixed.views] == [[False], [False], [True], [True], [True], [True]]
+    assert all(v[1] == 50.0 for v in fixed.views)          # steps end at 20, 40, 60, ... s

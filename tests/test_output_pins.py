@@ -1,0 +1,215 @@
+"""Run folders and run reuse (coupling/output.py): what is written where, what replaces what, and
+when a run already made is reused.  Each test builds its folders by hand in ``tmp_path``."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import socket
+import subprocess
+import sys
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from coupling import output
+from coupling.output import (PACKAGES, RunFailed, complete_run, failure_line, open_run, open_time_series,
+                             owned_prefix, remove_orphans, replaced_together, run_folder, source_version,
+                             versions, without_sources, write_json)
+
+
+def test_the_source_version_hashes_each_file_once_with_its_path(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setattr(output, "_ROOT", tmp_path)
+    (tmp_path / "a.py").write_text("x = 1\n")
+    (tmp_path / "b.py").write_text("y = 2\n")
+    (tmp_path / "c.txt").write_text("not matched\n")
+    expected = hashlib.sha256(b"a.pyx = 1\nb.pyy = 2\n").hexdigest()[:16]       # sorted paths, path then bytes
+    assert source_version(("*.py",)) == expected
+    assert source_version(("b.py", "*.py", "a.py")) == expected                 # each file once, in path order
+    (tmp_path / "c.txt").write_text("changed, not matched\n")
+    assert source_version(("*.py",)) == expected
+    (tmp_path / "b.py").rename(tmp_path / "d.py")                               # same bytes, another name
+    assert source_version(("*.py",)) != expected
+
+
+def test_versions_name_every_package_and_the_commit_or_none(monkeypatch, tmp_path: Path) -> None:
+    v = versions()
+    assert set(v) == {"python", *PACKAGES, "git_commit"}
+    assert v["numpy"] == np.__version__
+    assert isinstance(v["git_commit"], str) and len(v["git_commit"]) == 40
+    real = output.metadata.version
+
+    def version(name: str) -> str:
+        if name == "gmsh":
+            raise output.metadata.PackageNotFoundError(name)
+        return real(name)
+
+    monkeypatch.setattr(output.metadata, "version", version)
+    monkeypatch.setattr(output, "__file__", str(tmp_path / "coupling" / "output.py"))      # not a git checkout
+    (tmp_path / "coupling").mkdir()
+    v = versions()
+    assert v["gmsh"] is None and v["numpy"] == np.__version__ and v["git_commit"] is None
+
+
+def test_a_time_series_is_written_beside_its_xdmf_from_any_working_folder(tmp_path: Path, monkeypatch) -> None:
+    import meshio
+
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    path = tmp_path / "run" / "fields.xdmf"
+    path.parent.mkdir()
+    points = np.array([[0.0, 0.0], [2.0, 0.0], [0.0, 1.0]])
+    writer = open_time_series(Path("..") / "run" / "fields.xdmf", points, np.array([[0, 1, 2]]))
+    writer.write_data(5.0, point_data={"u": np.ones((3, 3))})
+    writer.__exit__(None, None, None)
+    assert (tmp_path / "run" / "fields.h5").exists() and not list((tmp_path / "elsewhere").iterdir())
+    with meshio.xdmf.TimeSeriesReader(str(path)) as reader:
+        read_points, cells = reader.read_points_cells()
+        t, point_data, _ = reader.read_data(0)
+    assert read_points.tolist() == [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+    assert cells[0].type == "triangle" and cells[0].data.tolist() == [[0, 1, 2]] and t == 5.0
+
+
+def test_json_is_indented_ends_in_a_newline_and_refuses_nan(tmp_path: Path) -> None:
+    write_json(tmp_path / "a.json", {"a": [1, 2]})
+    assert (tmp_path / "a.json").read_text() == '{\n  "a": [\n    1,\n    2\n  ]\n}\n'
+    with pytest.raises(ValueError):
+        write_json(tmp_path / "b.json", {"a": float("nan")})
+
+
+def dead_pid() -> int:
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait()
+    return child.pid
+
+
+def test_orphans_of_dead_processes_of_this_host_are_removed_and_no_others(tmp_path: Path) -> None:
+    target = tmp_path / "wt"
+    host = socket.gethostname()
+    assert owned_prefix(target) == f".wt.{host}-{os.getpid()}."
+    dead = dead_pid()
+    orphan_dir = tmp_path / f".wt.{host}-{dead}.abc.partial"
+    orphan_file = tmp_path / f".wt.{host}-{dead}.def.partial"
+    orphan_dir.mkdir()
+    (orphan_dir / "x").write_text("half")
+    orphan_file.write_text("half")
+    kept = [tmp_path / f"{owned_prefix(target)}ghi.partial",           # this live process's own
+            tmp_path / f".wt.otherhost-{dead}.jkl.partial",              # another host's: its pid means nothing here
+            tmp_path / f".wt.{host}-x{dead}.mno.partial",                # not a pid
+            tmp_path / f".wt.{host}-{dead}.pqr.tmp",                     # another suffix
+            tmp_path / f".wt2.{host}-{dead}.stu.partial"]                # another target
+    for k in kept:
+        k.write_text("keep")
+    remove_orphans(target, ".partial")
+    assert not orphan_dir.exists() and not orphan_file.exists()
+    assert all(k.exists() for k in kept)
+
+
+def test_a_run_folder_replaces_its_target_only_when_complete(tmp_path: Path, capsys) -> None:
+    target = tmp_path / "runs" / "wt"
+    with run_folder(target) as tmp:           # a new target: its parent is made
+        assert tmp.parent == target.parent and tmp.name.startswith(owned_prefix(target))
+        assert tmp.name.endswith(".partial") and not target.exists()
+        (tmp / "summary.json").write_text("first")
+    assert (target / "summary.json").read_text() == "first" and capsys.readouterr().err == ""
+    with pytest.raises(RuntimeError, match="failed"):
+        with run_folder(target) as tmp:
+            (tmp / "summary.json").write_text("half")
+            raise RuntimeError("failed")
+    assert (target / "summary.json").read_text() == "first"
+    assert "holds an earlier run" in capsys.readouterr().err
+    with run_folder(target) as tmp:
+        (tmp / "summary.json").write_text("second")
+    assert (target / "summary.json").read_text() == "second"
+    assert sorted(p.name for p in target.parent.iterdir()) == ["wt"]        # no temporary, no .old left
+
+
+def test_a_run_folder_first_removes_the_orphans_of_killed_runs(tmp_path: Path) -> None:
+    orphan = tmp_path / f".wt.{socket.gethostname()}-{dead_pid()}.x.partial"
+    orphan.mkdir()
+    with run_folder(tmp_path / "wt") as tmp:
+        assert not orphan.exists()
+        (tmp / "a").write_text("a")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["wt"]
+
+
+def test_files_replaced_together_or_not_at_all(tmp_path: Path) -> None:
+    page, figure = tmp_path / "docs" / "page.md", tmp_path / "docs" / "fig" / "figure.png"
+    with replaced_together(page, figure) as (tmp_page, tmp_figure):
+        assert tmp_page == tmp_path / "docs" / ".page.partial.md"
+        assert tmp_figure == tmp_path / "docs" / "fig" / ".figure.partial.png"
+        assert figure.parent.is_dir()
+        tmp_page.write_text("new page")
+        tmp_figure.write_text("new figure")
+        assert not page.exists()
+    assert page.read_text() == "new page" and figure.read_text() == "new figure"
+    with pytest.raises(RuntimeError):
+        with replaced_together(page, figure) as (tmp_page, tmp_figure):
+            tmp_page.write_text("newer page")
+            raise RuntimeError("the figure failed")
+    assert page.read_text() == "new page" and figure.read_text() == "new figure"
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["docs", "fig", "figure.png", "page.md"]
+
+
+def test_a_run_opens_with_its_case_configuration_and_versions(tmp_path: Path) -> None:
+    case_file = tmp_path / "my case.toml"
+    case_file.write_text("name = 'x'\n")
+    with open_run(tmp_path / "out" / "x", case_file, {"a": 1}, {"mesh": "abc"}) as folder:
+        assert (folder / "case.toml").read_text() == "name = 'x'\n"
+        assert json.loads((folder / "config.json").read_text()) == {"a": 1}
+        v = json.loads((folder / "versions.json").read_text())
+        assert v["physics_code"] == source_version() and v["mesh"] == "abc" and "numpy" in v
+    with open_run(tmp_path / "out" / "y", case_file, {}) as folder:
+        assert "mesh" not in json.loads((folder / "versions.json").read_text())
+
+
+def test_a_failure_names_its_folder_and_its_simulated_time(tmp_path: Path) -> None:
+    failed = RunFailed("Newton failed", tmp_path)
+    assert str(failed) == "Newton failed" and failed.folder == tmp_path
+    error = type("E", (Exception,), {"t": 5400.0})("step 90: Newton failed")
+    assert failure_line(error) == "step 90: Newton failed (t = 5400 s = 1.50 h)"
+
+
+def make_run(parent: Path, config: dict, status: str | None = "complete", code: str | None = None) -> None:
+    folder = parent / "wt"
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "config.json").write_text(json.dumps(config))
+    (folder / "versions.json").write_text(json.dumps({"physics_code": code or source_version()}))
+    (folder / "summary.json").write_text(json.dumps({} if status is None else {"status": status}))
+
+
+def test_a_run_is_reused_only_complete_with_the_same_configuration_and_physics_code(tmp_path: Path) -> None:
+    config = {"name": "wt", "source": "/a/cases/wt.toml", "duration_s": 60.0,
+              "parts": [{"source": "/a/x.toml", "h": 1.0}]}
+    case = SimpleNamespace(name="wt", resolved=lambda: config)
+    assert not complete_run(case, tmp_path)                               # nothing there
+    moved = {**config, "source": "/b/cases/wt.toml", "parts": [{"source": "/b/x.toml", "h": 1.0}]}
+    make_run(tmp_path, moved)
+    assert complete_run(case, tmp_path)                                    # only the sources differ
+    make_run(tmp_path, moved, status=None)
+    assert complete_run(case, tmp_path)                                    # runs older than the status field
+    make_run(tmp_path, moved, status="failed")
+    assert not complete_run(case, tmp_path)
+    make_run(tmp_path, {**moved, "parts": [{"source": "/b/x.toml", "h": 2.0}]})
+    assert not complete_run(case, tmp_path)                                # a nested value differs
+    make_run(tmp_path, moved, code="0" * 16)
+    assert not complete_run(case, tmp_path)                                # other physics code
+    make_run(tmp_path, moved)
+    (tmp_path / "wt" / "summary.json").write_text("{torn")
+    assert not complete_run(case, tmp_path)
+    make_run(tmp_path, moved)
+    (tmp_path / "wt" / "versions.json").unlink()
+    assert not complete_run(case, tmp_path)
+    # the case's configuration is compared as JSON would read it back (tuples as lists)
+    tupled = SimpleNamespace(name="wt", resolved=lambda: {**config, "rows": (1, 2)})
+    make_run(tmp_path, {**moved, "rows": [1, 2]})
+    assert complete_run(tupled, tmp_path)
+
+
+def test_sources_are_dropped_at_every_level_and_nothing_else() -> None:
+    config = {"source": "a", "x": [{"source": "b", "y": 1}, [{"source": "c"}], "source"], "z": {"w": None}}
+    assert without_sources(config) == {"x": [{"y": 1}, [{}], "source"], "z": {"w": None}}
+    assert without_sources(3) == 3

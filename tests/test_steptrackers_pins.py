@@ -1,0 +1,188 @@
+"""The trackers that turn mechanics steps into the numbers a user reads (coupling/steptrackers.py),
+on hand-made steps whose means, alignments and counts are worked out by hand in each test.
+
+A fake step (:func:`view`) carries only what the trackers read; every expectation below is
+arithmetic on those inputs, not a value taken from a run.
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from coupling.coupled import StepView
+from coupling.steptrackers import MovieFrames, Progress, Series, Snapshots, StressReadings, on_triangles
+
+
+def view(k: int, t: float, *, vm=(0.0, 0.0, 0.0), trace=(0.0, 0.0, 0.0), sigma=None, u=None, x=None,
+         centroid=(0.0, 0.0), c4=(1.0,), coordinated=(False,), polarity=None, end_of_cycle=False,
+         end_of_window=False, iterations=1, audited=None) -> StepView:
+    qs = SimpleNamespace(u=np.zeros(6) if u is None else np.asarray(u, float),
+                         x=np.zeros((3, 2)) if x is None else np.asarray(x, float),
+                         centroid=np.asarray(centroid, float),
+                         sigma=np.zeros((3, 2, 2)) if sigma is None else np.asarray(sigma, float))
+    info = SimpleNamespace(iterations=iterations, audited=audited)
+    return StepView(k, t, qs, info, np.asarray(vm, float), np.asarray(trace, float), np.asarray(c4, float),
+                    np.asarray(coordinated, bool), polarity, end_of_cycle, end_of_window)
+
+
+AREAS = np.array([1.0, 2.0, 3.0])
+IS_CELL = np.array([True, True, False])
+#: sxx = 2 (along x); sxy = 1 (principal axes at 45°); syy = 3 (along y)
+SIGMA = np.array([[[2.0, 0.0], [0.0, 0.0]], [[0.0, 1.0], [1.0, 0.0]], [[0.0, 0.0], [0.0, 3.0]]])
+
+
+def test_stress_readings_are_area_means_over_llp_cells_and_ecm_per_step_cycle_and_run() -> None:
+    r = StressReadings(AREAS, IS_CELL, steps_per_cycle=2)
+    # step 1: von Mises 1, 2, 3 kPa: LLP (1 + 4 + 9) / 6, cells (1 + 4) / 3, ECM 3 (kPa);
+    # trace 2, 4, -6 kPa: pressure -(1/2)(2 + 8 - 18) / 6 kPa = 2/3 kPa
+    r.handle(view(1, 60.0, vm=(1.0, 2.0, 3.0), trace=(2.0, 4.0, -6.0)))
+    assert r.last == pytest.approx({"von_mises_llp": 14000 / 6, "von_mises_cells": 5000 / 3,
+                                    "von_mises_ecm": 3000.0, "pressure_llp": 2000 / 3})
+    assert r.per_cycle["t_s"] == []                     # not the end of a cycle
+    # step 2, end of the first cycle: every stress 3 kPa, no trace
+    r.handle(view(2, 120.0, vm=(3.0, 3.0, 3.0), sigma=SIGMA, c4=(0.2, 0.4), coordinated=(1, 0, 1, 1),
+                  end_of_cycle=True))
+    pc = r.per_cycle
+    assert pc["t_s"] == [120.0]
+    assert pc["von_mises_llp"] == pytest.approx([(14000 / 6 + 3000) / 2])
+    assert pc["von_mises_cells"] == pytest.approx([(5000 / 3 + 3000) / 2])
+    assert pc["von_mises_ecm"] == pytest.approx([3000.0])
+    assert pc["pressure_llp"] == pytest.approx([1000 / 3])
+    # sxx - syy = 2, 0, -3; sqrt((sxx - syy)² + 4 sxy²) = 2, 2, 3; area weights 1, 2, 3
+    assert pc["alignment_axis"] == pytest.approx([(2 + 0 + 9) / (2 + 4 + 9)])
+    assert pc["alignment_x"] == pytest.approx([(2 - 9) / (2 + 4 + 9)])
+    assert pc["coordinated_fraction"] == [0.75] and pc["c4_mean"] == pytest.approx([0.3])
+    # steps 3 and 4, the second cycle: 6 kPa then 0, pressure from trace -4 then 0
+    r.handle(view(3, 180.0, vm=(6.0, 6.0, 6.0), trace=(-4.0, -4.0, -4.0)))
+    r.handle(view(4, 240.0, end_of_cycle=True))          # zero stress: no spread, alignments 0
+    assert pc["von_mises_llp"] == pytest.approx([(14000 / 6 + 3000) / 2, 3000.0])    # the cycle sum restarted
+    assert pc["pressure_llp"] == pytest.approx([1000 / 3, 1000.0])
+    assert pc["alignment_axis"][1] == 0.0 and pc["alignment_x"][1] == 0.0
+    s = r.summary()
+    assert s["von_mises_llp"] == pytest.approx(
+        {"run_mean_pa": (14000 / 6 + 3000 + 6000 + 0) / 4, "last_cycle_pa": 3000.0, "end_pa": 0.0})
+    assert s["von_mises_ecm"] == pytest.approx({"run_mean_pa": 12000 / 4, "last_cycle_pa": 3000.0, "end_pa": 0.0})
+    assert s["pressure_llp"]["run_mean_pa"] == pytest.approx((2000 / 3 + 0 + 2000 + 0) / 4)
+    assert set(s) == set(StressReadings.NAMES)
+
+
+def test_stress_readings_before_any_cycle_and_before_any_step() -> None:
+    empty = StressReadings(AREAS, IS_CELL, steps_per_cycle=2).summary()
+    assert empty["von_mises_llp"] == {"run_mean_pa": 0.0, "last_cycle_pa": None, "end_pa": None}
+    one = StressReadings(AREAS, IS_CELL, steps_per_cycle=2)
+    one.handle(view(1, 60.0, vm=(2.0, 2.0, 2.0)))
+    assert one.summary()["von_mises_cells"] == pytest.approx({"run_mean_pa": 2000.0, "last_cycle_pa": None,
+                                                               "end_pa": 2000.0})
+
+
+def test_series_reads_the_bow_node_the_centroid_and_the_area_mean_stress() -> None:
+    X = np.array([[0.0, 0.0], [5.0, 1.0], [2.0, 3.0]])
+    s = Series(1, X, AREAS, centroid_x=2.5)
+    assert s.data == {"t_s": [0.0], "bow_x_um": [5.0], "centroid_x_um": [2.5], "mean_stress_pa": [0.0]}
+    # node 1's x displacement is u[2]; u[3] is its y
+    s.handle(view(1, 60.0, vm=(1.0, 2.0, 3.0), u=[9, 9, 0.5, 7, 9, 9], centroid=(3.0, 8.0), iterations=4))
+    s.handle(view(2, 120.0, u=[0, 0, 1.5, 0, 0, 0], centroid=(4.0, 0.0), iterations=2, audited=0.02))
+    assert s.data["t_s"] == [0.0, 60.0, 120.0]
+    assert s.data["bow_x_um"] == [5.0, 5.5, 6.5]
+    assert s.data["centroid_x_um"] == [2.5, 3.0, 4.0]
+    assert s.data["mean_stress_pa"] == pytest.approx([0.0, 14000 / 6, 0.0])
+    assert s.iterations == [4, 2] and s.audits == [0.02]
+    qs = SimpleNamespace(factorisations=3, retries=1)
+    newton = s.newton(qs)
+    assert {k: newton[k] for k in ("iterations_mean", "iterations_max", "residual_max", "factorisations",
+                                   "retries")} == {"iterations_mean": 3.0, "iterations_max": 4,
+                                                   "residual_max": 0.02, "factorisations": 3, "retries": 1}
+
+
+def test_newton_counts_of_no_step_and_the_largest_audited_residual() -> None:
+    qs = SimpleNamespace(factorisations=0, retries=0)
+    s = Series(0, np.zeros((1, 2)), np.ones(3), 0.0)
+    none = s.newton(qs)
+    assert none["iterations_mean"] is None and none["iterations_max"] is None and none["residual_max"] is None
+    s.handle(view(1, 1.0, audited=0.05, iterations=1))
+    s.handle(view(2, 2.0, iterations=6))                         # not audited: no residual
+    s.handle(view(3, 3.0, audited=0.03, iterations=2))
+    assert s.audits == [0.05, 0.03]
+    newton = s.newton(qs)
+    assert newton["residual_max"] == 0.05 and newton["iterations_max"] == 6 and newton["iterations_mean"] == 3.0
+
+
+def test_movie_frames_every_nth_step() -> None:
+    m = MovieFrames(every=3)
+    for k in range(1, 8):
+        m.handle(view(k, 10.0 * k, x=np.full((3, 2), k), c4=(k,), polarity=5.0))
+    assert [f[0] for f in m.frames] == [30.0, 60.0]
+    assert m.frames[0][1].dtype == np.float32 and m.frames[1][1][0, 0] == 6.0
+    assert m.frames[1][2].tolist() == [6.0] and m.frames[1][3] == 5.0
+
+
+def test_on_triangles_spreads_cell_values_and_fills_the_ecm() -> None:
+    cell_id = np.array([-1, 0, 2, 2])
+    assert np.array_equal(on_triangles([10.0, 20.0, 30.0], cell_id), [np.nan, 10.0, 30.0, 30.0], equal_nan=True)
+    assert on_triangles([10.0, 20.0, 30.0], cell_id, 0.0).tolist() == [0.0, 10.0, 30.0, 30.0]
+
+
+def test_snapshots_at_their_steps_with_the_principal_direction_and_the_species() -> None:
+    species = np.arange(4 * 2, dtype=float).reshape(4, 2)       # per chemistry triangle, one row a species
+    chemistry = SimpleNamespace(fields=lambda t: species * t)
+    snap = Snapshots(None, np.zeros((3, 2)), np.array([[0, 1, 2]] * 3), np.array([0, 0, -1]), {2},
+                     chemistry, transfer=lambda values: values[::-1])
+    snap.handle(view(1, 1.0, sigma=SIGMA))
+    assert snap.frames == []
+    snap.handle(view(2, 2.0, sigma=SIGMA, vm=(4.0, 5.0, 6.0), c4=(0.5,), polarity=7.0))
+    (f,) = snap.frames
+    # 0.5 atan2(2 sxy, sxx - syy): along x, at 45°, along y
+    assert f["angle"] == pytest.approx([0.0, np.pi / 4, np.pi / 2])
+    assert f["t_s"] == 2.0 and f["von_mises"].tolist() == [4.0, 5.0, 6.0] and f["polarity_time"] == 7.0
+    assert f["c4_cell"].tolist() == [0.5]
+    # species rows W, F, c4, c7 at t = 2, then reversed by the transfer
+    assert [f[name].tolist() for name in ("W", "F", "c4", "c7")] == [[2.0, 0.0], [6.0, 4.0], [10.0, 8.0],
+                                                                     [14.0, 12.0]]
+    assert snap.records == []            # no file: nothing kept for one
+    bare = Snapshots(None, np.zeros((3, 2)), np.array([[0, 1, 2]]), np.array([0]), {1})
+    bare.handle(view(1, 1.0))
+    assert set(bare.frames[0]) == {"t_s", "x", "von_mises", "angle", "c4_cell", "polarity_time"}
+
+
+def test_snapshots_write_the_records_to_xdmf(tmp_path) -> None:
+    import meshio
+
+    points = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    snap = Snapshots(tmp_path / "fields.xdmf", points, np.array([[0, 1, 2]]), np.array([1]), {1, 2})
+    sigma = np.array([[[0.0, 1.0], [1.0, 0.0]]])
+    for k in (1, 2):
+        snap.handle(view(k, 10.0 * k, sigma=sigma, vm=(3.0,), u=[k, 0, 0, 2 * k, 0, 0], c4=(0.1, 0.7)))
+    rec = snap.records[1][1:]
+    assert rec[0]["displacement_um"].tolist() == [[2, 0, 0], [0, 4, 0], [0, 0, 0]]
+    assert np.allclose(rec[1]["principal_direction"][0], [[np.sqrt(0.5), np.sqrt(0.5), 0.0]])     # at 45°
+    assert rec[1]["c4_active"][0].tolist() == [0.7] and rec[1]["cell_id"][0].tolist() == [1.0]
+    assert rec[1]["sigma_xy_kPa"][0].tolist() == [1.0] and rec[1]["sigma_xx_kPa"][0].tolist() == [0.0]
+    snap.finalize()
+    with meshio.xdmf.TimeSeriesReader(str(tmp_path / "fields.xdmf")) as reader:
+        reader.read_points_cells()
+        assert reader.num_steps == 2
+        t, point_data, cell_data = reader.read_data(1)
+    assert t == 20.0 and point_data["displacement_um"][1].tolist() == [0.0, 4.0, 0.0]
+    assert cell_data["von_mises_kPa"][0].tolist() == [3.0]
+
+
+def test_progress_counts_simulated_hours_and_shows_the_polarity_once_reached() -> None:
+    p = Progress(3 * 3600.0, "wt", enabled=True)
+    p.handle(view(1, 1800.0, polarity=5400.0))                # not the end of a cycle: nothing
+    assert p.last == 0.0
+    p.handle(view(2, 3600.0, polarity=5400.0, end_of_cycle=True))      # the latch is set for later
+    assert p.last == 1.0 and p.bar.n == pytest.approx(1.0) and p.shown is None
+    p.handle(view(3, 5400.0, polarity=5400.0, end_of_cycle=True))
+    assert p.bar.n == pytest.approx(1.5) and p.shown == 5400.0 and "polarity at 1.50 h" in p.bar.postfix
+    assert p.state() == {"last": 1.5, "shown": 5400.0}
+    q = Progress(3 * 3600.0, "wt", enabled=True)
+    q.restore(p.state())
+    assert q.bar.n == pytest.approx(1.5) and q.shown == 5400.0 and "polarity at 1.50 h" in q.bar.postfix
+    q.handle(view(4, 7200.0, polarity=3600.0, end_of_cycle=True))      # shown once: kept
+    assert q.bar.n == pytest.approx(2.0) and q.shown == 5400.0
+    p.finalize()
+    q.finalize()
+    assert Progress(3600.0, "x", enabled=False).bar.disable

@@ -1,0 +1,206 @@
+"""A sweep's table and its reuse of runs (coupling/sweep.py), with the runs and the cluster faked:
+each row's numbers are worked out by hand from the summary it is read from."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+
+from coupling import sweep as S
+from coupling.output import RunFailed, source_version
+from coupling.sweepspec import Sweep, SweepRun
+
+
+def case(name: str, config: dict | None = None) -> SimpleNamespace:
+    config = config or {"name": name, "x": 1}
+    return SimpleNamespace(name=name, resolved=lambda: config, chem=name)
+
+
+def srun(name: str, seed: int = 0, **overrides) -> SweepRun:
+    return SweepRun(name, "wt", overrides, seed, case(name))
+
+
+SUMMARY = {"bow_displacement_um": 120.5, "mean_stress_pa": [0.0, 10.0, 20.0, 60.0],
+           "stress_readings": {n: {"run_mean_pa": 100.0 * (k + 1)} for k, n in enumerate(S.STRESS)},
+           "polarity": {"time_h": 1.75}, "wall_s": 33.0}
+
+
+def test_a_row_reads_the_distance_the_stresses_and_the_polarity_of_a_summary() -> None:
+    r = S.row(srun("a", 3, **{"mechanics.E_ecm": "1 kPa"}), SUMMARY, "complete", "", 12.5, False)
+    assert r == {"mechanics.E_ecm": "1 kPa", "base": "wt", "name": "a", "seed": 3, "status": "complete",
+                 "distance_um": 120.5, "mean_stress_pa": 30.0,          # (10 + 20 + 60) / 3: step 0 is the start
+                 "von_mises_llp_pa": 100.0, "von_mises_cells_pa": 200.0, "von_mises_ecm_pa": 300.0,
+                 "pressure_llp_pa": 400.0, "polarity_h": 1.75, "wall_s": 12.5, "reused": False, "error": ""}
+    bare = S.row(srun("b"), None, "failed", "boom", 0.0, False)
+    assert [bare[k] for k in ("distance_um", "mean_stress_pa", "von_mises_llp_pa", "polarity_h")] == [None] * 4
+    only_start = S.row(srun("c"), {"mean_stress_pa": [0.0]}, "failed", "x", 0.0, False)
+    assert only_start["mean_stress_pa"] is None and set(S.FIELDS) <= set(only_start)
+
+
+def complete(parent: Path, run: SweepRun, summary: dict = SUMMARY) -> None:
+    folder = parent / run.name
+    folder.mkdir(parents=True)
+    (folder / "config.json").write_text(json.dumps(run.case.resolved()))
+    (folder / "versions.json").write_text(json.dumps({"physics_code": source_version()}))
+    (folder / "summary.json").write_text(json.dumps({"status": "complete", **summary}))
+
+
+def test_a_complete_run_is_reused_with_its_recorded_wall_time(tmp_path: Path) -> None:
+    run = srun("a")
+    assert S.reused(run, tmp_path) is None
+    complete(tmp_path, run)
+    r = S.reused(run, tmp_path)
+    assert r["reused"] and r["status"] == "complete" and r["wall_s"] == 33.0 and r["distance_um"] == 120.5
+    other = srun("b")
+    complete(tmp_path, other, {"bow_displacement_um": 1.0})
+    assert S.reused(other, tmp_path)["wall_s"] == 0.0
+
+
+@pytest.fixture
+def runs(monkeypatch):
+    """run_coupled / run_mech replaced by recorders; a run named "fail*" fails, "crash*" raises."""
+    import coupling.coupledrun as coupledrun
+    import coupling.mechrun as mechrun
+
+    calls = []
+
+    def fake(kind):
+        def run(case, parent, progress, resume):
+            calls.append((kind, case.name, parent, progress, resume))
+            if case.name.startswith("fail"):
+                folder = parent / case.name
+                folder.mkdir(parents=True)
+                (folder / "summary.json").write_text(json.dumps({"bow_displacement_um": 5.0, "status": "failed"}))
+                raise RunFailed(f"{case.name}: step 3: Newton failed", folder)
+            if case.name.startswith("crash"):
+                raise ValueError("bad value\nsecond line")
+            return SimpleNamespace(summary={"bow_displacement_um": 7.0, "mean_stress_pa": [0.0, 4.0]})
+        return run
+
+    monkeypatch.setattr(coupledrun, "run_coupled", fake("run"))
+    monkeypatch.setattr(mechrun, "run_mech", fake("mech"))
+    monkeypatch.setattr(coupledrun, "prepare_chemistry", lambda c: Path("/chem") / c.name)
+    threads = []
+    monkeypatch.setattr(S, "single_threaded", lambda: threads.append(1))
+    return SimpleNamespace(calls=calls, threads=threads)
+
+
+def test_one_run_of_either_kind_resumes_and_is_recorded_whatever_happens(tmp_path: Path, runs) -> None:
+    r = S.run_one("run", srun("a"), tmp_path)
+    assert runs.calls == [("run", "a", tmp_path, False, True)] and runs.threads == [1]
+    assert r["status"] == "complete" and r["distance_um"] == 7.0 and r["mean_stress_pa"] == 4.0
+    assert not r["reused"] and 0.0 <= r["wall_s"] < 60.0
+    assert S.run_one("mech", srun("m"), tmp_path)["status"] == "complete" and runs.calls[-1][0] == "mech"
+    failed = S.run_one("mech", srun("fail1"), tmp_path)
+    assert failed["status"] == "failed" and failed["error"] == "fail1: step 3: Newton failed"
+    assert failed["distance_um"] == 5.0 and 0.0 <= failed["wall_s"] < 60.0
+    crashed = S.run_one("run", srun("crash1"), tmp_path)
+    assert crashed["status"] == "failed" and crashed["error"] == "ValueError: bad value"
+    assert crashed["distance_um"] is None and 0.0 <= crashed["wall_s"] < 60.0
+    done = srun("done")
+    complete(tmp_path, done)
+    n = len(runs.calls), len(runs.threads)
+    assert S.run_one("run", done, tmp_path)["reused"] and (len(runs.calls), len(runs.threads)) == n
+    assert S._prepare_chemistry(case("wt")) == "/chem/wt" and len(runs.threads) == n[1] + 1
+
+
+def test_the_local_cluster_has_one_single_threaded_worker_per_core(monkeypatch) -> None:
+    import dask
+    import distributed
+
+    made = []
+
+    def cluster(**kwargs):
+        made.append((kwargs, dask.config.get("distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_"),
+                     dask.config.get("distributed.worker.profile.enabled")))
+        return "cluster"
+
+    monkeypatch.setattr(distributed, "LocalCluster", cluster)
+    monkeypatch.setattr(S.os, "cpu_count", lambda: 6)
+    assert S.local_cluster() == "cluster"
+    assert made[0] == ({"n_workers": 6, "threads_per_worker": 1, "processes": True, "dashboard_address": None},
+                       None, False)
+    S.local_cluster(3, processes=False)
+    assert made[1][0]["n_workers"] == 3 and made[1][0]["processes"] is False
+    monkeypatch.setattr(S.os, "cpu_count", lambda: None)
+    S.local_cluster()
+    assert made[2][0]["n_workers"] == 1
+
+
+class Future:
+    def __init__(self, fn, args, lost=False) -> None:
+        self.fn, self.args, self.lost = fn, args, lost
+
+    def result(self):
+        if self.lost:
+            raise RuntimeError("KilledWorker: the task's workers kept dying\nmore")
+        return self.fn(*self.args)
+
+
+class Client:
+    """Runs each task when its result is asked; the run named ``lost`` loses its task."""
+
+    def __init__(self) -> None:
+        self.mapped, self.submitted, self.cancelled = [], [], None
+
+    def map(self, fn, items, pure):
+        assert pure is False
+        self.mapped.append(list(items))
+        return [Future(fn, (i,)) for i in items]
+
+    def submit(self, fn, *args, key, pure):
+        assert pure is False
+        self.submitted.append(key)
+        return Future(fn, args, lost=args[1].name == "lost")
+
+    def cancel(self, futures):
+        self.cancelled = futures
+
+
+def test_a_sweep_reuses_what_is_complete_runs_the_rest_and_writes_its_table(tmp_path: Path, runs,
+                                                                             monkeypatch) -> None:
+    import distributed
+
+    monkeypatch.setattr(distributed, "as_completed", lambda futures: list(futures)[::-1])     # any order
+    monkeypatch.setattr(S, "distinct_chemistries", lambda cases: cases[:1])
+    order = [srun("done", 0, k=1), srun("new", 1, k=2), srun("fail1", 0, k=3), srun("lost", 1, k=4)]
+    sweep = Sweep("s", "a test", Path("s.toml"), "run", (Path("wt.toml"),), ("k",), tuple(order), {})
+    out = tmp_path / "out"
+    complete(sweep.runs_folder(out), order[0])
+    client, lines = Client(), []
+    rows = S.run_sweep(sweep, out, client, log=lines.append)
+    assert lines[0] == "sweep s: 4 runs, 1 complete already, 3 to run"
+    assert client.mapped == [[order[1].case]]                      # the distinct chemistries of what is to run
+    assert client.submitted == ["s/new", "s/fail1", "s/lost"] and len(client.cancelled) == 3
+    assert [r["name"] for r in rows] == ["done", "new", "fail1", "lost"]        # in the sweep's order
+    assert [r["status"] for r in rows] == ["complete", "complete", "failed", "failed"]
+    assert [r["reused"] for r in rows] == [True, False, False, False]
+    assert rows[3]["error"] == "RuntimeError: KilledWorker: the task's workers kept dying" and rows[3]["wall_s"] == 0.0
+    assert any(line.startswith("sweep s: new complete, 7.0 µm, ") for line in lines)
+    assert any(line.startswith("sweep s: fail1 failed, 5.0 µm, ") and line.endswith(" - fail1: step 3: Newton failed")
+               for line in lines)
+    assert any(line.startswith("sweep s: lost failed, 0 s - RuntimeError") for line in lines)
+    with (out / "s" / "sweep.csv").open() as f:
+        table = list(csv.DictReader(f))
+    assert list(table[0]) == ["k", *S.FIELDS]
+    assert [(t["k"], t["name"], t["distance_um"], t["polarity_h"]) for t in table] == [
+        ("1", "done", "120.5", "1.75"), ("2", "new", "7.0", ""), ("3", "fail1", "5.0", ""), ("4", "lost", "", "")]
+    with (out / "s" / "spread.csv").open() as f:
+        spread = list(csv.DictReader(f))
+    assert [(s["k"], s["seeds"], s["mean_um"]) for s in spread] == [("1", "1", "120.5"), ("2", "1", "7.0")]
+    assert (out / "s" / "distance.png").stat().st_size > 0
+    mech = Sweep("m", "", Path("m.toml"), "mech", (Path("c.toml"),), ("k",), (srun("m1", 0, k=1),), {})
+    client = Client()
+    S.run_sweep(mech, out, client, log=lambda _: None)
+    assert client.mapped == [] and runs.calls[-1][0] == "mech"      # the mechanics alone: no chemistry
+
+
+def test_a_table_is_written_whole_with_empty_cells_for_none(tmp_path: Path) -> None:
+    path = tmp_path / "new" / "t.csv"
+    S.write_csv(path, ["a", "b"], [{"a": 1, "b": None, "c": "dropped"}, {"a": 0.5}])
+    assert path.read_bytes() == b"a,b\r\n1,\r\n0.5,\r\n"
+    assert sorted(p.name for p in path.parent.iterdir()) == ["t.csv"]
