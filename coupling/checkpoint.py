@@ -10,11 +10,24 @@ to a temporary name, flushed and fsynced, then renamed over the last one.
 A run killed at any moment leaves either the previous checkpoint or the new
 one, never a torn file.
 
+The file is a magic line, one JSON header line (format, key, case, step,
+simulated time, and the length and SHA-256 of the payload) and the pickled
+payload.  Everything is checked before the payload is unpickled, so a torn,
+truncated or damaged file, or one of another format, is refused in one line
+(:class:`CheckpointError`) instead of failing somewhere inside ``pickle``.
+The checksum guards against damage, not against tampering: a pickle can run
+code when it is loaded, so a checkpoint is only as trustworthy as whoever
+wrote it.
+
 Resuming builds the run as usual, refuses a checkpoint whose key (the
 resolved configuration and the hash of the physics source) differs, calls
 ``restore`` on every part and continues the loop after the saved step: the
 same operations in the same order on the same numbers, so the resumed run
 ends bit-identical to the uninterrupted one (tests/test_checkpoint.py).
+
+A checkpoint holds hours of an interrupted run, so a run never overwrites or
+deletes one it did not write: a run without ``--resume`` that finds one at
+its path refuses, saying what it holds and how to continue or discard it.
 """
 
 from __future__ import annotations
@@ -36,7 +49,16 @@ from coupling.output import owned_prefix, remove_orphans
 
 #: default wall time between checkpoints (s) when no cycle count is given
 EVERY_SECONDS = 300.0
-FORMAT = 1
+FORMAT = 2
+SUFFIX = ".checkpoint"
+MAGIC = b"LLP-CHECKPOINT\n"
+#: the header's fields and their JSON types: what a checkpoint holds, readable without unpickling it
+HEADER = {"format": int, "key": str, "case": str, "step": int, "t_s": float, "payload_sha256": str,
+          "payload_bytes": int}
+#: more than any header's length (a few hundred bytes): a damaged file is not read whole to find a newline
+HEADER_BYTES = 4096
+#: the fields the payload repeats, so that a header damaged into other valid values is caught
+REPEATED = ("format", "key", "case", "step", "t_s")
 
 
 class Stateful(Protocol):
@@ -46,7 +68,8 @@ class Stateful(Protocol):
 
 
 class CheckpointError(ValueError):
-    """A checkpoint that cannot be resumed here (another configuration or code, or unreadable)."""
+    """A checkpoint that cannot be resumed here (another configuration, code or format, or damaged),
+    or one in the way of a run that does not resume it."""
 
 
 class Attributes:
@@ -71,16 +94,31 @@ def run_key(resolved: Mapping[str, Any], physics_code: str) -> str:
 
 def checkpoint_path(out_root: Path, name: str) -> Path:
     """Where the run folder ``out_root/name`` keeps its checkpoint while it runs."""
-    return Path(out_root) / f"{name}.checkpoint"
+    return Path(out_root) / f"{name}{SUFFIX}"
+
+
+def case_of(path: Path) -> str:
+    """The case whose checkpoint ``path`` is (see :func:`checkpoint_path`)."""
+    return path.name.removesuffix(SUFFIX)
+
+
+def _header_line(header: Mapping[str, Any]) -> bytes:
+    """The one canonical spelling of ``header``: a header spelt any other way is damaged."""
+    return json.dumps(header, sort_keys=True, separators=(",", ":"), allow_nan=False).encode()
 
 
 def write(path: Path, payload: dict[str, Any]) -> None:
-    """Pickle ``payload`` to ``path`` atomically: temporary file, fsync, rename, fsync of the folder."""
+    """Write ``payload`` (``REPEATED`` fields and ``parts``) to ``path`` with its header, atomically:
+    temporary file, fsync, rename, fsync of the folder."""
+    data = pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
+    header = {name: payload[name] for name in REPEATED} | {
+        "payload_sha256": hashlib.sha256(data).hexdigest(), "payload_bytes": len(data)}
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=owned_prefix(path), suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
-            pickle.dump(payload, f, protocol=pickle.HIGHEST_PROTOCOL)
+            f.write(MAGIC + _header_line(header) + b"\n")
+            f.write(data)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -94,19 +132,93 @@ def write(path: Path, payload: dict[str, Any]) -> None:
         os.close(folder)
 
 
-def load(path: Path, key: str) -> dict[str, Any]:
-    """The checkpoint at ``path`` if it was written by a run with ``key``; else one clear error."""
+def _one_line(err: BaseException) -> str:
+    """``err`` on one line: every refusal reaches the command line as a single ``llp: error:`` line."""
+    return f"{type(err).__name__}: {' '.join(str(err).split())}"
+
+
+def _unreadable(path: Path, why: str) -> CheckpointError:
+    """The refusal of a file that is not an intact checkpoint: nothing in it can be used, so discard it."""
+    return CheckpointError(f"{path}: not a readable checkpoint ({why}); remove it to start anew")
+
+
+def _read(path: Path) -> tuple[dict[str, Any], bytes]:
+    """The header of the checkpoint at ``path`` and its payload's bytes, both checked (format,
+    fields, canonical spelling, length, SHA-256), the payload not unpickled."""
     try:
         with open(path, "rb") as f:
-            payload = pickle.load(f)
-    except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError) as err:
-        raise CheckpointError(f"{path}: not a readable checkpoint ({type(err).__name__}: {err})") from None
-    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
-        raise CheckpointError(f"{path}: not a checkpoint of this version of llp")
-    if payload["key"] != key:
-        raise CheckpointError(f"{path}: written by a run with another configuration or code version "
-                              f"(key {payload['key']}, this run {key}); remove it or run without --resume")
-    return payload
+            header = _header(path, f.read(len(MAGIC)), f.readline(HEADER_BYTES))
+            payload = f.read()             # only once the header is known good: the payload is megabytes
+    except OSError as err:
+        raise _unreadable(path, _one_line(err)) from None
+    if len(payload) != header["payload_bytes"]:
+        raise _unreadable(path, f"its payload has {len(payload)} bytes, its header says "
+                                f"{header['payload_bytes']}: truncated or damaged")
+    if hashlib.sha256(payload).hexdigest() != header["payload_sha256"]:
+        raise _unreadable(path, "its payload does not match its header's checksum: damaged")
+    return header, payload
+
+
+def _header(path: Path, magic: bytes, line: bytes) -> dict[str, Any]:
+    """The header a checkpoint's first two lines spell, checked."""
+    if magic != MAGIC:
+        if magic.startswith(pickle.PROTO):          # how every pickle of protocol 2 or later begins
+            raise CheckpointError(f"{path}: a checkpoint written by an older llp (format 1, a bare pickle), "
+                                  "which this one cannot resume; remove it to start anew")
+        raise _unreadable(path, "it does not begin as an llp checkpoint")
+    try:
+        header = json.loads(line.decode())
+    except (ValueError, RecursionError):           # UnicodeDecodeError and JSONDecodeError are ValueErrors
+        header = None
+    if not line.endswith(b"\n") or not isinstance(header, dict):
+        raise _unreadable(path, "its header is damaged")
+    version = header.get("format")
+    if type(version) is int and version != FORMAT:
+        age = "an older" if version < FORMAT else "a newer"
+        raise CheckpointError(f"{path}: a checkpoint written by {age} llp (format {version}, this llp reads "
+                              f"{FORMAT}), which this one cannot resume; remove it to start anew")
+    try:
+        canonical = _header_line(header) + b"\n"
+    except ValueError:             # a time that overflowed to infinity: no checkpoint has one
+        canonical = None
+    if (set(header) != set(HEADER) or any(type(header[name]) is not kind for name, kind in HEADER.items())
+            or not all(v.isprintable() for v in header.values() if isinstance(v, str))
+            or canonical != line):
+        raise _unreadable(path, "its header is damaged")
+    return header
+
+
+def _holds(header: Mapping[str, Any]) -> str:
+    """What a checkpoint holds, in words."""
+    t = header["t_s"]
+    return f"case {header['case']} at t = {t:g} s ({t / 3600:.2f} h simulated, step {header['step']})"
+
+
+def describe(path: Path) -> dict[str, Any]:
+    """The checked header of the checkpoint at ``path`` (what it holds), without unpickling it."""
+    return _read(path)[0]
+
+
+def load(path: Path, key: str) -> dict[str, Any]:
+    """The checkpoint at ``path`` if it is intact and was written by a run with ``key`` (with its
+    ``path``, for :func:`restore`'s refusals); else one clear error.  It is unpickled only once the
+    file is known to be intact and to be this run's."""
+    header, data = _read(path)
+    if header["key"] != key:
+        raise CheckpointError(f"{path}: a checkpoint of {_holds(header)} written by a run with another "
+                              f"configuration or code version (key {header['key']}, this run {key}); it is "
+                              "left as it is: resume it with the configuration and llp that wrote it, or "
+                              "remove it to start anew")
+    try:
+        payload = pickle.loads(data)
+    except Exception as err:       # a payload with the right checksum that does not unpickle: anything can fail
+        raise _unreadable(path, f"its payload does not unpickle: {_one_line(err)}") from None
+    if (not isinstance(payload, dict) or set(payload) != {*REPEATED, "parts"}
+            or any(type(payload[name]) is not HEADER[name] or payload[name] != header[name] for name in REPEATED)
+            or not isinstance(payload["parts"], dict)
+            or not all(isinstance(k, str) and isinstance(v, dict) for k, v in payload["parts"].items())):
+        raise _unreadable(path, "its payload is not the state its header describes")
+    return payload | {"path": path}
 
 
 @dataclass
@@ -138,7 +250,8 @@ class Checkpointer:
         else:
             due = time.monotonic() - self._last_time >= self.every_seconds
         if due:
-            write(self.path, {"format": FORMAT, "key": self.key, "step": v.k, "t_s": v.t,
+            write(self.path, {"format": FORMAT, "key": self.key, "case": case_of(self.path), "step": int(v.k),
+                              "t_s": float(v.t),
                               "parts": {name: part.state() for name, part in self.parts.items()}})
             self._last_step, self._last_time = v.k, time.monotonic()
 
@@ -147,13 +260,18 @@ class Checkpointer:
 
 
 def restore(payload: Mapping[str, Any], parts: Mapping[str, Stateful]) -> int:
-    """Put every part back to the checkpoint's state; the step count to continue after."""
-    saved = payload["parts"]
+    """Put every part back to the checkpoint's state (from :func:`load`); the step count to continue after."""
+    saved, path = payload["parts"], payload["path"]
     if set(saved) != set(parts):
-        raise CheckpointError(f"the checkpoint holds {sorted(saved)}, this run {sorted(parts)}")
+        raise CheckpointError(f"{path}: the checkpoint holds {sorted(saved)}, this run {sorted(parts)}; "
+                              "remove it to start anew")
     for name, part in parts.items():
-        part.restore(saved[name])
-    return int(payload["step"])
+        try:
+            part.restore(saved[name])
+        except Exception as err:    # a state this part cannot take: the same refusal as any other mismatch
+            raise CheckpointError(f"{path}: the checkpoint's {name} state does not fit this run "
+                                  f"({_one_line(err)}); remove it to start anew") from None
+    return payload["step"]
 
 
 @dataclass(frozen=True)
@@ -165,9 +283,15 @@ class Checkpointing:
     resume: bool = False
 
     def saved(self, key: str) -> dict[str, Any] | None:
-        """The checkpoint to resume from: None when not resuming or when there is none yet."""
-        if self.path is None or not self.resume or not self.path.exists():
+        """The checkpoint to resume from: None when there is none yet.  A run that does not resume
+        refuses one it finds (before the run's parts are built): it holds an interrupted run's hours, which
+        this run's checkpoints would overwrite and its end would delete."""
+        if self.path is None or not self.path.exists():
             return None
+        if not self.resume:
+            raise CheckpointError(f"{self.path} holds the checkpoint of an interrupted run, "
+                                  f"{_holds(describe(self.path))}; continue it with --resume (if its "
+                                  "configuration matches this run's) or remove the file to start anew")
         return load(self.path, key)
 
     def tracker(self, key: str, parts: Mapping[str, Stateful], steps_per_cycle: int, total_steps: int,

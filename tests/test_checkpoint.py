@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import os
-import pickle
 import signal
 import socket
 import subprocess
@@ -17,7 +16,7 @@ import meshio
 import numpy as np
 import pytest
 
-from coupling.checkpoint import Checkpointing, checkpoint_path
+from coupling.checkpoint import CheckpointError, Checkpointing, checkpoint_path, describe, load
 from coupling.cli import main
 from coupling.coupledrun import run_coupled
 from coupling.mechcase import load_mech_case
@@ -93,8 +92,7 @@ def test_a_coupled_run_stopped_after_a_checkpoint_resumes_bit_identical(coupled_
         run_coupled(case, stopped, progress=False, use_cache=False, checkpoint_every=2, trackers=[KillAt(5 * n)])
     saved = checkpoint_path(stopped, "wt")
     assert not (stopped / "wt").exists() and [p.name for p in stopped.iterdir()] == [saved.name]
-    with saved.open("rb") as f:
-        payload = pickle.load(f)
+    payload = load(saved, describe(saved)["key"])
     assert payload["step"] == 4 * n and payload["parts"]["chemistry"]["kind"] == "live"
     run_coupled(case, stopped, progress=False, use_cache=False, checkpoint_every=2, resume=True)
     assert not saved.exists()                    # removed once the run folder is in place
@@ -128,10 +126,13 @@ def test_a_checkpoint_of_another_run_is_refused_in_one_line(tmp_path: Path, caps
     saved = checkpoint_path(tmp_path, "coordinated")
     assert saved.exists()
     # another configuration (2 cycles, not 3) must not continue this checkpoint
+    before = saved.read_bytes()
     assert main([*args[:3], "2", *args[4:], "--resume"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "another configuration or code version" in err and str(saved) in err
+    assert "remove it to start anew" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == [saved.name]        # no run folder, nothing else
+    assert saved.read_bytes() == before
     saved.write_bytes(b"not a checkpoint")
     assert main([*args, "--resume"]) == 2
     err = capsys.readouterr().err.strip()
@@ -152,8 +153,8 @@ def test_a_killed_process_resumes_bit_identical(tmp_path: Path) -> None:
         time.sleep(0.05)
         if saved.exists():
             try:
-                step = pickle.loads(saved.read_bytes())["step"]
-            except (EOFError, pickle.UnpicklingError):
+                step = describe(saved)["step"]            # the header, checked against the whole payload
+            except CheckpointError:
                 pytest.fail("a checkpoint was readable only in part")
     assert proc.poll() is None, "the run ended before it could be killed"
     proc.send_signal(signal.SIGKILL)
