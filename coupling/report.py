@@ -64,7 +64,7 @@ def _run_one(job: tuple[RunCase, Path]) -> tuple[str, str, float]:
 
     case, parent = job
     start = time.perf_counter()
-    run_coupled(case, parent, progress=False)
+    run_coupled(case, parent, progress=False, resume=True)
     return case.name, str(parent), time.perf_counter() - start
 
 
