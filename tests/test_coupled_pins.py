@@ -114,8 +114,10 @@ def test_a_state_past_the_suspect_residual_fails_the_run_at_its_step() -> None:
     """Audits: none at 30 s, 0.1 (the threshold itself: kept) at 60 s, just above it at 90 s."""
     seen = Seen()
     mech = Mech(audit={30.0: None, 60.0: 0.1, 90.0: 0.1000001})
-    with pytest.raises(StepFailed, match=r"step 3: the accepted state is far from equilibrium") as err:
+    with pytest.raises(StepFailed) as err:
         co_simulate(CLOCK, Chem(), mech, Act(), WEIGHTS, [seen])
+    assert str(err.value) == ("step 3: the accepted state is far from equilibrium (relative residual 0.1; "
+                              "healthy runs stay below 0.04, a run fails above 0.1)")
     assert err.value.t == 90.0
     assert [v[0] for v in seen.views] == [1, 2] and seen.views[1][5] == 0.1 and seen.closed
 
@@ -166,3 +168,13 @@ def test_an_unchanged_c4_is_kept_exactly_and_the_wave_waits_for_the_latch() -> N
                 [fixed])
     assert [v[0] for v in fixed.views] == [[False], [False], [True], [True], [True], [True]]
     assert all(v[1] == 50.0 for v in fixed.views)          # steps end at 20, 40, 60, ... s
+
+
+def test_the_clock_and_the_weights_cannot_be_changed_under_a_run() -> None:
+    import dataclasses
+
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        CLOCK.period = 30.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        WEIGHTS.areas = np.zeros(1)
+    assert (CLOCK.c4_reading, CLOCK.polarity_time) == ("per_cell", None)          # the defaults

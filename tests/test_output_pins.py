@@ -109,8 +109,8 @@ def test_orphans_of_dead_processes_of_this_host_are_removed_and_no_others(tmp_pa
 
 
 def test_a_run_folder_replaces_its_target_only_when_complete(tmp_path: Path, capsys) -> None:
-    target = tmp_path / "runs" / "wt"
-    with run_folder(target) as tmp:           # a new target: its parent is made
+    target = tmp_path / "out" / "runs" / "wt"
+    with run_folder(target) as tmp:           # a new target: its parents are made
         assert tmp.parent == target.parent and tmp.name.startswith(owned_prefix(target))
         assert tmp.name.endswith(".partial") and not target.exists()
         (tmp / "summary.json").write_text("first")

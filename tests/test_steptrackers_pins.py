@@ -186,3 +186,4 @@ def test_progress_counts_simulated_hours_and_shows_the_polarity_once_reached() -
     p.finalize()
     q.finalize()
     assert Progress(3600.0, "x", enabled=False).bar.disable
+    assert Progress(1.23456789 * 3600.0, "x", enabled=False).bar.total == 1.2346       # hours, to 4 places

@@ -167,6 +167,9 @@ def test_a_sweep_reuses_what_is_complete_runs_the_rest_and_writes_its_table(tmp_
 
     monkeypatch.setattr(distributed, "as_completed", lambda futures: list(futures)[::-1])     # any order
     monkeypatch.setattr(S, "distinct_chemistries", lambda cases: cases[:1])
+    titles, drawn = [], S.figures_sweep.distance_png
+    monkeypatch.setattr(S.figures_sweep, "distance_png", lambda path, rows, keys, title: (
+        titles.append(title), drawn(path, rows, keys, title)))
     order = [srun("done", 0, k=1), srun("new", 1, k=2), srun("fail1", 0, k=3), srun("lost", 1, k=4)]
     sweep = Sweep("s", "a test", Path("s.toml"), "run", (Path("wt.toml"),), ("k",), tuple(order), {})
     out = tmp_path / "out"
@@ -192,11 +195,17 @@ def test_a_sweep_reuses_what_is_complete_runs_the_rest_and_writes_its_table(tmp_
     with (out / "s" / "spread.csv").open() as f:
         spread = list(csv.DictReader(f))
     assert [(s["k"], s["seeds"], s["mean_um"]) for s in spread] == [("1", "1", "120.5"), ("2", "1", "7.0")]
-    assert (out / "s" / "distance.png").stat().st_size > 0
+    assert (out / "s" / "distance.png").stat().st_size > 0 and titles == ["s: a test"]
     mech = Sweep("m", "", Path("m.toml"), "mech", (Path("c.toml"),), ("k",), (srun("m1", 0, k=1),), {})
     client = Client()
     S.run_sweep(mech, out, client, log=lambda _: None)
     assert client.mapped == [] and runs.calls[-1][0] == "mech"      # the mechanics alone: no chemistry
+    assert titles[-1] == "m"                                         # no description: the name alone
+    done = Sweep("d", "", Path("d.toml"), "run", (Path("wt.toml"),), ("k",), (order[0],), {})
+    complete(done.runs_folder(out), order[0])
+    client = Client()
+    rows = S.run_sweep(done, out, client, log=lambda _: None)
+    assert client.mapped == [] and client.submitted == [] and rows[0]["reused"]      # nothing to prepare or run
 
 
 def test_a_table_is_written_whole_with_empty_cells_for_none(tmp_path: Path) -> None:
