@@ -74,6 +74,33 @@ def test_a_failed_step_is_taken_again_as_two_halves_down_to_three_halvings() -> 
                  np.array([16.0]), 0)
 
 
+class Hard(Mech):
+    """Fails steps longer than 1 s, and longer than 0.5 s that start in [lo, hi)."""
+
+    def __init__(self, lo: float, hi: float) -> None:
+        super().__init__()
+        self.lo, self.hi = lo, hi
+
+    def step(self, dt, ea, rates, anchored=None):
+        start = float(ea[0]) - dt
+        if dt > 1.0 or (dt > 0.5 and self.lo <= start < self.hi):
+            raise StepFailed("Newton failed")
+        return super().step(dt, ea, rates)
+
+
+def test_every_part_of_a_step_is_halved_at_most_three_times() -> None:
+    """8 s need three halvings (1-s steps) everywhere; a hard first or last second would need a
+    fourth, in the first halves' first halves or in the second halves' second halves."""
+    def advance(mech):
+        return _advance(mech, Act(), lambda t: np.array([t]), 0.0, 0.0, 8.0, 8.0, np.array([0.0]),
+                        np.array([8.0]), 0)
+
+    assert advance(Hard(100.0, 100.0)).iterations == 16                # eight 1-s steps of 2 iterations
+    for lo, hi in ((0.0, 1.0), (7.0, 8.0)):
+        with pytest.raises(StepFailed, match=r"Newton failed; also in 8 steps of 1 s"):
+            advance(Hard(lo, hi))
+
+
 class Chem:
     """One cell whose c4 is 1 + t / 60; polarised from ``t_p``."""
 
