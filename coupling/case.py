@@ -17,6 +17,7 @@ from typing import Any
 from chem.model import SPECIES, VARIANTS, Coefficients
 from chem.stepping import StepControl
 from coupling.geometry import LLPLayout
+from coupling.limits import excess
 from coupling.polarity import READINGS, PolarityConfig
 from coupling.units import parse_quantity
 
@@ -87,7 +88,15 @@ class Case:
             if not (math.isfinite(hours) and hours > 0):
                 raise CaseError(f"--hours: {hours!r}: must be a positive number of hours")
             case = replace(case, run=replace(case.run, duration=float(hours) * 3600.0))
+            if why := case.too_long():
+                raise CaseError(f"--hours: {hours!r}: {why}")
         return case
+
+    def too_long(self) -> str | None:
+        """Why this run's series cannot be held (:mod:`coupling.limits`): the fewest steps its
+        ``dt_max`` allows and its output times; None when they can."""
+        return excess(self.run.duration / self.steps.dt_max + self.run.duration / self.run.output_interval,
+                      "steps and output times at the least", "LLP_MAX_STEPS")
 
     def resolved(self) -> dict[str, Any]:
         """The configuration as run, in internal units (named in each section)."""
@@ -233,7 +242,7 @@ def load_case(path: str | Path, data: dict[str, Any] | None = None, where: str |
     )
     if steps.dt_initial > steps.dt_max:
         raise r.fail("solver.dt_initial", r.get("solver", "dt_initial", "1 s"), "must not exceed solver.dt_max")
-    return Case(
+    case = Case(
         name=path.stem,
         embryo=r.name("case", "embryo", VARIANTS),
         description=description,
@@ -251,6 +260,9 @@ def load_case(path: str | Path, data: dict[str, Any] | None = None, where: str |
         steps=steps,
         linear_tolerance=r.number("solver", "linear_tolerance", default=1e-10, positive=True, high=1e-6),
     )
+    if why := case.too_long():
+        raise r.fail("run.duration", r.get("run", "duration"), why)
+    return case
 
 
 def read_integer(r: Reader, section: str, key: str) -> int:

@@ -128,6 +128,10 @@ _positive_int = _positive(int, "a whole number")
 
 
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs) -> None:
+        # no abbreviations: "--hour 0.5" was taken as --hours and started a real run
+        super().__init__(*args, allow_abbrev=False, **kwargs)
+
     def error(self, message: str) -> None:  # one line, exit status 2
         sys.stderr.write(f"llp: error: {message}\n")
         raise SystemExit(2)

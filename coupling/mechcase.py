@@ -14,6 +14,7 @@ from typing import Any
 
 from coupling.activation import IDLE_ROWS, ActivationConfig
 from coupling.case import CaseError, GeometryConfig, Reader, read_geometry, read_integer, read_toml
+from coupling.limits import excess
 from coupling.units import parse_quantity
 from mech.material import Elastic
 from mech.quasistatic import MechParams
@@ -81,6 +82,8 @@ class MechCase:
         if cycles is not None:
             if cycles < 1:
                 raise CaseError(f"--cycles: {cycles!r}: must be a whole number >= 1")
+            if why := excess(cycles * self.run.steps_per_cycle, "mechanics steps", "LLP_MAX_STEPS"):
+                raise CaseError(f"--cycles: {cycles!r}: {why}")
             case = replace(case, run=replace(case.run, cycles=int(cycles)))
         if mesh_size is not None:
             case = replace(case, geometry=case.geometry.with_mesh_size(mesh_size))
@@ -172,7 +175,7 @@ def load_mech_case(path: str | Path, data: dict[str, Any] | None = None, where: 
     if activation.strain_c >= 1.0 or activation.strain_uc_max >= 1.0:
         raise r.fail("activation.alpha_c", r.get("activation", "alpha_c"),
                      f"an amplitude of a whole cell length ({cell_length:g} µm) or more collapses the cell")
-    return MechCase(
+    case = MechCase(
         name=path.stem,
         description=str(r.get("case", "description", "")),
         source=str(path),
@@ -196,3 +199,8 @@ def load_mech_case(path: str | Path, data: dict[str, Any] | None = None, where: 
         threads=read_integer(r, "solver", "threads") if r.get("solver", "threads", None) is not None else 1,
         ecm_rate=r.name("solver", "ecm_rate", ECM_RATES, default="bdf2"),
     )
+    if why := excess(case.run.cycles * case.run.steps_per_cycle, "mechanics steps", "LLP_MAX_STEPS"):
+        raise r.fail("run.cycles", r.get("run", "cycles"), why)
+    if why := excess(case.run.snapshots, "snapshots", "LLP_MAX_SNAPSHOTS"):
+        raise r.fail("run.snapshots", r.get("run", "snapshots"), why)
+    return case

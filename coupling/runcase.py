@@ -36,6 +36,7 @@ from typing import Any
 from coupling.c4reading import C4_READINGS
 from coupling.case import Case, CaseError, Reader, load_case, read_integer, read_toml
 from coupling.coupled import Schedule
+from coupling.limits import excess
 from coupling.mechcase import MechCase, load_mech_case
 
 CASES_DIR = Path(os.environ.get("LLP_CASES_DIR", Path(__file__).resolve().parent.parent / "cases"))
@@ -95,6 +96,9 @@ class RunCase:
                 raise CaseError(f"--hours: {hours!r}: must be a positive number of hours")
             duration = _whole_periods(hours * 3600.0, case.mech.activation.period, case.coupling.sync_interval,
                                       f"--hours: {hours!r}")
+            if why := excess(round(duration / case.mech.activation.period) * case.mech.run.steps_per_cycle,
+                             "mechanics steps", "LLP_MAX_STEPS"):
+                raise CaseError(f"--hours: {hours!r}: {why}")
             if case.coupling.polarity_time is not None and case.coupling.polarity_time > duration:
                 raise CaseError(f"--hours: {hours!r}: shorter than {case.source}'s "
                                 f"coupling.polarity_time ({case.coupling.polarity_time / 3600:g} h)")
@@ -185,6 +189,8 @@ def load_run_case(path: str | Path, cases_dir: Path | None = None, data: dict[st
     except CaseError:
         raise r.fail("run.duration", r.get("run", "duration"),
                      f"must be a whole number of synchronisation intervals ({sync:g} s)") from None
+    if why := excess(round(duration / period) * mech.run.steps_per_cycle, "mechanics steps", "LLP_MAX_STEPS"):
+        raise r.fail("run.duration", r.get("run", "duration"), why)
     polarity_time = None
     if r.get("coupling", "polarity_time", None) is not None:
         polarity_time = r.quantity("coupling", "polarity_time", "time")
@@ -192,8 +198,11 @@ def load_run_case(path: str | Path, cases_dir: Path | None = None, data: dict[st
             raise r.fail("coupling.polarity_time", r.get("coupling", "polarity_time"),
                          f"lies past the end of the run ({duration / 3600:g} h)")
     chem = replace(chem, run=replace(chem.run, duration=duration))
+    snapshots = read_integer(r, "run", "snapshots")
+    if why := excess(snapshots, "snapshots", "LLP_MAX_SNAPSHOTS"):
+        raise r.fail("run.snapshots", snapshots, why)
     return RunCase(name=path.stem, description=description, source=str(path), chem=chem, mech=mech,
                    coupling=CouplingConfig(reading, sync, polarity_time), duration=duration,
-                   snapshots=read_integer(r, "run", "snapshots"),
+                   snapshots=snapshots,
                    checkpoint_every=(read_integer(r, "run", "checkpoint_every")
                                      if r.get("run", "checkpoint_every", None) is not None else None))

@@ -170,3 +170,61 @@ def test_a_run_that_leaves_equilibrium_fails_there(change, cycles: int, tmp_path
     step = int(err.split("step ")[1].split(":")[0])
     assert step % 16 == 0 and summary["t_s"] == [3.75 * k for k in range(step)]     # audited at cycle ends
     assert summary["newton"]["residual_max"] is None or summary["newton"]["residual_max"] <= SUSPECT_RESIDUAL
+
+
+@pytest.mark.parametrize("argv", [["run", "--hours", "1e9"], ["chem", "--hours", "1e9"],
+                                  ["mech", "--cycles", "1000000000000"]])
+def test_a_run_too_long_for_its_series_is_refused_up_front(argv: list[str], tmp_path: Path, capsys) -> None:
+    """``--hours 1e9`` allocated 44.7 GiB and ended in a traceback with an empty --out."""
+    out = tmp_path / "out"
+    assert main([*argv, "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"llp: error: {argv[1]}: ") and err.count("\n") == 1, err
+    assert "past the limit of 10,000,000 (LLP_MAX_STEPS" in err and not out.exists()
+
+
+@pytest.mark.parametrize("kind, text, key", [
+    ("chem", ("duration = \"24 h\"", "duration = \"1e9 h\""), "run.duration"),
+    ("run", ("duration = \"24 h\"", "duration = \"1e9 h\""), "run.duration"),
+    ("run", ("snapshots = 8", "snapshots = 100000"), "run.snapshots"),
+    ("mech", ("cycles = 10\n", "cycles = 1000000000000\n"), "run.cycles"),
+    ("mech", ("snapshots = 10\n", "snapshots = 100000\n"), "run.snapshots")])
+def test_a_case_file_too_long_for_its_series_is_refused_on_load(kind: str, text, key: str, tmp_path: Path) -> None:
+    from coupling.case import CaseError, load_case
+    from coupling.mechcase import load_mech_case
+    from coupling.runcase import load_run_case
+
+    source = {"chem": CASES / "wt.toml", "run": CASES / "run" / "wt.toml", "mech": CASES / "mech" / "coordinated.toml"}
+    body = source[kind].read_text()
+    assert text[0] in body, text[0]
+    path = tmp_path / "long.toml"
+    path.write_text(body.replace(text[0], text[1]))
+    load = {"chem": load_case, "run": lambda p: load_run_case(p, cases_dir=CASES), "mech": load_mech_case}[kind]
+    with pytest.raises(CaseError, match=f"{key} = .*past the limit of .*(LLP_MAX_STEPS|LLP_MAX_SNAPSHOTS)"):
+        load(path)
+
+
+def test_the_step_limit_is_a_setting(monkeypatch) -> None:
+    from coupling.case import CaseError
+    from coupling.mechcase import load_mech_case
+
+    case = load_mech_case(CASES / "mech" / "coordinated.toml")        # 10 steps per cycle
+    monkeypatch.setenv("LLP_MAX_STEPS", "100")
+    assert case.with_overrides(cycles=10).run.cycles == 10
+    with pytest.raises(CaseError, match=r"--cycles: 11: 110 mechanics steps, past the limit of 100 \(LLP_MAX_STEPS"):
+        case.with_overrides(cycles=11)
+    monkeypatch.setenv("LLP_MAX_STEPS", "many")
+    with pytest.raises(CaseError, match=r"\$LLP_MAX_STEPS = 'many': must be a whole number >= 1"):
+        case.with_overrides(cycles=1)
+
+
+@pytest.mark.parametrize("argv", [["run", "--hour", "0.5"], ["mech", "--cycle", "1"], ["report", "--leader", "3"],
+                                  ["sweep", "s.toml", "--work", "1"]])
+def test_an_abbreviated_flag_is_refused(argv: list[str], tmp_path: Path, capsys) -> None:
+    """``--hour 0.5`` was taken as ``--hours`` and started a real run into ./runs."""
+    with pytest.raises(SystemExit) as stop:
+        main([*argv, "--out" if argv[0] != "report" else "--runs", str(tmp_path / "out")])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("llp: error: unrecognized arguments: ") and argv[-2] in err and err.count("\n") == 1
+    assert not (tmp_path / "out").exists()
