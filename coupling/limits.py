@@ -10,10 +10,13 @@ from the environment at each check:
 - ``LLP_MAX_STEPS`` (default 10,000,000): mechanics steps of a ``llp mech`` or
   ``llp run`` (a year at 10 steps per 60-s cycle is 5.3 million), and for
   ``llp chem`` the fewest steps its ``dt_max`` allows plus its output times.
-  About 0.3 KB of series a step (four floats and a Newton count, kept, then
-  written to JSON), so the default holds a few GB.
+  Measured with tracemalloc on the summary's four per-step series: 137 B a
+  step held in lists, 551 B a step at the peak of writing them as JSON, so
+  about 5.5 GB at the default.
 - ``LLP_MAX_SNAPSHOTS`` (default 1,000): field snapshots of a ``llp mech`` or
-  ``llp run``, each kept as a frame for the figures (about 1.6 MB at h = 1 µm).
+  ``llp run``, each held until the run ends as a frame for the figures and a
+  record for the XDMF: about 3.5 MB at h = 1 µm (28,064 triangles: positions,
+  stresses, principal directions and the four species), 3.5 GB at the default.
 """
 
 from __future__ import annotations
