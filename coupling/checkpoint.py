@@ -282,16 +282,20 @@ class Checkpointing:
     every_cycles: int | None = None
     resume: bool = False
 
-    def saved(self, key: str) -> dict[str, Any] | None:
-        """The checkpoint to resume from: None when there is none yet.  A run that does not resume
-        refuses one it finds (before the run's parts are built): it holds an interrupted run's hours, which
-        this run's checkpoints would overwrite and its end would delete."""
-        if self.path is None or not self.path.exists():
-            return None
-        if not self.resume:
+    def check(self) -> None:
+        """Refuse, when not resuming, a checkpoint found at :attr:`path`: it holds an interrupted run's
+        hours, which this run's checkpoints would overwrite and its end would delete.  Called before the
+        run folder is opened, so the refusal is the only line and nothing is built."""
+        if self.path is not None and not self.resume and self.path.exists():
             raise CheckpointError(f"{self.path} holds the checkpoint of an interrupted run, "
                                   f"{_holds(describe(self.path))}; continue it with --resume (if its "
                                   "configuration matches this run's) or remove the file to start anew")
+
+    def saved(self, key: str) -> dict[str, Any] | None:
+        """The checkpoint to resume from: None when there is none yet (see :meth:`check`)."""
+        self.check()
+        if self.path is None or not self.path.exists():
+            return None
         return load(self.path, key)
 
     def tracker(self, key: str, parts: Mapping[str, Stateful], steps_per_cycle: int, total_steps: int,

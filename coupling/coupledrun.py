@@ -79,6 +79,7 @@ def run_coupled(case: RunCase, out_root: Path | None, progress: bool = True, use
     target = Path(out_root) / case.name
     every = checkpoint_every if checkpoint_every is not None else case.checkpoint_every
     plan = Checkpointing(checkpoint_path(Path(out_root), case.name), every, resume)
+    plan.check()
     with open_run(target, case.source, case.resolved(), {"chemistry_code": code_version()}) as folder:
         summary = _simulate(case, folder, progress, use_cache, plan, trackers)
         write_json(folder / "summary.json", summary)

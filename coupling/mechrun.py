@@ -49,6 +49,7 @@ def run_mech(case: MechCase, out_root: Path | None, progress: bool = True, check
     target = Path(out_root) / case.name
     every = checkpoint_every if checkpoint_every is not None else case.run.checkpoint_every
     plan = Checkpointing(checkpoint_path(Path(out_root), case.name), every, resume)
+    plan.check()
     with open_run(target, case.source, case.resolved()) as folder:
         summary, frames = _simulate(case, layout, mesh, folder, progress, start, plan, trackers)
         if frames:                # a run that failed before its first snapshot has none
