@@ -208,11 +208,11 @@ def test_the_clock_and_the_weights_cannot_be_changed_under_a_run() -> None:
 
 
 def test_the_loop_gives_each_step_all_three_halvings() -> None:
-    """Steps of 30 s that go only at 3.75 s (three halvings) are taken; at 1.875 s the run fails
-    at its first step, after 8 steps of 7.5 s."""
+    """Steps of 30 s that go only at 3.75 s (three halvings: 15, 7.5, 3.75 s) are taken; steps that
+    go only at 1.875 s fail the run at its first step: its 8 steps of 3.75 s do not go."""
     seen = Seen()
     co_simulate(CLOCK, Chem(), Mech(longest=3.75), Act(), WEIGHTS, [seen])
     assert [v[0] for v in seen.views] == [1, 2, 3, 4, 5, 6]
-    with pytest.raises(StepFailed, match=r"^step 1: Newton failed; also in 8 steps of 7.5 s$") as err:
+    with pytest.raises(StepFailed, match=r"^step 1: Newton failed; also in 8 steps of 3.75 s$") as err:
         co_simulate(CLOCK, Chem(), Mech(longest=1.875), Act(), WEIGHTS, [Seen()])
     assert err.value.t == 30.0
