@@ -18,6 +18,7 @@ from chem.model import SPECIES, VARIANTS, Coefficients
 from chem.stepping import StepControl
 from coupling.geometry import LLPLayout
 from coupling.limits import excess
+from coupling.mesh import MeshSizeError, check_mesh_size
 from coupling.polarity import READINGS, PolarityConfig
 from coupling.units import parse_quantity
 
@@ -46,6 +47,10 @@ class GeometryConfig:
         """The same geometry with the command line's mesh size (µm)."""
         if not (math.isfinite(mesh_size) and mesh_size > 0):
             raise CaseError(f"--mesh-size: {mesh_size!r}: must be a positive number of µm")
+        try:
+            check_mesh_size(self, mesh_size)
+        except MeshSizeError as err:
+            raise CaseError(f"--mesh-size: {err}") from None
         return replace(self, mesh_size=float(mesh_size))
 
 
@@ -211,11 +216,17 @@ def read_toml(path: Path) -> dict[str, Any]:
 
 
 def read_geometry(r: Reader) -> GeometryConfig:
-    return GeometryConfig(
+    """The [geometry] section; a mesh size past the triangle limit is refused here, before any run starts."""
+    geometry = GeometryConfig(
         **{k: r.quantity("geometry", k, "length", positive=k not in ("lf", "lr"))
            for k in _GEOMETRY_LENGTHS},
         front_rows=read_integer(r, "geometry", "front_rows"),
     )
+    try:
+        check_mesh_size(geometry, geometry.mesh_size)
+    except MeshSizeError as err:
+        raise r.fail("geometry.mesh_size", r.get("geometry", "mesh_size"), str(err)) from None
+    return geometry
 
 
 def load_case(path: str | Path, data: dict[str, Any] | None = None, where: str | None = None) -> Case:

@@ -5,16 +5,31 @@ front/rear line px = px0 (Eq. 14) and the chords that bound each cell's frontal
 and rear adhesion caps (Eq. 12), so every triangle lies wholly in one region.
 It is mirror-symmetric about the x axis by construction: the upper half is
 meshed and reflected.
+
+Two guards keep a mesh from taking the machine (issue 23).  A mesh size whose
+estimated triangle count (:func:`estimated_triangles`) passes the limit
+``LLP_MAX_TRIANGLES`` (default :data:`MAX_TRIANGLES`) is refused before gmsh
+starts, in one line naming the size, the estimate and the limit.  And gmsh runs
+in a child process: its C++ meshing holds the thread that called it, so a
+signal handler of this process would run only when meshing ended; the parent
+waits on the child instead, so Ctrl-C and SIGTERM stop meshing at once.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
+import signal
+import subprocess
+import sys
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -22,6 +37,16 @@ from coupling.geometry import LLPLayout
 
 #: Bumped whenever the meshing recipe changes, so stale cache entries are never reused.
 MESH_RECIPE = 1
+#: The environment variable that sets the largest mesh made, in triangles (estimated).
+LIMIT_SETTING = "LLP_MAX_TRIANGLES"
+#: Its default: about 10x the h = 0.5 µm mesh (94,480 triangles); the finest mesh a shipped case or
+#: benchmark uses is h = 0.75 (44,620).  h = 0.2 µm (about 530,000) passes, h = 0.14 does not.
+MAX_TRIANGLES = 1_000_000
+#: Triangles per µm of resolved curve and per 1/h beyond the area's, fitted to gmsh's meshes of
+#: the wild type at h = 3, 2 and 1 µm (1.38, 1.68, 1.45)
+BOUNDARY_FACTOR = 1.5
+#: The folder holding this ``coupling`` package, first on the mesher child's path.
+_ROOT = Path(__file__).resolve().parent.parent
 
 
 @dataclass(frozen=True)
@@ -64,6 +89,71 @@ class LLPMesh:
         return float(np.degrees(worst.min()))
 
 
+class MeshSizeError(ValueError):
+    """A mesh size refused before meshing (or an unusable limit); the message is one line for the user."""
+
+
+class Lengths(Protocol):
+    """The Table 1 lengths (µm) a mesh's size follows: an :class:`LLPLayout` or a case's geometry."""
+
+    L: float
+    l: float
+    rc: float
+    lf: float
+    lr: float
+
+
+def estimated_triangles(lengths: Lengths, mesh_size: float, resolve_cells: bool = True) -> int:
+    """About how many triangles :func:`llp_mesh` makes, from the lengths alone (no layout, no gmsh).
+
+    The ellipse's area in equilateral triangles of side h, plus a strip along each resolved
+    curve (:data:`BOUNDARY_FACTOR` triangles per µm per 1/h): the ellipse, the mirror axis,
+    the front line and, with ``resolve_cells``, each cell's circle and cap chords, the cells
+    counted as the lattice discs that fit the ellipse grown by rc.  Within 6 % of gmsh's count
+    for 0.3 <= h <= 3 µm on the wild type (15 % under at h = 4), and the area term, exact as
+    h -> 0, dominates where the limit bites.
+    """
+    h = float(mesh_size)
+    L, l, rc = lengths.L, lengths.l, lengths.rc
+    ellipse = math.pi * (3 * (L + l) - math.sqrt((3 * L + l) * (L + 3 * l)))      # Ramanujan
+    curves = ellipse + 2 * L + 2 * l
+    if resolve_cells:
+        cells = math.pi * (L + rc) * (l + rc) / (2 * rc) ** 2
+        chords = sum(2 * math.sqrt(max(rc * rc - d * d, 0.0)) for d in (lengths.lf, lengths.lr))
+        curves += cells * (2 * math.pi * rc + chords)
+    return round(math.pi * L * l / (math.sqrt(3) / 4 * h * h) + BOUNDARY_FACTOR * curves / h)
+
+
+def max_triangles() -> int:
+    """The largest mesh made, in estimated triangles: ``$LLP_MAX_TRIANGLES``, else :data:`MAX_TRIANGLES`.
+
+    Read at each check, so a sweep's workers and a test's monkeypatch see the setting of the moment.
+    """
+    raw = os.environ.get(LIMIT_SETTING)
+    if raw is None:
+        return MAX_TRIANGLES
+    try:
+        value = float(raw)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value >= 1 and value.is_integer()):
+        raise MeshSizeError(f"${LIMIT_SETTING} = {raw!r}: must be a whole number of triangles, such as 5000000 "
+                            f"(default {MAX_TRIANGLES:,})")
+    return int(value)
+
+
+def check_mesh_size(lengths: Lengths, mesh_size: float, resolve_cells: bool = True) -> None:
+    """Refuse, before any meshing, a mesh size whose mesh would pass :func:`max_triangles`.
+
+    h = 0.05 µm used to mesh for 5 minutes, grow to 14 GB and cache 391 MB (issue 23).
+    """
+    estimate, limit = estimated_triangles(lengths, mesh_size, resolve_cells), max_triangles()
+    if estimate > limit:
+        about = int(float(f"{estimate:.3g}"))
+        raise MeshSizeError(f"mesh size {float(mesh_size):g} µm makes about {about:,} triangles, past the limit "
+                            f"of {limit:,} (set {LIMIT_SETTING} higher to mesh it)")
+
+
 def cache_dir() -> Path:
     """Where meshes are cached: $LLP_CACHE_DIR, else ~/.cache/llp/meshes."""
     env = os.environ.get("LLP_CACHE_DIR")
@@ -87,28 +177,124 @@ def llp_mesh(layout: LLPLayout, mesh_size: float, cache: Path | None = None,
 
     With ``resolve_cells=False`` only the ellipse and the front/rear line are
     resolved (cell labels then follow the triangle centroids): a quasi-uniform
-    mesh for convergence studies of the chemistry.
+    mesh for convergence studies of the chemistry.  A mesh past the limit is
+    refused (:func:`check_mesh_size`), cached or not, so a command does not
+    pass or fail by what earlier runs left in the cache.
     """
     if not (np.isfinite(mesh_size) and mesh_size > 0):
         raise ValueError(f"mesh size must be a positive number of µm, got {mesh_size!r}")
+    check_mesh_size(layout, mesh_size, resolve_cells)
     folder = cache_dir() if cache is None else cache
     path = folder / f"llp-{mesh_key(layout, mesh_size, resolve_cells)}.npz"
     if path.exists():
         with np.load(path) as data:
             return LLPMesh(mesh_size=float(mesh_size), **{k: data[k] for k in data.files})
-    mesh = build_mesh(layout, mesh_size, resolve_cells)
     folder.mkdir(parents=True, exist_ok=True)
+    from coupling.output import remove_orphans
+
+    remove_orphans(path, ".part")
+    points, triangles, surface = _upper_half_in_child(layout, mesh_size, resolve_cells, path)
+    mesh = _finish(layout, points, triangles, surface, float(mesh_size))
     # Written under a temporary name and renamed, so a crash never leaves a torn cache entry.
-    fd, tmp = tempfile.mkstemp(dir=folder, suffix=".npz")
-    os.close(fd)
-    np.savez(tmp, points=mesh.points, triangles=mesh.triangles,
-             cell_id=mesh.cell_id, cap=mesh.cap, front=mesh.front)
-    os.replace(tmp, path)
+    with _temporary(path) as tmp:
+        with tmp.open("wb") as fh:
+            np.savez(fh, points=mesh.points, triangles=mesh.triangles,
+                     cell_id=mesh.cell_id, cap=mesh.cap, front=mesh.front)
+        os.replace(tmp, path)
     return mesh
 
 
+@contextmanager
+def _temporary(target: Path) -> Iterator[Path]:
+    """A new file beside ``target`` named as this process's (``coupling.output.owned_prefix``, suffix
+    ``.part``), removed on leaving unless renamed away: none is left after an error or Ctrl-C, and
+    one left by a killed process is removed by the next :func:`llp_mesh` of the same entry."""
+    from coupling.output import owned_prefix
+
+    fd, name = tempfile.mkstemp(prefix=owned_prefix(target), suffix=".part", dir=target.parent)
+    os.close(fd)
+    try:
+        yield Path(name)
+    finally:
+        Path(name).unlink(missing_ok=True)
+
+
+def _upper_half_in_child(layout: LLPLayout, mesh_size: float, resolve_cells: bool,
+                         target: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_upper_half` in a child process, which is killed on Ctrl-C or SIGTERM.
+
+    The parent waits in the kernel (``communicate``), where a signal interrupts it and its
+    Python handler runs at once; gmsh in this process would hold the thread until it ended.
+    The child gets the layout's numbers, not the layout (building one takes seconds), and
+    returns the arrays through a temporary file beside ``target``.
+    """
+    outline = {"L": layout.L, "l": layout.l, "rc": layout.rc, "lf": layout.lf, "lr": layout.lr,
+               "px0": layout.px0, "centres": layout.centres.tolist()}
+    with _temporary(target) as tmp:
+        job = json.dumps({"outline": outline, "h": float(mesh_size), "cells": bool(resolve_cells),
+                          "out": str(tmp), "parent": os.getpid(), "path": [str(_ROOT), *sys.path]})
+        # -S: the parent's own path instead of site's, the same numpy and gmsh and a faster start
+        proc = subprocess.Popen([sys.executable, "-S", "-c", _CHILD, job],
+                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        try:
+            _, err = proc.communicate()
+        except BaseException:
+            proc.kill()
+            proc.wait()
+            raise
+        if proc.returncode != 0:
+            why = (err.decode(errors="replace").strip().splitlines() or [""])[-1]
+            if proc.returncode < 0:
+                why = f"killed by {signal.Signals(-proc.returncode).name}"
+            raise RuntimeError(f"meshing the LLP at h = {float(mesh_size):g} µm failed: {why}")
+        with np.load(tmp) as data:
+            return data["points"], data["triangles"], data["surface"]
+
+
+#: The child's program: the parent's path (this project's ``coupling`` first), then :func:`_child`.
+_CHILD = ("import json, sys; job = json.loads(sys.argv[1]); sys.path[:0] = job['path']; "
+          "from coupling.mesh import _child; _child(job)")
+
+
+@dataclass(frozen=True)
+class _Outline:
+    """What :func:`_upper_half_geometry` reads of a layout, as the child gets it."""
+
+    L: float
+    l: float
+    rc: float
+    lf: float
+    lr: float
+    px0: float
+    centres: np.ndarray
+
+
+def _child(job: dict[str, Any]) -> None:
+    """Mesh the upper half for the parent (:func:`_upper_half_in_child`) and write the arrays."""
+    # The parent stops this process (a terminal's Ctrl-C reaches both): no traceback of its own.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        ctypes.CDLL(None).prctl(1, signal.SIGKILL)          # PR_SET_PDEATHSIG: die with a killed parent
+    if os.getppid() != job["parent"]:
+        return                                               # the parent died before the line above
+    raw = job["outline"]
+    outline = _Outline(**{**raw, "centres": np.array(raw["centres"], dtype=float).reshape(-1, 2)})
+    points, triangles, surface = _upper_half(outline, job["h"], job["cells"])
+    with open(job["out"], "wb") as fh:
+        np.savez(fh, points=points, triangles=triangles, surface=surface)
+
+
 def build_mesh(layout: LLPLayout, mesh_size: float, resolve_cells: bool = True) -> LLPMesh:
-    """Mesh the upper half with gmsh (OpenCASCADE kernel), label it, reflect it."""
+    """Mesh the upper half with gmsh (OpenCASCADE kernel) in this process, label it, reflect it."""
+    points, triangles, surface = _upper_half(layout, mesh_size, resolve_cells)
+    return _finish(layout, points, triangles, surface, float(mesh_size))
+
+
+def _upper_half(outline: LLPLayout | _Outline, mesh_size: float,
+                resolve_cells: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """gmsh's triangles of the upper half: nodes, triangles and each triangle's surface tag."""
     import gmsh
 
     gmsh.initialize(interruptible=False)
@@ -116,19 +302,24 @@ def build_mesh(layout: LLPLayout, mesh_size: float, resolve_cells: bool = True) 
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.option.setNumber("General.NumThreads", 1)
         gmsh.model.add("llp")
-        _upper_half_geometry(layout, resolve_cells)
+        _upper_half_geometry(outline, resolve_cells)
         gmsh.option.setNumber("Mesh.MeshSizeMax", float(mesh_size))
         gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
         gmsh.option.setNumber("Mesh.RandomSeed", 1)
         gmsh.model.mesh.generate(2)
-        points, triangles, surface = _collect(gmsh)
+        return _collect(gmsh)
     finally:
         gmsh.finalize()
+
+
+def _finish(layout: LLPLayout, points: np.ndarray, triangles: np.ndarray, surface: np.ndarray,
+            h: float) -> LLPMesh:
+    """The whole mesh from gmsh's upper half: labelled, then reflected."""
     cell_id, cap, front = _label(layout, points, triangles, surface)
-    return _reflect(layout, points, triangles, cell_id, cap, front, float(mesh_size))
+    return _reflect(layout, points, triangles, cell_id, cap, front, h)
 
 
-def _upper_half_geometry(layout: LLPLayout, resolve_cells: bool) -> None:
+def _upper_half_geometry(layout: LLPLayout | _Outline, resolve_cells: bool) -> None:
     import gmsh
 
     occ = gmsh.model.occ

@@ -1,0 +1,128 @@
+"""Meshing faults of issue 23: an enormous mesh refused up front in one line, and Ctrl-C or SIGTERM
+stopping meshing at once, leaving no run folder, cache entry or temporary behind."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import coupling.mechcase  # noqa: F401  (imported before the clock starts: the refusal is timed, not imports)
+import coupling.runcase  # noqa: F401
+from coupling.case import CaseError, load_case
+from coupling.cli import main
+from coupling.geometry import LLPLayout
+from coupling.mesh import llp_mesh
+
+from .conftest import CASES
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("command", [["mech"], ["run"], ["chem"]], ids=["mech", "run", "chem"])
+def test_an_enormous_mesh_is_refused_in_one_line_before_anything_is_written(
+        command: list[str], tmp_path: Path, monkeypatch, capsys) -> None:
+    """h = 0.01 µm used to start meshing (issue 23: h = 0.05 ran 5 minutes, grew to 14 GB and cached 391 MB)."""
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("LLP_CACHE_DIR", str(cache))
+    started = time.perf_counter()
+    assert main([*command, "--mesh-size", "0.01", "--no-progress", "--out", str(tmp_path / "o")]) == 2
+    assert time.perf_counter() - started < 1.0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("llp: error: --mesh-size: mesh size 0.01 µm makes about ")
+    assert "197,000,000 triangles, past the limit of 1,000,000 (set LLP_MAX_TRIANGLES higher" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == []           # no run folder, no cache
+
+
+def test_the_limit_is_a_setting_and_case_files_meet_it_too(tmp_path: Path, monkeypatch) -> None:
+    """A sweep or report loads its cases first: a case file past the limit is refused there."""
+    case = tmp_path / "fine.toml"
+    case.write_text((CASES / "wt.toml").read_text().replace('mesh_size = "3 um"', 'mesh_size = "0.05 um"'))
+    with pytest.raises(CaseError, match=r"fine.toml: geometry.mesh_size = '0.05 um': mesh size 0.05 µm makes "
+                                        r"about 8,010,000 triangles, past the limit of 1,000,000"):
+        load_case(case)
+    monkeypatch.setenv("LLP_MAX_TRIANGLES", "1e7")
+    assert load_case(case).geometry.mesh_size == 0.05
+    monkeypatch.setenv("LLP_MAX_TRIANGLES", "6000")                      # h = 3 (about 5,100) passes
+    with pytest.raises(CaseError, match="--mesh-size: mesh size 2 µm makes about 9,280 triangles, past the "
+                                        "limit of 6,000 "):
+        load_case(CASES / "wt.toml").with_overrides(mesh_size=2.0)
+    for bad in ("many", "0", "2.5", "inf"):
+        monkeypatch.setenv("LLP_MAX_TRIANGLES", bad)
+        with pytest.raises(CaseError, match=rf"\$LLP_MAX_TRIANGLES = '{bad}': must be a whole number"):
+            load_case(CASES / "wt.toml")
+
+
+@pytest.mark.parametrize("h, cells", [(2.0, True), (1.0, True), (1.0, False)])
+def test_the_estimate_is_within_10_percent_of_gmsh(h: float, cells: bool, layout: LLPLayout, tmp_path) -> None:
+    """Measured: -5.5 % at h = 2, +1.0 % at h = 1, +2.7 % at h = 1 without the cells."""
+    from coupling.mesh import estimated_triangles
+
+    made = llp_mesh(layout, h, cache=tmp_path, resolve_cells=cells).n_triangles
+    assert abs(estimated_triangles(layout, h, cells) / made - 1) < 0.10
+
+
+#: ``llp`` with a file of the mesh sizes asked of ``llp_mesh`` (a line as each call starts), so the
+#: test sees meshing start whatever way the meshing is done
+_WATCHED = """
+import sys
+from pathlib import Path
+import coupling.mesh
+meshing = coupling.mesh.llp_mesh
+def llp_mesh(layout, mesh_size, *args, **kwargs):
+    with Path(sys.argv[1]).open("a") as fh:
+        fh.write(f"{mesh_size:g}\\n")
+    return meshing(layout, mesh_size, *args, **kwargs)
+coupling.mesh.llp_mesh = llp_mesh
+from coupling.cli import main
+raise SystemExit(main(sys.argv[2:]))
+"""
+
+
+@pytest.mark.parametrize("sig, command", [(signal.SIGINT, "mech"), (signal.SIGTERM, "run")], ids=["SIGINT-mech", "SIGTERM-run"])
+def test_a_signal_during_meshing_stops_it_at_once_and_leaves_nothing(
+        sig: signal.Signals, command: str, tmp_path: Path) -> None:
+    """h = 0.25 µm meshes for about 10 s (350,000 triangles, under the limit); gmsh's C++ used to hold
+    the signal until it ended. ``llp run`` opens its run folder before meshing: it must go too."""
+    cache, out, asked = tmp_path / "cache", tmp_path / "out", tmp_path / "asked"
+    env = dict(os.environ, PYTHONPATH=str(ROOT), LLP_CACHE_DIR=str(cache))
+    proc = subprocess.Popen([sys.executable, "-c", _WATCHED, str(asked), command, "--mesh-size", "0.25",
+                             "--no-progress", "--out", str(out)],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while "0.25" not in (asked.read_text().split() if asked.exists() else []) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(3.0)                 # past the geometry (gmsh calls returning to Python) into meshing
+    assert proc.poll() is None
+    proc.send_signal(sig)
+    sent = time.monotonic()
+    try:
+        _, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    assert time.monotonic() - sent < 4.0, "meshing went on after the signal"
+    assert proc.returncode == 130, err
+    assert err.count("\n") == 1 and f"llp: stopped by {sig.name}" in err
+    assert not out.exists() or list(out.iterdir()) == []                 # no run folder, no .partial
+    entries = sorted(p.name for p in cache.iterdir()) if cache.exists() else []
+    # no temporary; for ``llp run`` the chemistry's h = 3 mesh, made whole before the signal
+    assert [name for name in entries if not name.endswith(".npz")] == [], entries
+    assert len(entries) == (1 if command == "run" else 0), entries
+    assert _mentioning(str(cache)) == [], "the mesher outlived the command"
+
+
+def _mentioning(text: str) -> list[int]:
+    """The processes whose command line holds ``text`` (the mesher's names its temporary file)."""
+    found = []
+    for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
+        try:
+            if text.encode() in cmdline.read_bytes():
+                found.append(int(cmdline.parent.name))
+        except OSError:                                 # ended meanwhile
+            pass
+    return found
