@@ -229,6 +229,27 @@ def read_geometry(r: Reader) -> GeometryConfig:
     return geometry
 
 
+#: what marks a file as a case of each command (tables, and keys of its [case]), checked in this order
+_COMMANDS = (("llp sweep", {"sweep", "grid", "runs"}, set()),
+             ("llp run", {"coupling", "chem", "mech"}, {"chemistry", "mechanics"}),
+             ("llp mech", {"mechanics", "activation"}, set()),
+             ("llp chem", {"chemistry", "initial", "polarity"}, {"embryo"}))
+
+
+def check_command(path: str | Path, raw: Any, command: str) -> None:
+    """A CaseError naming the command that takes ``raw`` when it is plainly another's case than
+    ``command``'s (``llp run`` given a mechanics case said only "unknown section")."""
+    if not isinstance(raw, dict):
+        return
+    head = raw.get("case") if isinstance(raw.get("case"), dict) else {}
+    for owner, tables, keys in _COMMANDS:
+        if tables & set(raw) or keys & set(head):
+            if owner != command:
+                noun = "sweep file" if owner == "llp sweep" else "case"
+                raise CaseError(f"{path}: a {noun} of {owner}, not of {command}: run it with {owner} {path}")
+            return
+
+
 def load_case(path: str | Path, data: dict[str, Any] | None = None, where: str | None = None) -> Case:
     """Read and validate one chemistry case file.
 
@@ -236,7 +257,9 @@ def load_case(path: str | Path, data: dict[str, Any] | None = None, where: str |
     case's base); ``where`` then names it in error messages.
     """
     path = Path(path)
-    r = Reader(where or path, read_toml(path) if data is None else data, _SECTIONS, _OPTIONAL_SECTIONS)
+    raw = read_toml(path) if data is None else data
+    check_command(where or path, raw, "llp chem")
+    r = Reader(where or path, raw, _SECTIONS, _OPTIONAL_SECTIONS)
 
     description = r.get("case", "description", "")
     if not isinstance(description, str):

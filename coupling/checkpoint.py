@@ -45,7 +45,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from coupling.coupled import StepView
-from coupling.output import owned_prefix, remove_orphans
+from coupling.output import owned_prefix, remove_orphans, shared
 
 #: default wall time between checkpoints (s) when no cycle count is given
 EVERY_SECONDS = 300.0
@@ -116,6 +116,7 @@ def write(path: Path, payload: dict[str, Any]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=owned_prefix(path), suffix=".tmp")
     try:
+        shared(fd)
         with os.fdopen(fd, "wb") as f:
             f.write(MAGIC + _header_line(header) + b"\n")
             f.write(data)

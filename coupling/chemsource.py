@@ -31,7 +31,7 @@ from chem.solver import ReactionDiffusion
 from chem.stepping import Stepper
 from coupling.case import Case
 from coupling.mesh import LLPMesh, cache_dir
-from coupling.output import source_version
+from coupling.output import shared, source_version
 from coupling.polarity import Regions
 from coupling.trackers import PolarityTimes, RegionMeans
 from coupling.transfer import cell_mean_matrix
@@ -77,12 +77,17 @@ class Recording:
         """Atomically: written under a temporary name, then renamed."""
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz")
-        os.close(fd)
-        meta = json.dumps({"polarity_s": self.polarity_s, "region_means": self.region_means,
-                           "stats": self.stats})
-        np.savez(tmp, sync_times=self.sync_times, cell_means=self.cell_means,
-                 snapshot_times=self.snapshot_times, fields=self.fields, meta=np.array(meta))
-        os.replace(tmp, path)
+        try:
+            shared(fd)
+            os.close(fd)
+            meta = json.dumps({"polarity_s": self.polarity_s, "region_means": self.region_means,
+                               "stats": self.stats})
+            np.savez(tmp, sync_times=self.sync_times, cell_means=self.cell_means,
+                     snapshot_times=self.snapshot_times, fields=self.fields, meta=np.array(meta))
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
 
     @classmethod
     def load(cls, path: Path) -> Recording:

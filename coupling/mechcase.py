@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from coupling.activation import IDLE_ROWS, ActivationConfig
-from coupling.case import CaseError, GeometryConfig, Reader, read_geometry, read_integer, read_toml
+from coupling.case import CaseError, GeometryConfig, Reader, check_command, read_geometry, read_integer, read_toml
 from coupling.limits import excess
 from coupling.units import parse_quantity
 from mech.material import Elastic
@@ -121,7 +121,9 @@ def _elastic(r: Reader, E: str, nu: str) -> Elastic:
 def load_mech_case(path: str | Path, data: dict[str, Any] | None = None, where: str | None = None) -> MechCase:
     """Read and validate one mechanics case file (``data``, ``where``: as :func:`coupling.case.load_case`)."""
     path = Path(path)
-    r = Reader(where or path, read_toml(path) if data is None else data, _SECTIONS, {"solver"})
+    raw = read_toml(path) if data is None else data
+    check_command(where or path, raw, "llp mech")
+    r = Reader(where or path, raw, _SECTIONS, {"solver"})
     geometry = read_geometry(r)
     params = MechParams(
         solid=_elastic(r, "E_se", "nu_se"),

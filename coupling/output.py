@@ -77,6 +77,31 @@ def write_json(path: Path, data: Any) -> None:
     path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n")
 
 
+def umask() -> int:
+    """The process's umask, read without changing it where Linux tells it (/proc), else by setting
+    and restoring it."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except OSError:
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def shared(path: Path | int, folder: bool = False) -> None:
+    """Give ``path`` (or an open file descriptor) the permissions the user's umask gives a new file
+    or folder. tempfile makes its files 0600 and folders 0700, so on a shared cluster no colleague
+    could read a run folder, a cached mesh or a chemistry recording."""
+    mode = (0o777 if folder else 0o666) & ~umask()
+    if isinstance(path, int):
+        os.fchmod(path, mode)
+    else:
+        os.chmod(path, mode)
+
+
 def owned_prefix(target: Path) -> str:
     """The name prefix of a temporary beside ``target`` owned by this process (see :func:`remove_orphans`)."""
     return f".{target.name}.{socket.gethostname()}-{os.getpid()}."
@@ -115,6 +140,7 @@ def run_folder(target: Path) -> Iterator[Path]:
         sys.stderr.write(f"llp: {target} holds an earlier run: it is replaced when this one is complete\n")
     tmp = Path(tempfile.mkdtemp(prefix=owned_prefix(target), suffix=".partial", dir=target.parent))
     try:
+        shared(tmp, folder=True)
         yield tmp
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from coupling.c4reading import C4_READINGS
-from coupling.case import Case, CaseError, Reader, load_case, read_integer, read_toml
+from coupling.case import Case, CaseError, Reader, check_command, load_case, read_integer, read_toml
 from coupling.coupled import Schedule
 from coupling.limits import excess
 from coupling.mechcase import MechCase, load_mech_case
@@ -156,6 +156,7 @@ def load_run_case(path: str | Path, cases_dir: Path | None = None, data: dict[st
     path = Path(path)
     folder = CASES_DIR if cases_dir is None else cases_dir
     raw = copy.deepcopy(read_toml(path) if data is None else data)
+    check_command(where or path, raw, "llp run")
     overrides = {k: raw.pop(k) for k in _OVERRIDES if k in raw}
     r = Reader(where or path, raw, _SECTIONS, {"coupling"})
     chem_base = _base(r, path, "chemistry", folder)

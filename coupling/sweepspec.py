@@ -34,7 +34,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from coupling.case import CaseError, read_toml
+from coupling.case import CaseError, check_command, read_toml
 from coupling.mechcase import MechCase, load_mech_case
 from coupling.runcase import CASES_DIR, RunCase, load_run_case
 
@@ -138,6 +138,7 @@ def load_sweep(path: str | Path) -> Sweep:
     """Read a sweep file and build (and so validate) every one of its runs."""
     path = Path(path)
     doc = read_toml(path)
+    check_command(path, doc, "llp sweep")
     unknown = set(doc) - {"sweep", "grid", "runs", "set"}
     if unknown:
         raise CaseError(f"{path}: unknown table(s) {sorted(unknown)}; a sweep file has [sweep], [grid] or [[runs]], "

@@ -228,3 +228,45 @@ def test_an_abbreviated_flag_is_refused(argv: list[str], tmp_path: Path, capsys)
     err = capsys.readouterr().err
     assert err.startswith("llp: error: unrecognized arguments: ") and argv[-2] in err and err.count("\n") == 1
     assert not (tmp_path / "out").exists()
+
+
+SHIPPED = {"chem": CASES / "wt.toml", "mech": CASES / "mech" / "coordinated.toml", "run": CASES / "run" / "wt.toml",
+           "sweep": CASES / "sweeps" / "wt_ecm_alpha.toml"}
+
+
+@pytest.mark.parametrize("owner", SHIPPED)
+@pytest.mark.parametrize("command", SHIPPED)
+def test_a_case_given_to_another_command_names_the_command_that_takes_it(owner: str, command: str, tmp_path: Path,
+                                                                         capsys) -> None:
+    """``llp run`` given a mechanics case said "unknown section"; every other pairing likewise."""
+    if owner == command:
+        return
+    out = tmp_path / "out"
+    assert main([command, str(SHIPPED[owner]), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"llp: error: {SHIPPED[owner]}: a {'sweep file' if owner == 'sweep' else 'case'} of llp {owner}, "
+                   f"not of llp {command}: run it with llp {owner} {SHIPPED[owner]}\n")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("mask", [0o022, 0o002, 0o077])
+def test_run_folders_checkpoints_and_caches_follow_the_umask(mask: int, tmp_path: Path) -> None:
+    """tempfile made them 0700 and 0600 whatever the umask: no colleague on a shared cluster could read them."""
+    import numpy as np
+
+    from coupling import checkpoint
+    from coupling.chemsource import Recording
+
+    previous = os.umask(mask)
+    try:
+        with run_folder(tmp_path / "run") as folder:
+            (folder / "summary.json").write_text("{}")
+        checkpoint.write(tmp_path / "c.checkpoint", {"format": checkpoint.FORMAT, "key": "k", "case": "c",
+                                                     "step": 0, "t_s": 0.0, "parts": {}})
+        Recording(np.zeros(1), np.zeros((1, 1, 1)), np.zeros(1), np.zeros((1, 1, 1)), {}, {}).save(tmp_path / "r.npz")
+    finally:
+        os.umask(previous)
+    assert (tmp_path / "run").stat().st_mode & 0o777 == 0o777 & ~mask
+    assert (tmp_path / "run" / "summary.json").stat().st_mode & 0o777 == 0o666 & ~mask
+    for name in ("c.checkpoint", "r.npz"):
+        assert (tmp_path / name).stat().st_mode & 0o777 == 0o666 & ~mask, name
