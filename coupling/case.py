@@ -242,12 +242,11 @@ def check_command(path: str | Path, raw: Any, command: str) -> None:
     if not isinstance(raw, dict):
         return
     head = raw.get("case") if isinstance(raw.get("case"), dict) else {}
-    for owner, tables, keys in _COMMANDS:
-        if tables & set(raw) or keys & set(head):
-            if owner != command:
-                noun = "sweep file" if owner == "llp sweep" else "case"
-                raise CaseError(f"{path}: a {noun} of {owner}, not of {command}: run it with {owner} {path}")
-            return
+    owners = [owner for owner, tables, keys in _COMMANDS if tables & set(raw) or keys & set(head)]
+    # a file with marks of its own command is that command's, with a table too many: its loader says which
+    if owners and command not in owners:
+        noun = "sweep file" if owners[0] == "llp sweep" else "case"
+        raise CaseError(f"{path}: a {noun} of {owners[0]}, not of {command}: run it with {owners[0]} {path}")
 
 
 def load_case(path: str | Path, data: dict[str, Any] | None = None, where: str | None = None) -> Case:
