@@ -208,12 +208,16 @@ def llp_mesh(layout: LLPLayout, mesh_size: float, cache: Path | None = None,
 def _temporary(target: Path) -> Iterator[Path]:
     """A new file beside ``target`` named as this process's (``coupling.output.owned_prefix``, suffix
     ``.part``), removed on leaving unless renamed away: none is left after an error or Ctrl-C, and
-    one left by a killed process is removed by the next :func:`llp_mesh` of the same entry."""
-    from coupling.output import owned_prefix
+    one left by a killed process is removed by the next :func:`llp_mesh` of the same entry.  Its
+    permissions are the umask's (``coupling.output.shared``), so colleagues can read the cache."""
+    from coupling.output import owned_prefix, shared
 
     fd, name = tempfile.mkstemp(prefix=owned_prefix(target), suffix=".part", dir=target.parent)
-    os.close(fd)
     try:
+        try:
+            shared(fd)
+        finally:
+            os.close(fd)
         yield Path(name)
     finally:
         Path(name).unlink(missing_ok=True)
