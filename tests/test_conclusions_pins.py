@@ -136,3 +136,12 @@ def test_a_verdict_is_seed_robust_only_if_it_holds_at_every_corner_of_the_ranges
 def test_an_estimate_defaults_to_one_run_and_no_other_readings() -> None:
     e = Estimate(1.0, None, 2.0, None, 1)
     assert e.failed == "" and e.ran and e.stresses == {}
+
+
+def test_estimates_and_verdicts_cannot_be_changed_once_made() -> None:
+    import dataclasses
+
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        BASE["wt"].distance = 1.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        Verdict(True, "").holds = False

@@ -213,3 +213,48 @@ def test_sources_are_dropped_at_every_level_and_nothing_else() -> None:
     config = {"source": "a", "x": [{"source": "b", "y": 1}, [{"source": "c"}], "source"], "z": {"w": None}}
     assert without_sources(config) == {"x": [{"y": 1}, [{}], "source"], "z": {"w": None}}
     assert without_sources(3) == 3
+
+
+@pytest.fixture
+def umask_027():
+    old = os.umask(0o027)
+    try:
+        yield
+    finally:
+        os.umask(old)
+
+
+def test_the_umask_is_read_from_proc_or_else_set_and_restored(umask_027, monkeypatch) -> None:
+    assert output.umask() == 0o027
+
+    class NoProc:
+        def __init__(self, *args) -> None:
+            pass
+
+        def read_text(self):
+            raise OSError("no /proc")
+
+    monkeypatch.setattr(output, "Path", NoProc)
+    assert output.umask() == 0o027
+    assert os.umask(0o027) == 0o027                 # left as it was
+
+
+def test_run_files_and_folders_get_the_umasks_permissions(umask_027, tmp_path: Path) -> None:
+    f, d = tmp_path / "f", tmp_path / "d"
+    f.write_text("")
+    d.mkdir()
+    os.chmod(f, 0o600)
+    os.chmod(d, 0o700)
+    output.shared(f)
+    output.shared(d, folder=True)
+    assert (f.stat().st_mode & 0o777, d.stat().st_mode & 0o777) == (0o640, 0o750)
+    g = tmp_path / "g"
+    fd = os.open(g, os.O_CREAT | os.O_WRONLY, 0o600)
+    try:
+        output.shared(fd)
+    finally:
+        os.close(fd)
+    assert g.stat().st_mode & 0o777 == 0o640
+    with run_folder(tmp_path / "wt") as tmp:
+        pass
+    assert (tmp_path / "wt").stat().st_mode & 0o777 == 0o750         # not mkdtemp's 0700

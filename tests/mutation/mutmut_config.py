@@ -57,6 +57,7 @@ TESTS = {
     "coupling/output.py": ["test_output_pins.py"],
     "coupling/sweep.py": ["test_sweep_pins.py"],
     "coupling/report.py": ["test_report_pins.py"],
+    "coupling/checkpoint.py": ["test_checkpoint_pins.py"],
 }
 
 #: modules whose compiled functions inline another module's (mutating the key invalidates these too)

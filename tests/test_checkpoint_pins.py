@@ -1,0 +1,265 @@
+"""Checkpoint files and their schedule (coupling/checkpoint.py) on hand-made parts and files: the
+layout a checkpoint is written in (built here byte by byte from the module's docstring), every
+refusal of a file that is not an intact checkpoint of this run, and when a run writes one."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import pickle
+import socket
+import subprocess
+import sys
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+
+from coupling import checkpoint as K
+from coupling.checkpoint import (Attributes, Checkpointer, CheckpointError, Checkpointing, case_of, checkpoint_path,
+                                 describe, load, restore, run_key, write)
+
+PAYLOAD = {"format": 2, "key": "k" * 20, "case": "wt", "step": 4, "t_s": 120.0, "parts": {"a": {"x": [1, 2]}}}
+
+
+def by_hand(payload, described: dict | None = None, **header) -> bytes:
+    """A checkpoint as the docstring describes it: a magic line, one canonical JSON header line
+    (the fields of ``described``, default the payload's own, and the pickle's length and SHA-256),
+    the pickled payload."""
+    data = pickle.dumps(payload)
+    head = {name: (described or payload)[name] for name in ("format", "key", "case", "step", "t_s")}
+    head |= {"payload_sha256": hashlib.sha256(data).hexdigest(), "payload_bytes": len(data)} | header
+    return b"LLP-CHECKPOINT\n" + json.dumps(head, sort_keys=True, separators=(",", ":")).encode() + b"\n" + data
+
+
+def test_a_checkpoint_is_a_magic_line_a_header_line_and_the_pickle(tmp_path: Path) -> None:
+    path = tmp_path / "new" / "wt.checkpoint"
+    write(path, PAYLOAD)
+    raw = path.read_bytes()
+    magic, header, data = raw.split(b"\n", 2)
+    assert magic == b"LLP-CHECKPOINT"
+    assert json.loads(header) == {"format": 2, "key": "k" * 20, "case": "wt", "step": 4, "t_s": 120.0,
+                                  "payload_sha256": hashlib.sha256(data).hexdigest(), "payload_bytes": len(data)}
+    assert header == json.dumps(json.loads(header), sort_keys=True, separators=(",", ":")).encode()
+    assert pickle.loads(data) == PAYLOAD
+    assert load(path, "k" * 20) == PAYLOAD | {"path": path}
+    assert os.listdir(path.parent) == ["wt.checkpoint"]                 # no temporary left
+    hand = tmp_path / "hand.checkpoint"
+    hand.write_bytes(by_hand(PAYLOAD))                                  # one written by another llp of format 2
+    assert load(hand, "k" * 20) == PAYLOAD | {"path": hand} and describe(hand)["step"] == 4
+
+
+def test_a_write_that_fails_leaves_the_last_checkpoint_and_no_temporary(tmp_path: Path, monkeypatch) -> None:
+    path = tmp_path / "wt.checkpoint"
+    write(path, PAYLOAD)
+    before = path.read_bytes()
+
+    def fsync(fd):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(K.os, "fsync", fsync)
+    with pytest.raises(OSError, match="disk full"):
+        write(path, {**PAYLOAD, "step": 8})
+    assert path.read_bytes() == before and os.listdir(tmp_path) == ["wt.checkpoint"]
+
+
+def test_where_a_run_keeps_its_checkpoint_and_whose_it_is() -> None:
+    assert checkpoint_path("out", "wt") == Path("out") / "wt.checkpoint"
+    assert case_of(Path("out/leaders_r18.checkpoint")) == "leaders_r18"
+    assert case_of(Path("out/a.checkpoint.checkpoint")) == "a.checkpoint"
+
+
+def test_the_run_key_is_the_configuration_and_the_physics_code() -> None:
+    key = run_key({"a": 1, "b": Path("x")}, "abc")
+    assert len(key) == 20 and int(key, 16) >= 0
+    assert key == run_key({"b": Path("x"), "a": 1}, "abc")              # key order does not matter
+    assert key == run_key({"a": 1, "b": "x"}, "abc")                    # paths as text
+    assert key != run_key({"a": 2, "b": "x"}, "abc") and key != run_key({"a": 1, "b": "x"}, "abd")
+    text = json.dumps({"config": {"a": 1, "b": "x"}, "physics_code": "abc", "format": 2}, sort_keys=True)
+    assert key == hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def refusal(tmp_path: Path, raw: bytes, key: str = "k" * 20) -> str:
+    path = tmp_path / "wt.checkpoint"
+    path.write_bytes(raw)
+    with pytest.raises(CheckpointError) as err:
+        load(path, key)
+    assert "\n" not in str(err.value) and str(err.value).startswith(f"{path}: ")
+    return str(err.value)
+
+
+def test_every_damage_to_the_file_is_refused_in_one_line_before_unpickling(tmp_path: Path) -> None:
+    good = by_hand(PAYLOAD)
+    magic, header, data = good.split(b"\n", 2)
+    damaged = "not a readable checkpoint (its header is damaged); remove it to start anew"
+    assert "older llp (format 1, a bare pickle)" in refusal(tmp_path, pickle.dumps(PAYLOAD))
+    assert "does not begin as an llp checkpoint" in refusal(tmp_path, b"hello\n" + good)
+    assert "does not begin as an llp checkpoint" in refusal(tmp_path, b"")
+    assert refusal(tmp_path, magic + b"\n{not json\n" + data).endswith(damaged)
+    assert refusal(tmp_path, magic + b"\n" + header).endswith(damaged)                    # torn inside the header
+    assert refusal(tmp_path, magic + b"\n[1, 2]\n" + data).endswith(damaged)
+    assert refusal(tmp_path, magic + b"\n\xff\xfe\n" + data).endswith(damaged)
+    assert refusal(tmp_path, magic + b"\n" + header.replace(b":", b": ", 1) + b"\n" + data).endswith(damaged)
+    assert refusal(tmp_path, magic + b"\n" + b" " * 5000 + header + b"\n" + data).endswith(damaged)
+    for change in ({"step": 4.0}, {"t_s": 120}, {"case": 3}, {"extra": 1}, {"key": "k\x07"}, {"format": "2"},
+                   {"format": True}, {"t_s": float("inf")}):
+        raw = by_hand(PAYLOAD, **change) if "inf" not in repr(change) else good.replace(b'"t_s":120.0', b'"t_s":1e999')
+        assert refusal(tmp_path, raw).endswith(damaged), change
+    missing = json.loads(header)
+    del missing["case"]
+    assert refusal(tmp_path, magic + b"\n" + json.dumps(missing, sort_keys=True, separators=(",", ":")).encode()
+                   + b"\n" + data).endswith(damaged)
+    assert "an older llp (format 1, this llp reads 2)" in refusal(tmp_path, by_hand(PAYLOAD, format=1))
+    assert "a newer llp (format 3, this llp reads 2)" in refusal(tmp_path, by_hand(PAYLOAD, format=3))
+    assert f"its payload has {len(data) - 1} bytes, its header says {len(data)}" in refusal(tmp_path, good[:-1])
+    assert f"its payload has {len(data) + 1} bytes" in refusal(tmp_path, good + b"\0")
+    flipped = good[:-1] + bytes([good[-1] ^ 1])
+    assert "does not match its header's checksum" in refusal(tmp_path, flipped)
+    assert "FileNotFoundError" in str(pytest.raises(CheckpointError, load, tmp_path / "none", "k").value)
+
+
+def test_an_intact_file_that_is_not_this_runs_state_is_refused(tmp_path: Path) -> None:
+    other = refusal(tmp_path, by_hand(PAYLOAD), key="other")
+    assert "a checkpoint of case wt at t = 120 s (0.03 h simulated, step 4) written by a run with another" in other
+    assert f"(key {'k' * 20}, this run other)" in other
+    # a payload whose checksum is right but which is no pickle
+    junk = b"not a pickle"
+    head = {**{n: PAYLOAD[n] for n in ("format", "key", "case", "step", "t_s")},
+            "payload_sha256": hashlib.sha256(junk).hexdigest(), "payload_bytes": len(junk)}
+    raw = b"LLP-CHECKPOINT\n" + json.dumps(head, sort_keys=True, separators=(",", ":")).encode() + b"\n" + junk
+    assert "its payload does not unpickle: UnpicklingError" in refusal(tmp_path, raw)
+    described = "its payload is not the state its header describes"
+    # each under PAYLOAD's header (step 4 of wt, ...)
+    no_case = {k: v for k, v in PAYLOAD.items() if k != "case"}
+    for payload in ({**PAYLOAD, "step": 5}, {**PAYLOAD, "t_s": 121.0}, {**PAYLOAD, "case": "apc"}, no_case,
+                    {**PAYLOAD, "parts": [1]}, {**PAYLOAD, "parts": {"a": [1]}}, {**PAYLOAD, "parts": {1: {}}},
+                    {**PAYLOAD, "extra": 1}, [1, 2], {**PAYLOAD, "step": True}, {**PAYLOAD, "t_s": 120}):
+        assert described in refusal(tmp_path, by_hand(payload, PAYLOAD)), payload
+    (tmp_path / "ok.checkpoint").write_bytes(by_hand(PAYLOAD, PAYLOAD))       # the same header, intact
+    assert load(tmp_path / "ok.checkpoint", "k" * 20)["parts"] == PAYLOAD["parts"]
+
+
+class Part(Attributes):
+    CHECKPOINTED = ("a", "b")
+
+    def __init__(self) -> None:
+        self.a, self.b, self.c = [1], {"x": [2]}, "not saved"
+
+
+def test_attributes_save_and_restore_deep_copies_of_the_named_attributes() -> None:
+    p = Part()
+    state = p.state()
+    assert state == {"a": [1], "b": {"x": [2]}}
+    p.a.append(9)
+    p.b["x"].append(9)
+    assert state == {"a": [1], "b": {"x": [2]}}                       # the state does not follow the part
+    q = Part()
+    q.a, q.c = [], "kept"
+    q.restore(state)
+    assert (q.a, q.b, q.c) == ([1], {"x": [2]}, "kept")
+    state["a"].append(5)
+    assert q.a == [1]                                                   # nor the part the state
+    assert Attributes().state() == {}
+
+
+def view(k: int, t: float, end_of_window: bool = True) -> SimpleNamespace:
+    return SimpleNamespace(k=k, t=t, end_of_window=end_of_window)
+
+
+def test_a_checkpoint_every_n_cycles_at_the_first_window_end_after(tmp_path: Path) -> None:
+    path = tmp_path / "wt.checkpoint"
+    part = Part()
+    c = Checkpointer(path, "key", {"p": part}, steps_per_cycle=2, total_steps=20, every_cycles=2)
+    c.handle(view(2, 60.0))                     # one cycle: not due
+    c.handle(view(4, 120.0, end_of_window=False))                      # due, but mid-window
+    assert not path.exists()
+    c.handle(view(6, 180.0))
+    saved = load(path, "key")
+    assert (saved["step"], saved["t_s"], saved["case"], saved["parts"]) == (6, 180.0, "wt", {"p": part.state()})
+    assert type(saved["step"]) is int and type(saved["t_s"]) is float
+    part.a = [7]
+    c.handle(view(8, 240.0))                    # 2 steps after the last: not due
+    assert load(path, "key")["step"] == 6
+    c.handle(view(10, 300.0))
+    assert load(path, "key")["step"] == 10 and load(path, "key")["parts"]["p"]["a"] == [7]
+    c.handle(view(20, 600.0))                   # the end: the run is complete, nothing to save
+    assert load(path, "key")["step"] == 10
+    resumed = Checkpointer(path, "key", {"p": part}, 2, 20, every_cycles=2)
+    resumed.start_at(10)
+    resumed.handle(view(12, 360.0))
+    assert load(path, "key")["step"] == 10
+    resumed.handle(view(14, 420.0))
+    assert load(path, "key")["step"] == 14
+    resumed.finalize()
+
+
+def test_a_checkpoint_every_so_much_wall_time(tmp_path: Path, monkeypatch) -> None:
+    clock = [1000.0]
+    monkeypatch.setattr(K.time, "monotonic", lambda: clock[0])
+    path = tmp_path / "wt.checkpoint"
+    c = Checkpointer(path, "key", {"p": Part()}, 2, 100)
+    assert c.every_seconds == K.EVERY_SECONDS == 300.0 and c.every_cycles is None
+    clock[0] = 1299.0
+    c.handle(view(2, 60.0))
+    assert not path.exists()
+    clock[0] = 1300.0
+    c.handle(view(4, 120.0))
+    assert load(path, "key")["step"] == 4
+    clock[0] = 1599.0
+    c.handle(view(6, 180.0))
+    assert load(path, "key")["step"] == 4                               # counted from the last write
+    clock[0] = 1600.0
+    c.handle(view(8, 240.0))
+    assert load(path, "key")["step"] == 8
+
+
+def test_restore_puts_every_part_back_or_refuses_in_one_line(tmp_path: Path) -> None:
+    path = tmp_path / "wt.checkpoint"
+    write(path, {**PAYLOAD, "parts": {"p": {"a": [3], "b": {}}, "q": {"a": [4], "b": {}}}})
+    saved = load(path, "k" * 20)
+    p, q = Part(), Part()
+    assert restore(saved, {"p": p, "q": q}) == 4 and (p.a, q.a) == ([3], [4])
+    with pytest.raises(CheckpointError, match=r"the checkpoint holds \['p', 'q'\], this run \['p', 'r'\]"):
+        restore(saved, {"p": p, "r": q})
+    with pytest.raises(CheckpointError, match=r"the checkpoint's q state does not fit this run \(KeyError: 'a'\)"):
+        restore({**saved, "parts": {"p": {"a": [], "b": {}}, "q": {}}}, {"p": p, "q": q})
+
+
+def dead_pid() -> int:
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait()
+    return child.pid
+
+
+def test_a_run_resumes_its_checkpoint_refuses_one_it_would_overwrite_and_removes_it_when_done(
+        tmp_path: Path) -> None:
+    path = tmp_path / "wt.checkpoint"
+    assert Checkpointing().saved("key") is None and Checkpointing().tracker("key", {}, 2, 10, 0) is None
+    assert Checkpointing(path, resume=True).saved("key") is None          # none yet
+    write(path, {**PAYLOAD, "key": "key"})
+    with pytest.raises(CheckpointError, match=r"holds the checkpoint of an interrupted run, case wt at t = 120 s"):
+        Checkpointing(path).saved("key")
+    assert path.exists()                                                   # refused, and left as it was
+    assert Checkpointing(path, resume=True).saved("key")["step"] == 4
+    orphan = tmp_path / f".wt.checkpoint.{socket.gethostname()}-{dead_pid()}.x.tmp"
+    orphan.write_bytes(b"half")
+    writer = Checkpointing(path, every_cycles=3).tracker("key", {"p": Part()}, 2, 100, start=12)
+    assert not orphan.exists() and writer.every_cycles == 3 and writer.total_steps == 100
+    writer.handle(view(16, 1.0))
+    assert load(path, "key")["step"] == 4                                  # counted from step 12
+    writer.handle(view(18, 1.0))
+    assert load(path, "key")["step"] == 18
+    Checkpointing(path).done()
+    assert not path.exists()
+    Checkpointing(path).done()                                             # already gone: nothing to do
+    Checkpointing().done()
+
+
+def test_a_checkpoint_gets_the_umasks_permissions(tmp_path: Path) -> None:
+    old = os.umask(0o027)
+    try:
+        write(tmp_path / "wt.checkpoint", PAYLOAD)
+    finally:
+        os.umask(old)
+    assert (tmp_path / "wt.checkpoint").stat().st_mode & 0o777 == 0o640          # not mkstemp's 0600
