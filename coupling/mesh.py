@@ -9,10 +9,11 @@ meshed and reflected.
 Two guards keep a mesh from taking the machine (issue 23).  A mesh size whose
 estimated triangle count (:func:`estimated_triangles`) passes the limit
 ``LLP_MAX_TRIANGLES`` (default :data:`MAX_TRIANGLES`) is refused before gmsh
-starts, in one line naming the size, the estimate and the limit.  And gmsh runs
-in a child process: its C++ meshing holds the thread that called it, so a
-signal handler of this process would run only when meshing ended; the parent
-waits on the child instead, so Ctrl-C and SIGTERM stop meshing at once.
+starts, in one line naming the size, the estimate and the limit.  And a mesh
+past :data:`IN_PROCESS_TRIANGLES` is made in a child process: gmsh's C++
+meshing holds the thread that called it, so a signal handler of this process
+would run only when meshing ended (h = 0.25 µm: 6 s late); the parent waits on
+the child instead, so Ctrl-C and SIGTERM stop meshing at once.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -45,6 +47,11 @@ MAX_TRIANGLES = 1_000_000
 #: Triangles per µm of resolved curve and per 1/h beyond the area's, fitted to gmsh's meshes of
 #: the wild type at h = 3, 2 and 1 µm (1.38, 1.68, 1.45)
 BOUNDARY_FACTOR = 1.5
+#: Meshes up to this many triangles (estimated) are made in this process: a child's interpreter and
+#: imports cost about 0.8 s (h = 1 µm took 2.0 s in this process, 2.8 s in a child, median of 8 on 2
+#: loaded cores), more than such a mesh holds a signal back (measured at most 0.32 s at h = 1 and
+#: 0.65 s at h = 0.75, 46,500 estimated).  Every shipped case and benchmark meshes in this process.
+IN_PROCESS_TRIANGLES = 50_000
 #: The folder holding this ``coupling`` package, first on the mesher child's path.
 _ROOT = Path(__file__).resolve().parent.parent
 
@@ -193,7 +200,13 @@ def llp_mesh(layout: LLPLayout, mesh_size: float, cache: Path | None = None,
     from coupling.output import remove_orphans
 
     remove_orphans(path, ".part")
-    points, triangles, surface = _upper_half_in_child(layout, mesh_size, resolve_cells, path)
+    small = estimated_triangles(layout, mesh_size, resolve_cells) <= IN_PROCESS_TRIANGLES
+    # only the main thread can put back the SIGTERM handler gmsh resets (_start_gmsh): a sweep's
+    # worker thread meshes in a child
+    if small and threading.current_thread() is threading.main_thread():
+        points, triangles, surface = _upper_half(layout, mesh_size, resolve_cells)
+    else:
+        points, triangles, surface = _upper_half_in_child(layout, mesh_size, resolve_cells, path)
     mesh = _finish(layout, points, triangles, surface, float(mesh_size))
     # Written under a temporary name and renamed, so a crash never leaves a torn cache entry.
     with _temporary(path) as tmp:
@@ -301,10 +314,8 @@ def _upper_half(outline: LLPLayout | _Outline, mesh_size: float,
     """gmsh's triangles of the upper half: nodes, triangles and each triangle's surface tag."""
     import gmsh
 
-    gmsh.initialize(interruptible=False)
+    _start_gmsh(gmsh)
     try:
-        gmsh.option.setNumber("General.Terminal", 0)
-        gmsh.option.setNumber("General.NumThreads", 1)
         gmsh.model.add("llp")
         _upper_half_geometry(outline, resolve_cells)
         gmsh.option.setNumber("Mesh.MeshSizeMax", float(mesh_size))
@@ -314,6 +325,23 @@ def _upper_half(outline: LLPLayout | _Outline, mesh_size: float,
         return _collect(gmsh)
     finally:
         gmsh.finalize()
+
+
+def _start_gmsh(gmsh) -> None:
+    """gmsh initialised, quiet and single-threaded, with this process's SIGTERM handler kept.
+
+    ``gmsh.initialize`` resets SIGTERM to the default action in C, where Python cannot see it:
+    ``llp``'s handler (a stop like Ctrl-C's, the run folder removed) was gone for the rest of the
+    process, and a SIGTERM after the first meshing killed it, leaving its ``.partial`` folder.
+    ``interruptible=False`` leaves SIGINT to Python.
+    """
+    in_main = threading.current_thread() is threading.main_thread()
+    term = signal.getsignal(signal.SIGTERM) if in_main else None
+    gmsh.initialize(interruptible=False)
+    if term is not None:
+        signal.signal(signal.SIGTERM, term)
+    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.option.setNumber("General.NumThreads", 1)
 
 
 def _finish(layout: LLPLayout, points: np.ndarray, triangles: np.ndarray, surface: np.ndarray,
@@ -450,10 +478,8 @@ def single_cell_mesh(rc: float, lf: float, lr: float, mesh_size: float) -> LLPMe
     """
     import gmsh
 
-    gmsh.initialize(interruptible=False)
+    _start_gmsh(gmsh)
     try:
-        gmsh.option.setNumber("General.Terminal", 0)
-        gmsh.option.setNumber("General.NumThreads", 1)
         gmsh.model.add("cell")
         occ = gmsh.model.occ
         disc = occ.addDisk(0, 0, 0, rc, rc)

@@ -116,6 +116,29 @@ def test_a_signal_during_meshing_stops_it_at_once_and_leaves_nothing(
     assert _mentioning(str(cache)) == [], "the mesher outlived the command"
 
 
+def test_a_sigterm_after_meshing_in_this_process_is_still_a_stop(tmp_path: Path) -> None:
+    """gmsh.initialize resets SIGTERM to its default action in C: after a mesh made in the process,
+    SIGTERM killed ``llp`` outright and left its ``.partial`` folder (a warm mesh cache hid it)."""
+    cache, out = tmp_path / "cache", tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=str(ROOT), LLP_CACHE_DIR=str(cache))
+    proc = subprocess.Popen([sys.executable, "-m", "coupling.cli", "mech", "coordinated", "--cycles", "200",
+                             "--mesh-size", "3", "--no-progress", "--out", str(out), "--checkpoint-every", "1"],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    saved = out / "coordinated.checkpoint"
+    deadline = time.monotonic() + 120
+    while not saved.exists() and time.monotonic() < deadline:     # meshed (h = 3: in this process), stepping
+        time.sleep(0.1)
+    assert proc.poll() is None
+    proc.send_signal(signal.SIGTERM)
+    try:
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err
+    assert err.count("\n") == 1 and "llp: stopped by SIGTERM" in err
+    assert [p.name for p in out.iterdir()] == [saved.name]      # no run folder, no .partial; the checkpoint
+
+
 def _mentioning(text: str) -> list[int]:
     """The processes whose command line holds ``text`` (the mesher's names its temporary file)."""
     found = []
