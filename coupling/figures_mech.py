@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +37,9 @@ def deformed_png(path: Path, mesh: LLPMesh, frames: list[dict[str, Any]], title:
     fig.suptitle(title, fontsize=10)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    # tripcolor leaves one Path a triangle a panel in reference cycles (2.1 million objects at
+    # h = 0.2 µm): collected here, in the run, not for seconds after its last line at exit
+    gc.collect()
 
 
 def bow_png(path: Path, summary: dict[str, Any], title: str) -> None:

@@ -140,7 +140,7 @@ def test_a_step_newton_cannot_take_whole_is_taken_in_halves(tmp_path: Path) -> N
                  "--out", str(tmp_path / "out")]) == 0
     summary = json.loads((tmp_path / "out" / "stiff" / "summary.json").read_text())
     assert summary["status"] == "complete" and summary["t_s"] == [3.75 * k for k in range(17)]
-    assert summary["newton"]["retries"] >= 1 and summary["newton"]["warning"] is None
+    assert summary["newton"]["retries"] >= 1 and summary["newton"]["residual_max"] < 0.04     # healthy
 
 
 @pytest.mark.parametrize("change, cycles", [
