@@ -15,7 +15,12 @@ CASE the wild type runs (``llp run``: coupled, one day).  Bad input ends with on
 status 2, leaving no output folder behind.  ``llp mech`` and ``llp run`` checkpoint
 beside their run folder (``<out>/<case>.checkpoint``) and remove it when done;
 after a kill, the same command with ``--resume`` continues from it and ends with
-the same numbers, bit for bit, as a run never stopped.
+the same numbers, bit for bit, as a run never stopped.  A run without ``--resume``
+that finds a checkpoint there refuses in one line and leaves it (it holds another
+run's hours).  A run that leaves equilibrium (audited residual past 0.1) ends
+failed, exit status 1, with what was computed kept; a run too long or a mesh too
+fine for memory is refused up front (``LLP_MAX_STEPS``, ``LLP_MAX_SNAPSHOTS``,
+``LLP_MAX_TRIANGLES``).  Flags are never abbreviated.
 """
 
 from __future__ import annotations
@@ -142,7 +147,8 @@ def _checkpoint_flags(command: argparse.ArgumentParser) -> None:
                          help="checkpoint at the first synchronisation time after every N cycles "
                               "(default: the case's run.checkpoint_every, else every 5 min of wall time)")
     command.add_argument("--resume", action="store_true",
-                         help="continue from the checkpoint beside the run folder in --out (if there is one)")
+                         help="continue from the checkpoint beside the run folder in --out (if there is one); "
+                              "without it a run refuses to start over a checkpoint it finds")
 
 
 def parser() -> argparse.ArgumentParser:
