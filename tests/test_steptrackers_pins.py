@@ -187,3 +187,26 @@ def test_progress_counts_simulated_hours_and_shows_the_polarity_once_reached() -
     q.finalize()
     assert Progress(3600.0, "x", enabled=False).bar.disable
     assert Progress(1.23456789 * 3600.0, "x", enabled=False).bar.total == 1.2346       # hours, to 4 places
+
+
+def test_each_tracker_checkpoints_what_it_has_gathered_and_takes_it_back() -> None:
+    series = Series(0, np.zeros((1, 2)), np.ones(3), 0.0)
+    series.handle(view(1, 60.0, vm=(1.0, 1.0, 1.0), iterations=3, audited=0.01))
+    readings = StressReadings(AREAS, IS_CELL, steps_per_cycle=1)
+    readings.handle(view(1, 60.0, vm=(1.0, 2.0, 3.0), end_of_cycle=True))
+    snaps = Snapshots(None, np.zeros((3, 2)), np.array([[0, 1, 2]]), np.array([0]), {1})
+    snaps.handle(view(1, 60.0))
+    movie = MovieFrames(every=1)
+    movie.handle(view(1, 60.0))
+    names = {Series: {"data", "iterations", "audits"}, StressReadings: {"sums", "cycle", "steps", "per_cycle", "last"},
+             Snapshots: {"frames", "records"}, MovieFrames: {"frames"}}
+    fresh = {Series: Series(0, np.zeros((1, 2)), np.ones(3), 0.0), StressReadings: StressReadings(AREAS, IS_CELL, 1),
+             Snapshots: Snapshots(None, np.zeros((3, 2)), np.array([[0, 1, 2]]), np.array([0]), {1}),
+             MovieFrames: MovieFrames(every=1)}
+    for part in (series, readings, snaps, movie):
+        state = part.state()
+        assert set(state) == names[type(part)]
+        again = fresh[type(part)]
+        again.restore(state)
+        assert all(repr(getattr(again, n)) == repr(getattr(part, n)) for n in names[type(part)])
+    assert fresh[Series].iterations == [3] and fresh[StressReadings].steps == 1 and len(fresh[MovieFrames].frames) == 1
