@@ -210,3 +210,30 @@ def test_each_tracker_checkpoints_what_it_has_gathered_and_takes_it_back() -> No
         again.restore(state)
         assert all(repr(getattr(again, n)) == repr(getattr(part, n)) for n in names[type(part)])
     assert fresh[Series].iterations == [3] and fresh[StressReadings].steps == 1 and len(fresh[MovieFrames].frames) == 1
+
+
+def test_alignment_with_shear_and_small_stresses_and_the_last_of_three_cycles() -> None:
+    r = StressReadings(np.array([1.0, 1.0]), np.array([True, False]), steps_per_cycle=1)     # stress in the cell
+    zero = [[0.0, 0.0], [0.0, 0.0]]
+    # sxx - syy = 3, sxy = -2: sqrt(9 + 16) = 5
+    r.handle(view(1, 60.0, vm=(1.0, 1.0), trace=(0.0, 0.0), sigma=[[[1.0, -2.0], [-2.0, -2.0]], zero], end_of_cycle=True))
+    # 0.5 kPa along x alone: a spread of 0.5, below 1, still read
+    r.handle(view(2, 120.0, vm=(2.0, 2.0), trace=(0.0, 0.0), sigma=[[[0.5, 0.0], [0.0, 0.0]], zero], end_of_cycle=True))
+    r.handle(view(3, 180.0, vm=(4.0, 4.0), trace=(0.0, 0.0), sigma=[[[0.0, 0.0], [0.0, 0.25]], zero], end_of_cycle=True))
+    assert r.per_cycle["alignment_axis"] == pytest.approx([0.6, 1.0, 1.0])
+    assert r.per_cycle["alignment_x"] == pytest.approx([0.6, 1.0, -1.0])
+    assert r.summary()["von_mises_llp"]["last_cycle_pa"] == 4000.0          # the third cycle's, not the second's
+
+
+def test_the_principal_direction_of_a_sheared_stretch() -> None:
+    snap = Snapshots(None, np.zeros((3, 2)), np.array([[0, 1, 2]]), np.array([0]), {1})
+    snap.handle(view(1, 1.0, sigma=[[[1.0, 0.5], [0.5, 0.0]]]))
+    assert snap.frames[0]["angle"] == pytest.approx([np.pi / 8])               # 0.5 atan2(1, 1)
+
+
+def test_the_written_c4_is_zero_in_the_ecm(tmp_path) -> None:
+    snap = Snapshots(tmp_path / "f.xdmf", np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]),
+                     np.array([[0, 1, 2], [0, 1, 2]]), np.array([0, -1]), {1})
+    snap.handle(view(1, 1.0, sigma=np.zeros((2, 2, 2)), vm=(1.0, 1.0), c4=(0.4,)))
+    assert snap.records[0][2]["c4_active"][0].tolist() == [0.4, 0.0]
+    assert snap.records[0][2]["cell_id"][0].tolist() == [0.0, -1.0]
