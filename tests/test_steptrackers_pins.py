@@ -237,3 +237,15 @@ def test_the_written_c4_is_zero_in_the_ecm(tmp_path) -> None:
     snap.handle(view(1, 1.0, sigma=np.zeros((2, 2, 2)), vm=(1.0, 1.0), c4=(0.4,)))
     assert snap.records[0][2]["c4_active"][0].tolist() == [0.4, 0.0]
     assert snap.records[0][2]["cell_id"][0].tolist() == [0.0, -1.0]
+
+
+def test_the_bar_shows_the_polarity_time_in_hours_and_leaves_no_trace() -> None:
+    p = Progress(101 * 3600.0, "wt", enabled=True)
+    assert p.bar.leave is False                      # a finished run's bar is cleared from the terminal
+    p.handle(view(1, 360000.0, polarity=360000.0, end_of_cycle=True))
+    assert "polarity at 100.00 h" in p.bar.postfix                   # 360000 s / 3600
+    q = Progress(101 * 3600.0, "wt", enabled=True)
+    q.restore(p.state())
+    assert "polarity at 100.00 h" in q.bar.postfix
+    p.finalize()
+    q.finalize()
