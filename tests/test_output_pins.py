@@ -137,10 +137,10 @@ def test_a_run_folder_first_removes_the_orphans_of_killed_runs(tmp_path: Path) -
 
 
 def test_files_replaced_together_or_not_at_all(tmp_path: Path) -> None:
-    page, figure = tmp_path / "docs" / "page.md", tmp_path / "docs" / "fig" / "figure.png"
+    page, figure = tmp_path / "docs" / "page.md", tmp_path / "docs" / "fig" / "png" / "figure.png"
     with replaced_together(page, figure) as (tmp_page, tmp_figure):
         assert tmp_page == tmp_path / "docs" / ".page.partial.md"
-        assert tmp_figure == tmp_path / "docs" / "fig" / ".figure.partial.png"
+        assert tmp_figure == tmp_path / "docs" / "fig" / "png" / ".figure.partial.png"
         assert figure.parent.is_dir()
         tmp_page.write_text("new page")
         tmp_figure.write_text("new figure")
@@ -151,7 +151,7 @@ def test_files_replaced_together_or_not_at_all(tmp_path: Path) -> None:
             tmp_page.write_text("newer page")
             raise RuntimeError("the figure failed")
     assert page.read_text() == "new page" and figure.read_text() == "new figure"
-    assert sorted(p.name for p in tmp_path.rglob("*")) == ["docs", "fig", "figure.png", "page.md"]
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["docs", "fig", "figure.png", "page.md", "png"]
 
 
 def test_a_run_opens_with_its_case_configuration_and_versions(tmp_path: Path) -> None:
@@ -171,6 +171,8 @@ def test_a_failure_names_its_folder_and_its_simulated_time(tmp_path: Path) -> No
     assert str(failed) == "Newton failed" and failed.folder == tmp_path
     error = type("E", (Exception,), {"t": 5400.0})("step 90: Newton failed")
     assert failure_line(error) == "step 90: Newton failed (t = 5400 s = 1.50 h)"
+    late = type("E", (Exception,), {"t": 360000.0})("step 6000: Newton failed")
+    assert failure_line(late) == "step 6000: Newton failed (t = 360000 s = 100.00 h)"
 
 
 def make_run(parent: Path, config: dict, status: str | None = "complete", code: str | None = None) -> None:
@@ -258,3 +260,66 @@ def test_run_files_and_folders_get_the_umasks_permissions(umask_027, tmp_path: P
     with run_folder(tmp_path / "wt") as tmp:
         pass
     assert (tmp_path / "wt").stat().st_mode & 0o777 == 0o750         # not mkdtemp's 0700
+
+
+def test_files_get_read_permission_for_all_under_a_permissive_umask(tmp_path: Path) -> None:
+    old = os.umask(0o002)
+    try:
+        f = tmp_path / "f"
+        f.write_text("")
+        os.chmod(f, 0o600)
+        output.shared(f)
+    finally:
+        os.umask(old)
+    assert f.stat().st_mode & 0o777 == 0o664              # 0666 less the umask: never executable
+
+
+def test_orphans_removed_by_another_run_first_are_no_error(tmp_path: Path, monkeypatch) -> None:
+    """Two runs of one target clean its orphans at once: each orphan may vanish between being
+    found and being removed."""
+    host, dead = socket.gethostname(), dead_pid()
+    (tmp_path / f".wt.{host}-{dead}.a.partial").mkdir()
+    (tmp_path / f".wt.{host}-{dead}.b.partial").write_text("half")
+    real_rmtree, real_unlink = output.shutil.rmtree, Path.unlink
+
+    def rmtree(path, ignore_errors=False):
+        real_rmtree(path)                                       # the other run was first
+        real_rmtree(path, ignore_errors=ignore_errors)
+
+    def unlink(self, missing_ok=False):
+        os.unlink(self)
+        real_unlink(self, missing_ok=missing_ok)
+
+    monkeypatch.setattr(output.shutil, "rmtree", rmtree)
+    monkeypatch.setattr(Path, "unlink", unlink)
+    remove_orphans(tmp_path / "wt", ".partial")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_failed_run_whose_temporary_is_gone_still_raises_its_own_error(tmp_path: Path) -> None:
+    import shutil
+
+    with pytest.raises(RuntimeError, match="the run's own error"):
+        with run_folder(tmp_path / "wt") as tmp:
+            shutil.rmtree(tmp)
+            raise RuntimeError("the run's own error")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_old_run_that_cannot_be_removed_does_not_fail_the_new_one(tmp_path: Path, monkeypatch) -> None:
+    target = tmp_path / "wt"
+    with run_folder(target) as tmp:
+        (tmp / "a").write_text("old")
+    real_rmtree = output.shutil.rmtree
+
+    def rmtree(path, ignore_errors=False):                  # the old folder holds a busy file
+        if Path(path).name == ".wt.old" and Path(path).exists():
+            if not ignore_errors:
+                raise OSError("busy")
+            return
+        real_rmtree(path, ignore_errors=ignore_errors)
+
+    monkeypatch.setattr(output.shutil, "rmtree", rmtree)
+    with run_folder(target) as tmp:
+        (tmp / "a").write_text("new")
+    assert (target / "a").read_text() == "new"
