@@ -224,13 +224,17 @@ def results() -> list[dict]:
         tree = WORK / group
         if (tree / ".mutmut-cache").exists():
             out += group_results(tree, group, equivalent, recheck.get(group, {}))
+        elif (RECORD / f"{group}.sqlite").exists():
+            # no work tree here (another machine, or only some groups run in this session): the
+            # record, with the checkout's sources
+            out += group_results(ROOT, group, equivalent, recheck.get(group, {}), RECORD / f"{group}.sqlite")
     return out
 
 
-def snapshot(tree: Path, group: str, into: Path) -> Path:
-    """mutmut's cache and the group's unmutated sources, copied so that reading them cannot
-    disturb a run in progress (``mutmut show`` rewrites the cache's line table)."""
-    shutil.copy2(tree / ".mutmut-cache", into / ".mutmut-cache")
+def snapshot(tree: Path, group: str, into: Path, cache: Path | None = None) -> Path:
+    """mutmut's cache (``cache``, default the tree's) and the group's unmutated sources, copied so
+    that reading them cannot disturb a run in progress (``mutmut show`` rewrites the cache's line table)."""
+    shutil.copy2(cache or tree / ".mutmut-cache", into / ".mutmut-cache")
     for rel in modules(group):
         src = tree / (rel + ".bak") if (tree / (rel + ".bak")).exists() else tree / rel
         (into / rel).parent.mkdir(parents=True, exist_ok=True)
@@ -238,9 +242,10 @@ def snapshot(tree: Path, group: str, into: Path) -> Path:
     return into
 
 
-def group_results(tree: Path, group: str, equivalent: list[dict], recheck: dict[str, bool]) -> list[dict]:
+def group_results(tree: Path, group: str, equivalent: list[dict], recheck: dict[str, bool],
+                  cache: Path | None = None) -> list[dict]:
     with tempfile.TemporaryDirectory() as tmp:
-        return _group_results(snapshot(tree, group, Path(tmp)), group, equivalent, recheck)
+        return _group_results(snapshot(tree, group, Path(tmp), cache), group, equivalent, recheck)
 
 
 def _group_results(tree: Path, group: str, equivalent: list[dict], recheck: dict[str, bool]) -> list[dict]:
