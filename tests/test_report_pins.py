@@ -104,6 +104,10 @@ def test_run_all_makes_only_what_is_not_reusable_longest_first(tmp_path: Path, f
     assert all(0.0 <= w < 60.0 for w in timing["runs_s"].values()) and 0.0 <= timing["total_s"] < 60.0
     assert (timing["ran"], timing["reused"]) == (3, 1)
     assert lines[2].startswith("report: apc done in ") and lines[4].startswith("report: c4_readings/none/wt done in ")
+    assert 0 <= int(lines[1].split()[-2]) < 60                              # seconds since run_all began
+    for line in lines[2:]:                                                  # "... done in W s (T s so far)"
+        words = line.split()
+        assert 0 <= int(words[-6]) < 60 and 0 <= int(words[-4].lstrip("(")) < 60, line
 
 
 def write_summaries(runs: Path, jobs, skip: set[str] = frozenset()) -> None:
@@ -158,3 +162,11 @@ def test_the_report_is_written_from_the_runs_with_their_versions(tmp_path: Path,
     monkeypatch.setattr(R, "run_all", lambda runs_, jobs, hours, leader: {"ran": jobs})
     R.main(runs, 5, docs=docs)
     assert seen["timing"] == {"ran": 5}
+
+
+def test_the_papers_numbers_are_those_of_sec_3_2() -> None:
+    """Bow displacement after a day (µm) and mean stress (Pa) as Sec. 3.2 prints them (the same
+    numbers tests/test_robustness.py's PAPER holds)."""
+    assert R.PAPER == {"wt": (2480.0, 583.0), "apc": (193.0, 1236.0), "su5402": (415.0, 1068.0),
+                       "dkk1": (3170.0, 781.0)}
+    assert R.DOCS == Path(R.__file__).resolve().parent.parent / "docs"

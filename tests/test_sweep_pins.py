@@ -94,13 +94,14 @@ def test_one_run_of_either_kind_resumes_and_is_recorded_whatever_happens(tmp_pat
     assert runs.calls == [("run", "a", tmp_path, False, True)] and runs.threads == [1]
     assert r["status"] == "complete" and r["distance_um"] == 7.0 and r["mean_stress_pa"] == 4.0
     assert not r["reused"] and 0.0 <= r["wall_s"] < 60.0
-    assert S.run_one("mech", srun("m"), tmp_path)["status"] == "complete" and runs.calls[-1][0] == "mech"
+    assert S.run_one("mech", srun("m"), tmp_path)["status"] == "complete"
+    assert runs.calls[-1] == ("mech", "m", tmp_path, False, True)
     failed = S.run_one("mech", srun("fail1"), tmp_path)
     assert failed["status"] == "failed" and failed["error"] == "fail1: step 3: Newton failed"
-    assert failed["distance_um"] == 5.0 and 0.0 <= failed["wall_s"] < 60.0
+    assert failed["distance_um"] == 5.0 and 0.0 <= failed["wall_s"] < 60.0 and failed["reused"] is False
     crashed = S.run_one("run", srun("crash1"), tmp_path)
     assert crashed["status"] == "failed" and crashed["error"] == "ValueError: bad value"
-    assert crashed["distance_um"] is None and 0.0 <= crashed["wall_s"] < 60.0
+    assert crashed["distance_um"] is None and 0.0 <= crashed["wall_s"] < 60.0 and crashed["reused"] is False
     done = srun("done")
     complete(tmp_path, done)
     n = len(runs.calls), len(runs.threads)
@@ -177,6 +178,9 @@ def test_a_sweep_reuses_what_is_complete_runs_the_rest_and_writes_its_table(tmp_
     client, lines = Client(), []
     rows = S.run_sweep(sweep, out, client, log=lines.append)
     assert lines[0] == "sweep s: 4 runs, 1 complete already, 3 to run"
+    ready = [line for line in lines if "chemistries ready" in line]
+    assert len(ready) == 1 and ready[0].startswith("sweep s: 1 chemistries ready after ")
+    assert 0 <= int(ready[0].split()[-2]) < 60                           # seconds since the sweep began
     assert client.mapped == [[order[1].case]]                      # the distinct chemistries of what is to run
     assert client.submitted == ["s/new", "s/fail1", "s/lost"] and len(client.cancelled) == 3
     assert [r["name"] for r in rows] == ["done", "new", "fail1", "lost"]        # in the sweep's order
