@@ -263,3 +263,9 @@ def test_a_checkpoint_gets_the_umasks_permissions(tmp_path: Path) -> None:
     finally:
         os.umask(old)
     assert (tmp_path / "wt.checkpoint").stat().st_mode & 0o777 == 0o640          # not mkstemp's 0600
+
+
+def test_what_a_checkpoint_holds_in_words() -> None:
+    assert K._holds({"case": "wt", "t_s": 360000.0, "step": 6000}) == (
+        "case wt at t = 360000 s (100.00 h simulated, step 6000)")
+    assert K._one_line(ValueError("two\n  lines")) == "ValueError: two lines"
