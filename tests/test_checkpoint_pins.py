@@ -34,7 +34,7 @@ def by_hand(payload, described: dict | None = None, **header) -> bytes:
 
 
 def test_a_checkpoint_is_a_magic_line_a_header_line_and_the_pickle(tmp_path: Path) -> None:
-    path = tmp_path / "new" / "wt.checkpoint"
+    path = tmp_path / "new" / "out" / "wt.checkpoint"          # its folders are made
     write(path, PAYLOAD)
     raw = path.read_bytes()
     magic, header, data = raw.split(b"\n", 2)
@@ -269,3 +269,16 @@ def test_what_a_checkpoint_holds_in_words() -> None:
     assert K._holds({"case": "wt", "t_s": 360000.0, "step": 6000}) == (
         "case wt at t = 360000 s (100.00 h simulated, step 6000)")
     assert K._one_line(ValueError("two\n  lines")) == "ValueError: two lines"
+
+
+def test_the_first_checkpoint_is_due_counted_from_the_start(tmp_path: Path) -> None:
+    path = tmp_path / "wt.checkpoint"
+    c = Checkpointer(path, "key", {"p": Part()}, steps_per_cycle=2, total_steps=20, every_cycles=2)
+    c.handle(view(4, 120.0))                   # two cycles from step 0, at a window's end
+    assert load(path, "key")["step"] == 4
+
+
+def test_a_checkpoint_is_never_written_with_a_time_json_cannot_read_back(tmp_path: Path) -> None:
+    with pytest.raises(ValueError):
+        write(tmp_path / "wt.checkpoint", {**PAYLOAD, "t_s": float("inf")})
+    assert os.listdir(tmp_path) == []                  # nor its temporary left
