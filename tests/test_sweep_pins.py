@@ -213,7 +213,7 @@ def test_a_sweep_reuses_what_is_complete_runs_the_rest_and_writes_its_table(tmp_
 
 
 def test_a_table_is_written_whole_with_empty_cells_for_none(tmp_path: Path) -> None:
-    path = tmp_path / "new" / "t.csv"
+    path = tmp_path / "new" / "sweep" / "t.csv"                       # its folders are made
     S.write_csv(path, ["a", "b"], [{"a": 1, "b": None, "c": "dropped"}, {"a": 0.5}])
     assert path.read_bytes() == b"a,b\r\n1,\r\n0.5,\r\n"
     assert sorted(p.name for p in path.parent.iterdir()) == ["t.csv"]
