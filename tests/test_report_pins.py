@@ -40,6 +40,8 @@ def test_one_case_per_distinct_chemistry_whatever_its_name() -> None:
     a, b, c, d = (chem_case("a", {"k": 1}), chem_case("b", {"k": 2}), chem_case("c", {"k": 1}),
                   chem_case("d", {"k": 2, "j": 0}))
     assert [x.name for x in R.distinct_chemistries([a, b, c, d])] == ["c", "b", "d"]
+    e = chem_case("e", {"j": 0, "k": 2})                       # d's chemistry, its keys in another order
+    assert [x.name for x in R.distinct_chemistries([d, e])] == ["e"]
     assert R.distinct_chemistries([]) == []
 
 
