@@ -282,3 +282,59 @@ def test_a_checkpoint_is_never_written_with_a_time_json_cannot_read_back(tmp_pat
     with pytest.raises(ValueError):
         write(tmp_path / "wt.checkpoint", {**PAYLOAD, "t_s": float("inf")})
     assert os.listdir(tmp_path) == []                  # nor its temporary left
+
+
+def test_restore_takes_a_deep_copy_of_nested_state() -> None:
+    state = {"a": [1], "b": {"x": [2]}}
+    q = Part()
+    q.restore(state)
+    state["b"]["x"].append(5)
+    assert q.b == {"x": [2]}
+
+
+def test_a_stop_just_after_the_rename_is_still_a_stop(tmp_path: Path, monkeypatch) -> None:
+    real = os.replace
+
+    def replace(src, dst):
+        real(src, dst)
+        raise KeyboardInterrupt                    # Ctrl-C lands between the rename and the end of write
+
+    monkeypatch.setattr(K.os, "replace", replace)
+    with pytest.raises(KeyboardInterrupt):
+        write(tmp_path / "wt.checkpoint", PAYLOAD)
+    monkeypatch.undo()
+    assert load(tmp_path / "wt.checkpoint", "k" * 20)["step"] == 4
+
+
+def test_a_damaged_file_is_not_read_whole_to_find_its_header(tmp_path: Path, monkeypatch) -> None:
+    """A header line is at most HEADER_BYTES (no real header comes near: a case name is a file
+    name); a file with no newline after the magic line is refused after reading that much."""
+    path = tmp_path / "wt.checkpoint"
+    path.write_bytes(b"LLP-CHECKPOINT\n" + b"x" * 1_000_000)
+    read = []
+    real_open = open
+
+    class Counting:
+        def __init__(self, f) -> None:
+            self.f = f
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.f.close()
+
+        def read(self, *n):
+            out = self.f.read(*n)
+            read.append(len(out))
+            return out
+
+        def readline(self, *n):
+            out = self.f.readline(*n)
+            read.append(len(out))
+            return out
+
+    monkeypatch.setattr(K, "open", lambda p, mode: Counting(real_open(p, mode)), raising=False)
+    with pytest.raises(CheckpointError, match="its header is damaged"):
+        load(path, "k")
+    assert sum(read) == len(b"LLP-CHECKPOINT\n") + K.HEADER_BYTES < 1_000_000
