@@ -338,3 +338,16 @@ def test_a_damaged_file_is_not_read_whole_to_find_its_header(tmp_path: Path, mon
     with pytest.raises(CheckpointError, match="its header is damaged"):
         load(path, "k")
     assert sum(read) == len(b"LLP-CHECKPOINT\n") + K.HEADER_BYTES < 1_000_000
+
+
+def test_by_default_a_run_checkpoints_by_wall_time_and_does_not_resume(tmp_path: Path) -> None:
+    import dataclasses
+
+    how = Checkpointing(tmp_path / "wt.checkpoint")
+    assert how.every_cycles is None and not how.resume
+    writer = how.tracker("key", {"p": Part()}, 2, 100, start=0)
+    assert writer.every_cycles is None and writer.every_seconds == K.EVERY_SECONDS
+    writer.handle(view(2, 60.0))                       # within the first 300 s of wall time: not due
+    assert not (tmp_path / "wt.checkpoint").exists()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        how.resume = True
