@@ -235,10 +235,18 @@ def snapshot(tree: Path, group: str, into: Path, cache: Path | None = None) -> P
     """mutmut's cache (``cache``, default the tree's) and the group's unmutated sources, copied so
     that reading them cannot disturb a run in progress (``mutmut show`` rewrites the cache's line table)."""
     shutil.copy2(cache or tree / ".mutmut-cache", into / ".mutmut-cache")
+    # a record's mutants are numbered by the lines of the sources it was committed with, which the
+    # checkout may since have moved (a docstring rewrapped): those sources, where git has them
+    commit = subprocess.run(["git", "log", "-1", "--format=%H", "--", str(cache)], cwd=ROOT, capture_output=True,
+                            text=True).stdout.strip() if cache is not None else ""
     for rel in modules(group):
         src = tree / (rel + ".bak") if (tree / (rel + ".bak")).exists() else tree / rel
         (into / rel).parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(src, into / rel)
+        then = subprocess.run(["git", "show", f"{commit}:{rel}"], cwd=ROOT, capture_output=True) if commit else None
+        if then is not None and then.returncode == 0:
+            (into / rel).write_bytes(then.stdout)
+        else:
+            shutil.copy2(src, into / rel)
     return into
 
 
