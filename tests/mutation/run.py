@@ -1,4 +1,5 @@
-"""Mutation testing of the physics modules with mutmut 2, and its report.
+"""Mutation testing with mutmut 2 of the physics modules and of those that decide what a user reads
+and what a run reuses (coupling/output.py, steptrackers.py, checkpoint.py, ...), and its report.
 
     python tests/mutation/run.py                 # mutate, test, write docs/testing.md's table
     python tests/mutation/run.py --group chem    # one work tree only (chem, mech-material, mech-kernels, coupling)
@@ -298,7 +299,8 @@ def report(entries: list[dict]) -> str:
     if (RECORD / "verify.json").exists():
         checks = json.loads((RECORD / "verify.json").read_text())
         lines += ["Recorded kills re-run one at a time in a clean tree (`--verify`): " + "; ".join(
-            f"{c['group']} {c['killed_again']} of {c['sampled']} killed again" for c in checks) + ".", ""]
+            f"{c['group']}" + (f" ({', '.join(Path(m).stem for m in c['modules'])})" if c.get("modules") else "")
+            + f" {c['killed_again']} of {c['sampled']} killed again" for c in checks) + ".", ""]
     open_ = [e for e in entries if e["status"] in ("survived", "timeout")]
     if open_:
         lines += ["Not killed and not explained:", ""]
@@ -354,12 +356,13 @@ def rerun(group: str, status: str, pick=lambda pks: pks, only: list[str] | None 
     return failed
 
 
-def verify(group: str, n: int) -> dict:
-    """Re-run ``n`` mutants recorded as killed (a seeded sample), one at a time in a clean tree:
-    each must fail its tests again.  A check on the recorded kills themselves."""
-    again = rerun(group, "ok_killed", lambda pks: sorted(random.Random(0).sample(pks, min(n, len(pks)))))
-    return {"group": group, "sampled": len(again), "killed_again": sum(again.values()),
-            "not_killed_again": [pk for pk, ok in again.items() if not ok]}
+def verify(group: str, n: int, only: list[str] | None = None) -> dict:
+    """Re-run ``n`` mutants recorded as killed (a seeded sample; of the modules ``only``, default
+    all), one at a time in a clean tree: each must fail its tests again.  A check on the recorded
+    kills themselves."""
+    again = rerun(group, "ok_killed", lambda pks: sorted(random.Random(0).sample(pks, min(n, len(pks)))), only)
+    return {"group": group, **({"modules": sorted(only)} if only else {}), "sampled": len(again),
+            "killed_again": sum(again.values()), "not_killed_again": [pk for pk, ok in again.items() if not ok]}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -389,7 +392,11 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(done, indent=1))
         return 0
     if args.verify:
-        checks = [verify(g, args.verify) for g in groups if (WORK / g / ".mutmut-cache").exists()]
+        checks = [verify(g, args.verify, args.module) for g in groups if (WORK / g / ".mutmut-cache").exists()]
+        # the record keeps the earlier checks of other groups and module sets
+        done = {(c["group"], tuple(c.get("modules", ()))) for c in checks}
+        kept = json.loads((RECORD / "verify.json").read_text()) if (RECORD / "verify.json").exists() else []
+        checks = [c for c in kept if (c["group"], tuple(c.get("modules", ()))) not in done] + checks
         RECORD.mkdir(exist_ok=True)
         (RECORD / "verify.json").write_text(json.dumps(checks, indent=1))
         print(json.dumps(checks, indent=1))
