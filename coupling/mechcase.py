@@ -82,12 +82,17 @@ class MechCase:
         if cycles is not None:
             if cycles < 1:
                 raise CaseError(f"--cycles: {cycles!r}: must be a whole number >= 1")
-            if why := excess(cycles * self.run.steps_per_cycle, "mechanics steps", "LLP_MAX_STEPS"):
-                raise CaseError(f"--cycles: {cycles!r}: {why}")
             case = replace(case, run=replace(case.run, cycles=int(cycles)))
+            if why := case.too_long():
+                raise CaseError(f"--cycles: {cycles!r}: {why}")
         if mesh_size is not None:
             case = replace(case, geometry=case.geometry.with_mesh_size(mesh_size))
         return case
+
+    def too_long(self) -> str | None:
+        """Why this run's series cannot be held (:mod:`coupling.limits`): its mechanics steps; None
+        when they can."""
+        return excess(self.run.cycles * self.run.steps_per_cycle, "mechanics steps", "LLP_MAX_STEPS")
 
     def newton(self) -> dict[str, Any]:
         """The Newton loop's options, as :class:`mech.quasistatic.QuasiStatic` takes them."""
@@ -201,7 +206,7 @@ def load_mech_case(path: str | Path, data: dict[str, Any] | None = None, where: 
         threads=read_integer(r, "solver", "threads") if r.get("solver", "threads", None) is not None else 1,
         ecm_rate=r.name("solver", "ecm_rate", ECM_RATES, default="bdf2"),
     )
-    if why := excess(case.run.cycles * case.run.steps_per_cycle, "mechanics steps", "LLP_MAX_STEPS"):
+    if why := case.too_long():
         raise r.fail("run.cycles", r.get("run", "cycles"), why)
     if why := excess(case.run.snapshots, "snapshots", "LLP_MAX_SNAPSHOTS"):
         raise r.fail("run.snapshots", r.get("run", "snapshots"), why)

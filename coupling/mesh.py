@@ -149,8 +149,9 @@ def max_triangles() -> int:
     return int(value)
 
 
-def check_mesh_size(lengths: Lengths, mesh_size: float, resolve_cells: bool = True) -> None:
-    """Refuse, before any meshing, a mesh size whose mesh would pass :func:`max_triangles`.
+def check_mesh_size(lengths: Lengths, mesh_size: float, resolve_cells: bool = True) -> int:
+    """Refuse, before any meshing, a mesh size whose mesh would pass :func:`max_triangles`; else
+    the estimate (:func:`estimated_triangles`).
 
     h = 0.05 µm used to mesh for 5 minutes, grow to 14 GB and cache 391 MB (issue 23).
     """
@@ -159,6 +160,7 @@ def check_mesh_size(lengths: Lengths, mesh_size: float, resolve_cells: bool = Tr
         about = int(float(f"{estimate:.3g}"))
         raise MeshSizeError(f"mesh size {float(mesh_size):g} µm makes about {about:,} triangles, past the limit "
                             f"of {limit:,} (set {LIMIT_SETTING} higher to mesh it)")
+    return estimate
 
 
 def cache_dir() -> Path:
@@ -190,7 +192,7 @@ def llp_mesh(layout: LLPLayout, mesh_size: float, cache: Path | None = None,
     """
     if not (np.isfinite(mesh_size) and mesh_size > 0):
         raise ValueError(f"mesh size must be a positive number of µm, got {mesh_size!r}")
-    check_mesh_size(layout, mesh_size, resolve_cells)
+    estimate = check_mesh_size(layout, mesh_size, resolve_cells)
     folder = cache_dir() if cache is None else cache
     path = folder / f"llp-{mesh_key(layout, mesh_size, resolve_cells)}.npz"
     if path.exists():
@@ -200,7 +202,7 @@ def llp_mesh(layout: LLPLayout, mesh_size: float, cache: Path | None = None,
     from coupling.output import remove_orphans
 
     remove_orphans(path, ".part")
-    small = estimated_triangles(layout, mesh_size, resolve_cells) <= IN_PROCESS_TRIANGLES
+    small = estimate <= IN_PROCESS_TRIANGLES
     # only the main thread can put back the SIGTERM handler gmsh resets (_start_gmsh): a sweep's
     # worker thread meshes in a child
     if small and threading.current_thread() is threading.main_thread():

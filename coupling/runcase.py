@@ -96,17 +96,21 @@ class RunCase:
                 raise CaseError(f"--hours: {hours!r}: must be a positive number of hours")
             duration = _whole_periods(hours * 3600.0, case.mech.activation.period, case.coupling.sync_interval,
                                       f"--hours: {hours!r}")
-            if why := excess(round(duration / case.mech.activation.period) * case.mech.run.steps_per_cycle,
-                             "mechanics steps", "LLP_MAX_STEPS"):
-                raise CaseError(f"--hours: {hours!r}: {why}")
             if case.coupling.polarity_time is not None and case.coupling.polarity_time > duration:
                 raise CaseError(f"--hours: {hours!r}: shorter than {case.source}'s "
                                 f"coupling.polarity_time ({case.coupling.polarity_time / 3600:g} h)")
             case = replace(case, duration=duration, chem=replace(case.chem, run=replace(case.chem.run,
                                                                                           duration=duration)))
+            if why := case.too_long():
+                raise CaseError(f"--hours: {hours!r}: {why}")
         if mesh_size is not None:
             case = replace(case, mech=case.mech.with_overrides(mesh_size=mesh_size))
         return case
+
+    def too_long(self) -> str | None:
+        """Why this run's series cannot be held (:mod:`coupling.limits`): its mechanics steps; None
+        when they can."""
+        return excess(self.cycles * self.mech.run.steps_per_cycle, "mechanics steps", "LLP_MAX_STEPS")
 
     def resolved(self) -> dict[str, Any]:
         return {"name": self.name, "description": self.description, "source": self.source,
@@ -190,8 +194,6 @@ def load_run_case(path: str | Path, cases_dir: Path | None = None, data: dict[st
     except CaseError:
         raise r.fail("run.duration", r.get("run", "duration"),
                      f"must be a whole number of synchronisation intervals ({sync:g} s)") from None
-    if why := excess(round(duration / period) * mech.run.steps_per_cycle, "mechanics steps", "LLP_MAX_STEPS"):
-        raise r.fail("run.duration", r.get("run", "duration"), why)
     polarity_time = None
     if r.get("coupling", "polarity_time", None) is not None:
         polarity_time = r.quantity("coupling", "polarity_time", "time")
@@ -202,8 +204,11 @@ def load_run_case(path: str | Path, cases_dir: Path | None = None, data: dict[st
     snapshots = read_integer(r, "run", "snapshots")
     if why := excess(snapshots, "snapshots", "LLP_MAX_SNAPSHOTS"):
         raise r.fail("run.snapshots", snapshots, why)
-    return RunCase(name=path.stem, description=description, source=str(path), chem=chem, mech=mech,
+    case = RunCase(name=path.stem, description=description, source=str(path), chem=chem, mech=mech,
                    coupling=CouplingConfig(reading, sync, polarity_time), duration=duration,
                    snapshots=snapshots,
                    checkpoint_every=(read_integer(r, "run", "checkpoint_every")
                                      if r.get("run", "checkpoint_every", None) is not None else None))
+    if why := case.too_long():
+        raise r.fail("run.duration", r.get("run", "duration"), why)
+    return case
