@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from coupling.case import load_case
-from coupling.chemrun import simulate
-from coupling.mesh import llp_mesh
+from llpmodel.coupling.cases.case import load_case
+from llpmodel.coupling.run.chemrun import simulate
+from llpmodel.coupling.llp.mesh import llp_mesh
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
 

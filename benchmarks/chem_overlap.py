@@ -26,9 +26,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from coupling.coupledrun import prepare_chemistry, run_coupled
-from coupling.mesh import cache_dir
-from coupling.runcase import CASES_DIR, load_run_case
+from llpmodel.coupling.run.coupledrun import prepare_chemistry, run_coupled
+from llpmodel.coupling.llp.mesh import cache_dir
+from llpmodel.coupling.cases.runcase import CASES_DIR, load_run_case
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -48,8 +48,8 @@ def main() -> None:
     live = timed(False)
     replay = timed(True)
     with tempfile.TemporaryDirectory() as cache:
-        code = (f"import time; from coupling.coupledrun import prepare_chemistry; "
-                f"from coupling.runcase import load_run_case, CASES_DIR; "
+        code = (f"import time; from llpmodel.coupling.run.coupledrun import prepare_chemistry; "
+                f"from llpmodel.coupling.cases.runcase import load_run_case, CASES_DIR; "
                 f"case = load_run_case(CASES_DIR / 'run' / 'wt.toml').with_overrides(hours={args.hours}); "
                 f"s = time.perf_counter(); prepare_chemistry(case); print(time.perf_counter() - s)")
         env = dict(os.environ, LLP_CACHE_DIR=cache, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1",

@@ -10,9 +10,9 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
-from coupling.case import load_case
-from coupling.chemrun import simulate
-from coupling.mesh import llp_mesh
+from llpmodel.coupling.cases.case import load_case
+from llpmodel.coupling.run.chemrun import simulate
+from llpmodel.coupling.llp.mesh import llp_mesh
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
 

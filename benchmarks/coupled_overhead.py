@@ -18,9 +18,9 @@ from __future__ import annotations
 import argparse
 import time
 
-from coupling.mechcase import load_mech_case
-from coupling.mechrun import run_mech
-from coupling.runcase import CASES_DIR, load_run_case
+from llpmodel.coupling.cases.mechcase import load_mech_case
+from llpmodel.coupling.run.mechrun import run_mech
+from llpmodel.coupling.cases.runcase import CASES_DIR, load_run_case
 
 
 def main() -> None:
@@ -29,7 +29,7 @@ def main() -> None:
     args = parser.parse_args()
     coupled = load_run_case(CASES_DIR / "run" / "wt.toml").with_overrides(hours=args.hours)
     mech = load_mech_case(CASES_DIR / "mech" / "coordinated.toml").with_overrides(cycles=coupled.cycles)
-    from coupling.coupledrun import run_coupled
+    from llpmodel.coupling.run.coupledrun import run_coupled
 
     start = time.perf_counter()
     m = run_mech(mech, None, progress=False)

@@ -35,13 +35,13 @@ from pathlib import Path
 
 import numpy as np
 
-from coupling.activation import ActiveStrain
-from coupling.coupledrun import run_coupled
-from coupling.mechcase import MechCase, load_mech_case
-from coupling.mechrun import run_mech
-from coupling.mesh import llp_mesh
-from coupling.runcase import CASES_DIR, load_run_case
-from mech.quasistatic import QuasiStatic
+from llpmodel.coupling.llp.activation import ActiveStrain
+from llpmodel.coupling.run.coupledrun import run_coupled
+from llpmodel.coupling.cases.mechcase import MechCase, load_mech_case
+from llpmodel.coupling.run.mechrun import run_mech
+from llpmodel.coupling.llp.mesh import llp_mesh
+from llpmodel.coupling.cases.runcase import CASES_DIR, load_run_case
+from llpmodel.mech.quasistatic import QuasiStatic
 
 CASES = {"coordinated (all rows)": "coordinated", "uncoordinated": "uncoordinated", "leader r18": "leaders_1"}
 

@@ -22,8 +22,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from coupling.coupledrun import run_coupled
-from coupling.runcase import CASES_DIR, RunCase, load_run_case
+from llpmodel.coupling.run.coupledrun import run_coupled
+from llpmodel.coupling.cases.runcase import CASES_DIR, RunCase, load_run_case
 
 
 #: the reference day as recorded in docs/benchmarks.md (2026-12-17, this script): bow (µm) and

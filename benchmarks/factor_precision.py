@@ -20,12 +20,12 @@ from dataclasses import replace
 
 import numpy as np
 
-from coupling.coupledrun import run_coupled
-from coupling.mechcase import MechCase, load_mech_case
-from coupling.mesh import llp_mesh
-from coupling.runcase import CASES_DIR, load_run_case
-from mech.linear import SymmetricSolver
-from mech.quasistatic import QuasiStatic
+from llpmodel.coupling.run.coupledrun import run_coupled
+from llpmodel.coupling.cases.mechcase import MechCase, load_mech_case
+from llpmodel.coupling.llp.mesh import llp_mesh
+from llpmodel.coupling.cases.runcase import CASES_DIR, load_run_case
+from llpmodel.mech.linear import SymmetricSolver
+from llpmodel.mech.quasistatic import QuasiStatic
 
 from day_cost import CASES, per_cycle
 

@@ -29,11 +29,11 @@ from pathlib import Path
 
 import numpy as np
 
-from coupling.activation import ActiveStrain
-from coupling.mechcase import load_mech_case
-from coupling.mesh import llp_mesh
-from mech.quasistatic import QuasiStatic
-from mech.reference import Reference
+from llpmodel.coupling.llp.activation import ActiveStrain
+from llpmodel.coupling.cases.mechcase import load_mech_case
+from llpmodel.coupling.llp.mesh import llp_mesh
+from llpmodel.mech.quasistatic import QuasiStatic
+from llpmodel.mech.reference import Reference
 
 CASE = Path(__file__).resolve().parent.parent / "cases" / "mech" / "coordinated.toml"
 

@@ -15,8 +15,8 @@ from dataclasses import replace
 
 from mech_llp import CASE, per_cycle
 
-from coupling.mechcase import load_mech_case, plane_stress
-from mech.material import Elastic
+from llpmodel.coupling.cases.mechcase import load_mech_case, plane_stress
+from llpmodel.mech.material import Elastic
 
 
 def main() -> None:

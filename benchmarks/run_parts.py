@@ -20,12 +20,14 @@ from collections import defaultdict
 from functools import wraps
 from pathlib import Path
 
-from coupling import coupledrun, figures_run
-from coupling.checkpoint import Checkpointer
-from coupling.chemsource import LiveChemistry
-from coupling.runcase import CASES_DIR, load_run_case
-from coupling.steptrackers import MovieFrames, Progress, Series, Snapshots, StressReadings
-from mech.quasistatic import QuasiStatic
+from llpmodel.coupling.run import coupledrun
+
+from llpmodel.coupling.figures import run as figures_run
+from llpmodel.coupling.run.checkpoint import Checkpointer
+from llpmodel.coupling.run.chemsource import LiveChemistry
+from llpmodel.coupling.cases.runcase import CASES_DIR, load_run_case
+from llpmodel.coupling.run.steptrackers import MovieFrames, Progress, Series, Snapshots, StressReadings
+from llpmodel.mech.quasistatic import QuasiStatic
 
 SPENT: dict[str, float] = defaultdict(float)
 

@@ -22,10 +22,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from coupling.mechrun import run_mech
-from coupling.runcase import CASES_DIR
-from coupling.sweep import local_cluster, run_sweep
-from coupling.sweepspec import load_sweep
+from llpmodel.coupling.run.mechrun import run_mech
+from llpmodel.coupling.cases.runcase import CASES_DIR
+from llpmodel.coupling.studies.sweep import local_cluster, run_sweep
+from llpmodel.coupling.cases.sweepspec import load_sweep
 
 
 def main() -> None:
@@ -46,7 +46,7 @@ def main() -> None:
         for run in sweep.runs:
             case = Path(tmp) / f"{run.name}.toml"       # the sweep's run: its seed in the case file
             case.write_text(base.replace("seed = 0", f"seed = {run.seed}", 1))
-            subprocess.run([sys.executable, "-m", "coupling.cli", "mech", str(case), "--cycles",
+            subprocess.run([sys.executable, "-m", "llpmodel.coupling.cli", "mech", str(case), "--cycles",
                             str(args.cycles), "--mesh-size", args.mesh_size.split()[0], "--no-progress",
                             "--out", str(Path(tmp) / "cli" / run.name)], check=True, capture_output=True)
         t_cli = time.perf_counter() - start

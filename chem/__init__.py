@@ -4,9 +4,9 @@ Knows nothing of cells or mechanics: it takes a triangle mesh, the front
 indicator per triangle and the coefficients.
 """
 
-from chem.model import SPECIES, VARIANTS, Coefficients, Gates
-from chem.solver import ReactionDiffusion
-from chem.stepping import StepControl, Stepper, integrate
+from llpmodel.chem.model import SPECIES, VARIANTS, Coefficients, Gates
+from llpmodel.chem.solver import ReactionDiffusion
+from llpmodel.chem.stepping import StepControl, Stepper, integrate
 
 __all__ = ["SPECIES", "VARIANTS", "Coefficients", "Gates", "ReactionDiffusion",
            "StepControl", "Stepper", "integrate"]

@@ -34,7 +34,7 @@ from fipy.meshes.mesh2D import Mesh2D
 from fipy.solvers.convergence import Divergence
 from fipy.solvers.scipy import LinearPCGSolver
 
-from chem.model import SPECIES, Coefficients, Gates
+from llpmodel.chem.model import SPECIES, Coefficients, Gates
 
 
 class LinearSolveFailed(RuntimeError):

@@ -1,4 +1,4 @@
-"""Error-controlled time stepping for :class:`chem.solver.ReactionDiffusion`.
+"""Error-controlled time stepping for :class:`llpmodel.chem.solver.ReactionDiffusion`.
 
 The local error of a backward-Euler step is estimated for free from the
 distance between the new solution and the linear extrapolation of the two
@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from chem.solver import LinearSolveFailed, ReactionDiffusion
+from llpmodel.chem.solver import LinearSolveFailed, ReactionDiffusion
 
 
 @dataclass(frozen=True)

@@ -33,13 +33,14 @@ import sys
 import threading
 from pathlib import Path
 
-from coupling.case import Case, CaseError, load_case
-from coupling.output import RunFailed
-from coupling.runcase import CASES_DIR
+from llpmodel.coupling import ROOT
+from llpmodel.coupling.cases.case import Case, CaseError, load_case
+from llpmodel.coupling.run.output import RunFailed
+from llpmodel.coupling.cases.runcase import CASES_DIR
 
 
 def _mech(args: argparse.Namespace) -> int:
-    from coupling.mechcase import load_mech_case
+    from llpmodel.coupling.cases.mechcase import load_mech_case
 
     try:
         name = args.case or "coordinated"
@@ -50,8 +51,8 @@ def _mech(args: argparse.Namespace) -> int:
     except CaseError as err:
         sys.stderr.write(f"llp: error: {err}\n")
         return 2
-    from coupling.checkpoint import CheckpointError
-    from coupling.mechrun import run_mech
+    from llpmodel.coupling.run.checkpoint import CheckpointError
+    from llpmodel.coupling.run.mechrun import run_mech
 
     try:
         result = run_mech(case, args.out, progress=not args.no_progress,
@@ -67,7 +68,7 @@ def _mech(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from coupling.runcase import load_run_case
+    from llpmodel.coupling.cases.runcase import load_run_case
 
     try:
         cases = [load_run_case(p).with_overrides(args.hours, args.mesh_size)
@@ -75,9 +76,9 @@ def _run(args: argparse.Namespace) -> int:
     except CaseError as err:
         sys.stderr.write(f"llp: error: {err}\n")
         return 2
-    from coupling.coupledrun import run_coupled
+    from llpmodel.coupling.run.coupledrun import run_coupled
 
-    from coupling.checkpoint import CheckpointError
+    from llpmodel.coupling.run.checkpoint import CheckpointError
 
     for case in cases:
         try:
@@ -206,7 +207,7 @@ def parser() -> argparse.ArgumentParser:
                                                "docs/robustness.md")
     robust.add_argument("--runs", type=Path, default=Path("runs/robustness"),
                         help="parent of the sweeps' folders, reused where complete (default: runs/robustness)")
-    robust.add_argument("--docs", type=Path, default=Path(__file__).resolve().parent.parent / "docs",
+    robust.add_argument("--docs", type=Path, default=ROOT / "docs",
                         help="where to write robustness.md and robustness.png (default: docs/)")
     robust.add_argument("--scheduler", metavar="ADDRESS", help="a running dask.distributed scheduler")
     robust.add_argument("--workers", type=_positive_int, metavar="N", help="local workers (default: one per core)")
@@ -222,7 +223,7 @@ def _client(args: argparse.Namespace):
         from distributed import Client
     except ImportError:
         raise CaseError("this command needs dask.distributed (pip install 'dask[distributed]')") from None
-    from coupling.sweep import local_cluster
+    from llpmodel.coupling.studies.sweep import local_cluster
 
     try:
         return (Client(args.scheduler, timeout="10s") if args.scheduler
@@ -232,7 +233,7 @@ def _client(args: argparse.Namespace):
 
 
 def _robustness(args: argparse.Namespace) -> int:
-    from coupling import robustness
+    from llpmodel.coupling.studies import robustness
 
     try:
         robustness.load_sheets()
@@ -255,7 +256,7 @@ def _robustness(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from coupling import report
+    from llpmodel.coupling.studies import report
 
     try:
         path = report.main(args.runs, args.jobs, args.hours, leader_hours=args.leader_hours, run=not args.no_run,
@@ -279,7 +280,7 @@ def _chem(args: argparse.Namespace) -> int:
         sys.stderr.write(f"llp: error: two cases share a name ({', '.join(names)}); "
                          "each run folder is named after its case file\n")
         return 2
-    from coupling.chemrun import run_chem, write_comparison
+    from llpmodel.coupling.run.chemrun import run_chem, write_comparison
 
     results = []
     for case in cases:
@@ -298,14 +299,14 @@ def _chem(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from coupling.sweepspec import load_sweep
+    from llpmodel.coupling.cases.sweepspec import load_sweep
 
     try:
         sweep = load_sweep(args.spec)
     except CaseError as err:
         sys.stderr.write(f"llp: error: {err}\n")
         return 2
-    from coupling.sweep import run_sweep
+    from llpmodel.coupling.studies.sweep import run_sweep
 
     try:
         client = _client(args)

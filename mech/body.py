@@ -2,7 +2,7 @@
 
 Cells carry the active solid (Eq. 27) in parallel with the Maxwell fluid
 (Eqs 28-29); the ECM is Kelvin-Voigt (ledger M3).  The laws themselves are
-the point functions of :mod:`mech.material`; this loop only picks them per
+the point functions of :mod:`llpmodel.mech.material`; this loop only picks them per
 triangle, so the physics is written once.  Triangles are independent, so the
 loop runs on all cores with results identical to the serial loop.
 """
@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from mech.material import add_kelvin_voigt, add_maxwell, add_neo_hookean
+from llpmodel.mech.material import add_kelvin_voigt, add_maxwell, add_neo_hookean
 
 
 @njit(cache=True, parallel=True)

@@ -1,6 +1,6 @@
 """Sparse symmetric positive definite solves on a fixed pattern.
 
-The Newton loop of :mod:`mech.quasistatic` refactorises the pinned tangent
+The Newton loop of :mod:`llpmodel.mech.quasistatic` refactorises the pinned tangent
 of one mesh many times, always with the same sparsity pattern.  MKL PARDISO
 (through pypardiso) splits the work accordingly: the fill-reducing ordering
 and symbolic factorisation once per pattern, a numeric Cholesky per tangent

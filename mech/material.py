@@ -2,7 +2,7 @@
 
 Each law is written once, as a compiled point function (numba) that adds its
 stress (and tangent) at element ``e`` into output arrays; the fused body
-loop of :mod:`mech.body` calls these, and the array functions here
+loop of :mod:`llpmodel.mech.body` calls these, and the array functions here
 (``neo_hookean``, ``solid_stress``, ``maxwell_update``) wrap them for the
 tests and for single-law use.  Deformation gradients F have shape
 (..., 2, 2) (in-plane; F33 = 1).  Units: kPa.

@@ -25,10 +25,10 @@ import scipy.sparse as sp
 from numba import njit, prange
 from threadpoolctl import ThreadpoolController
 
-from mech.body import body_stress, constants
-from mech.fem import P1Body
-from mech.linear import SymmetricSolver
-from mech.material import Elastic, cauchy, stress_invariants
+from llpmodel.mech.body import body_stress, constants
+from llpmodel.mech.fem import P1Body
+from llpmodel.mech.linear import SymmetricSolver
+from llpmodel.mech.material import Elastic, cauchy, stress_invariants
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ full Newton (new tangent every iteration).
 It solves the monolithic step  f_int(u) + (mu/dt) M_grip (u - u_n) = 0  for the
 active neo-Hookean cells and a neo-Hookean ECM (the fluid branch and the ECM
 viscosity, 1 % of the cost here, are left out, so the measured speed ratio
-against :class:`mech.quasistatic.QuasiStatic` is a lower bound).  Not used by
+against :class:`llpmodel.mech.quasistatic.QuasiStatic` is a lower bound).  Not used by
 any run: it exists to be timed (benchmarks/mech_llp.py).
 """
 
@@ -16,7 +16,7 @@ import scipy.sparse.linalg as spla
 from skfem import Basis, BilinearForm, ElementTriP1, ElementVector, LinearForm, MeshTri
 from skfem.helpers import ddot, grad
 
-from mech.material import Elastic
+from llpmodel.mech.material import Elastic
 
 
 def _kinematics(w):

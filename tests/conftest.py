@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from hypothesis import settings
 
-from coupling.geometry import LLPLayout
-from coupling.mesh import LLPMesh, llp_mesh
+from llpmodel.coupling.llp.geometry import LLPLayout
+from llpmodel.coupling.llp.mesh import LLPMesh, llp_mesh
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
 

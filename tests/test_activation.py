@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from coupling.activation import ActivationConfig, ActiveStrain
-from coupling.geometry import LLPLayout
+from llpmodel.coupling.llp.activation import ActivationConfig, ActiveStrain
+from llpmodel.coupling.llp.geometry import LLPLayout
 
 
 def test_wave_switches_rows_on_from_the_bow_one_per_period(layout: LLPLayout) -> None:

@@ -1,4 +1,4 @@
-"""Checkpoint and resume (coupling/checkpoint.py): a run stopped after a checkpoint and resumed
+"""Checkpoint and resume (coupling/run/checkpoint.py): a run stopped after a checkpoint and resumed
 ends bit-identical to the run never stopped; a checkpoint of another run is refused in one line."""
 
 from __future__ import annotations
@@ -16,13 +16,13 @@ import meshio
 import numpy as np
 import pytest
 
-from coupling.checkpoint import CheckpointError, Checkpointing, checkpoint_path, describe, load
-from coupling.cli import main
-from coupling.coupledrun import run_coupled
-from coupling.mechcase import load_mech_case
-from coupling.mechrun import run_mech
-from coupling.output import run_folder
-from coupling.runcase import load_run_case
+from llpmodel.coupling.run.checkpoint import CheckpointError, Checkpointing, checkpoint_path, describe, load
+from llpmodel.coupling.cli import main
+from llpmodel.coupling.run.coupledrun import run_coupled
+from llpmodel.coupling.cases.mechcase import load_mech_case
+from llpmodel.coupling.run.mechrun import run_mech
+from llpmodel.coupling.run.output import run_folder
+from llpmodel.coupling.cases.runcase import load_run_case
 
 from .conftest import CASES
 
@@ -142,7 +142,7 @@ def test_a_checkpoint_of_another_run_is_refused_in_one_line(tmp_path: Path, caps
 def test_a_killed_process_resumes_bit_identical(tmp_path: Path) -> None:
     """The real thing: ``llp mech`` killed with SIGKILL after its second checkpoint, then --resume."""
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
-    args = [sys.executable, "-m", "coupling.cli", "mech", "coordinated", "--cycles", "12", "--mesh-size", "3",
+    args = [sys.executable, "-m", "llpmodel.coupling.cli", "mech", "coordinated", "--cycles", "12", "--mesh-size", "3",
             "--no-progress", "--checkpoint-every", "1"]
     assert subprocess.run([*args, "--out", str(tmp_path / "whole")], env=env, capture_output=True).returncode == 0
     saved = checkpoint_path(tmp_path / "killed", "coordinated")

@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coupling import mechrun
-from coupling.checkpoint import FORMAT, CheckpointError, checkpoint_path, load, restore, write
-from coupling.cli import main
-from coupling.mechcase import load_mech_case
+from llpmodel.coupling.run import mechrun
+from llpmodel.coupling.run.checkpoint import FORMAT, CheckpointError, checkpoint_path, load, restore, write
+from llpmodel.coupling.cli import main
+from llpmodel.coupling.cases.mechcase import load_mech_case
 
 from .conftest import CASES
 from .test_checkpoint import Killed, KillAt

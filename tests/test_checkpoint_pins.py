@@ -1,4 +1,4 @@
-"""Checkpoint files and their schedule (coupling/checkpoint.py) on hand-made parts and files: the
+"""Checkpoint files and their schedule (coupling/run/checkpoint.py) on hand-made parts and files: the
 layout a checkpoint is written in (built here byte by byte from the module's docstring), every
 refusal of a file that is not an intact checkpoint of this run, and when a run writes one."""
 
@@ -16,8 +16,8 @@ from types import SimpleNamespace
 
 import pytest
 
-from coupling import checkpoint as K
-from coupling.checkpoint import (Attributes, Checkpointer, CheckpointError, Checkpointing, case_of, checkpoint_path,
+from llpmodel.coupling.run import checkpoint as K
+from llpmodel.coupling.run.checkpoint import (Attributes, Checkpointer, CheckpointError, Checkpointing, case_of, checkpoint_path,
                                  describe, load, restore, run_key, write)
 
 PAYLOAD = {"format": 2, "key": "k" * 20, "case": "wt", "step": 4, "t_s": 120.0, "parts": {"a": {"x": [1, 2]}}}

@@ -11,10 +11,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from chem.fvmesh import fipy_mesh
-from chem.model import VARIANTS, Coefficients
-from chem.solver import ReactionDiffusion, _logistic_exact
-from coupling.mesh import single_cell_mesh
+from llpmodel.chem.fvmesh import fipy_mesh
+from llpmodel.chem.model import VARIANTS, Coefficients
+from llpmodel.chem.solver import ReactionDiffusion, _logistic_exact
+from llpmodel.coupling.llp.mesh import single_cell_mesh
 
 MESH = single_cell_mesh(5.0, 2.0, 2.0, 2.0)
 N = MESH.n_triangles

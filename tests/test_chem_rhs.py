@@ -14,10 +14,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from chem.fvmesh import fipy_mesh
-from chem.model import SPECIES, VARIANTS, Coefficients, Gates
-from chem.solver import ReactionDiffusion
-from coupling.case import load_case
+from llpmodel.chem.fvmesh import fipy_mesh
+from llpmodel.chem.model import SPECIES, VARIANTS, Coefficients, Gates
+from llpmodel.chem.solver import ReactionDiffusion
+from llpmodel.coupling.cases.case import load_case
 
 from .conftest import CASES
 
@@ -154,8 +154,8 @@ def test_a_linear_solve_that_cannot_reach_its_tolerance_is_reported() -> None:
     raises LinearSolveFailed naming the species (the controller then shortens the step)."""
     from fipy.solvers.scipy import LinearPCGSolver
 
-    from chem.solver import LinearSolveFailed
-    from coupling.mesh import single_cell_mesh
+    from llpmodel.chem.solver import LinearSolveFailed
+    from llpmodel.coupling.llp.mesh import single_cell_mesh
 
     fast = Coefficients(Da=1e4, Db=1e4, Sa=0, Ra=0, Pb=0, Rb=0, Pc=0, Rc=0, Pd=0, Rd=0)
     m = single_cell_mesh(5.0, 2.0, 2.0, 1.0)

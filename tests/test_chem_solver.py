@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from chem.fvmesh import fipy_mesh
-from chem.model import VARIANTS, Coefficients, Gates
-from chem.solver import ReactionDiffusion, _logistic_exact
-from chem.stepping import StepControl, integrate
-from coupling.geometry import LLPLayout
-from coupling.mesh import LLPMesh, llp_mesh
+from llpmodel.chem.fvmesh import fipy_mesh
+from llpmodel.chem.model import VARIANTS, Coefficients, Gates
+from llpmodel.chem.solver import ReactionDiffusion, _logistic_exact
+from llpmodel.chem.stepping import StepControl, integrate
+from llpmodel.coupling.llp.geometry import LLPLayout
+from llpmodel.coupling.llp.mesh import LLPMesh, llp_mesh
 
 WT = Coefficients(Da=10, Db=10, Sa=0.8, Ra=0.08, Pb=0.08, Rb=0.5, Pc=2e-4, Rc=2e-4, Pd=1e-4, Rd=1e-4)
 
@@ -167,8 +167,8 @@ def test_step_control_halving_the_tolerance_check(coarse_mesh: LLPMesh) -> None:
     """
     from dataclasses import replace
 
-    from coupling.case import load_case
-    from coupling.chemrun import simulate
+    from llpmodel.coupling.cases.case import load_case
+    from llpmodel.coupling.run.chemrun import simulate
 
     from .conftest import CASES
 

@@ -17,8 +17,8 @@ import pickle
 import numpy as np
 import pytest
 
-from chem.solver import LinearSolveFailed
-from chem.stepping import StepControl, Stepper, integrate
+from llpmodel.chem.solver import LinearSolveFailed
+from llpmodel.chem.stepping import StepControl, Stepper, integrate
 
 R = np.array([0.5, 2.0])     # two growth rates (1/s): the fast one sets the steps
 

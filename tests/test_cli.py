@@ -11,8 +11,8 @@ from pathlib import Path
 import meshio
 import pytest
 
-from coupling.cli import main
-from coupling.output import run_folder
+from llpmodel.coupling.cli import main
+from llpmodel.coupling.run.output import run_folder
 
 from .conftest import CASES
 

@@ -1,4 +1,4 @@
-"""The five conclusions at their thresholds (coupling/conclusions.py): each criterion on numbers
+"""The five conclusions at their thresholds (coupling/studies/conclusions.py): each criterion on numbers
 placed exactly at its boundary and just past it, and the verdicts' words, as Sec. 3.2-4 of the
 paper read them (the words and factors are in the module's docstring)."""
 
@@ -8,8 +8,8 @@ from dataclasses import replace
 
 import pytest
 
-from coupling import conclusions as C
-from coupling.conclusions import Estimate, Verdict
+from llpmodel.coupling.studies import conclusions as C
+from llpmodel.coupling.studies.conclusions import Estimate, Verdict
 
 
 def est(d: float | None, stress: float | None = 500.0, polarity: float | None = None,

@@ -1,4 +1,4 @@
-"""The co-simulation loop (coupling/coupled.py) with a synthetic chemistry and a recording mechanics.
+"""The co-simulation loop (coupling/run/coupled.py) with a synthetic chemistry and a recording mechanics.
 
 The chemistry is a stand-in with per-cell c4 known at every synchronisation
 time and a polarity latch at a chosen time; the mechanics records the active
@@ -15,13 +15,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from chem.model import SPECIES
-from coupling.activation import ActiveStrain
-from coupling.c4reading import C4_READINGS
-from coupling.coupled import CellWeights, co_simulate
-from coupling.geometry import LLPLayout
-from coupling.runcase import CouplingConfig, load_run_case
-from mech.quasistatic import StepInfo
+from llpmodel.chem.model import SPECIES
+from llpmodel.coupling.llp.activation import ActiveStrain
+from llpmodel.coupling.llp.c4reading import C4_READINGS
+from llpmodel.coupling.run.coupled import CellWeights, co_simulate
+from llpmodel.coupling.run.coupledrun import schedule
+from llpmodel.coupling.llp.geometry import LLPLayout
+from llpmodel.coupling.cases.runcase import CouplingConfig, load_run_case
+from llpmodel.mech.quasistatic import StepInfo
 from tests.conftest import CASES
 
 C4 = SPECIES.index("c4")
@@ -103,7 +104,7 @@ def run(case, layout, t_p, reading="per_cell"):
     chem, mech, views = Chemistry(layout.n_cells, t_p), Mechanics(), Views()
     act = ActiveStrain(layout, case.mech.activation)
     weights = CellWeights(np.ones(layout.n_cells), np.isin(layout.rows, list(layout.front_rows)))
-    co_simulate(case.schedule(), chem, mech, act, weights, [views])
+    co_simulate(schedule(case), chem, mech, act, weights, [views])
     return chem, mech, views, act
 
 

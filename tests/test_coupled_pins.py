@@ -1,4 +1,4 @@
-"""The coupled loop's own decisions (coupling/coupled.py) on fakes small enough to follow by hand:
+"""The coupled loop's own decisions (coupling/run/coupled.py) on fakes small enough to follow by hand:
 a failed step taken again in halves, the run failed where an accepted state is far from
 equilibrium, and a run resumed at a synchronisation time."""
 
@@ -9,9 +9,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from chem.model import SPECIES
-from coupling.coupled import MAX_HALVINGS, CellWeights, Schedule, _advance, co_simulate
-from mech.quasistatic import StepFailed, StepInfo
+from llpmodel.chem.model import SPECIES
+from llpmodel.coupling.run.coupled import MAX_HALVINGS, CellWeights, Schedule, _advance, co_simulate
+from llpmodel.mech.quasistatic import StepFailed, StepInfo
 
 C4 = SPECIES.index("c4")
 

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from coupling.cli import COMMANDS, main
-from coupling.output import run_folder
+from llpmodel.coupling.cli import COMMANDS, main
+from llpmodel.coupling.run.output import run_folder
 
 from .conftest import CASES
 
@@ -61,7 +61,7 @@ def test_an_unwritable_out_is_refused(tmp_path: Path, capsys) -> None:
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_an_interrupted_run_says_so_in_one_line_and_leaves_nothing(sig: signal.Signals, tmp_path: Path) -> None:
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    proc = subprocess.Popen([sys.executable, "-m", "coupling.cli", "mech", "coordinated", "--cycles", "200",
+    proc = subprocess.Popen([sys.executable, "-m", "llpmodel.coupling.cli", "mech", "coordinated", "--cycles", "200",
                              "--mesh-size", "3", "--no-progress", "--out", str(tmp_path), "--checkpoint-every", "1"],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     saved = tmp_path / "coordinated.checkpoint"
@@ -103,7 +103,7 @@ def test_a_rerun_over_a_complete_run_says_it_replaces_it(tmp_path: Path) -> None
     with run_folder(target) as folder:
         (folder / "summary.json").write_text("{}")
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    out = subprocess.run([sys.executable, "-c", "from pathlib import Path; from coupling.output import run_folder\n"
+    out = subprocess.run([sys.executable, "-c", "from pathlib import Path; from llpmodel.coupling.run.output import run_folder\n"
                           f"with run_folder(Path({str(target)!r})) as f: (f / 'new').write_text('')"],
                          env=env, capture_output=True, text=True)
     assert out.returncode == 0
@@ -152,7 +152,7 @@ def test_a_step_newton_cannot_take_whole_is_taken_in_halves(tmp_path: Path) -> N
 def test_a_run_that_leaves_equilibrium_fails_there(change, cycles: int, tmp_path: Path, capsys) -> None:
     """An accepted state whose audited residual (once a cycle) passes the suspect bound is not a
     result: the run ends failed at that step (exit 1, ``status: failed``), the series before it kept."""
-    from coupling.coupled import SUSPECT_RESIDUAL
+    from llpmodel.coupling.run.coupled import SUSPECT_RESIDUAL
 
     text = as_found((CASES / "mech" / "coordinated.toml").read_text())
     for old, new in change:
@@ -190,9 +190,9 @@ def test_a_run_too_long_for_its_series_is_refused_up_front(argv: list[str], tmp_
     ("mech", ("cycles = 10\n", "cycles = 1000000000000\n"), "run.cycles"),
     ("mech", ("snapshots = 10\n", "snapshots = 100000\n"), "run.snapshots")])
 def test_a_case_file_too_long_for_its_series_is_refused_on_load(kind: str, text, key: str, tmp_path: Path) -> None:
-    from coupling.case import CaseError, load_case
-    from coupling.mechcase import load_mech_case
-    from coupling.runcase import load_run_case
+    from llpmodel.coupling.cases.case import CaseError, load_case
+    from llpmodel.coupling.cases.mechcase import load_mech_case
+    from llpmodel.coupling.cases.runcase import load_run_case
 
     source = {"chem": CASES / "wt.toml", "run": CASES / "run" / "wt.toml", "mech": CASES / "mech" / "coordinated.toml"}
     body = source[kind].read_text()
@@ -205,8 +205,8 @@ def test_a_case_file_too_long_for_its_series_is_refused_on_load(kind: str, text,
 
 
 def test_the_step_limit_is_a_setting(monkeypatch) -> None:
-    from coupling.case import CaseError
-    from coupling.mechcase import load_mech_case
+    from llpmodel.coupling.cases.case import CaseError
+    from llpmodel.coupling.cases.mechcase import load_mech_case
 
     case = load_mech_case(CASES / "mech" / "coordinated.toml")        # 10 steps per cycle
     monkeypatch.setenv("LLP_MAX_STEPS", "100")
@@ -254,8 +254,8 @@ def test_run_folders_checkpoints_and_caches_follow_the_umask(mask: int, tmp_path
     """tempfile made them 0700 and 0600 whatever the umask: no colleague on a shared cluster could read them."""
     import numpy as np
 
-    from coupling import checkpoint
-    from coupling.chemsource import Recording
+    from llpmodel.coupling.run import checkpoint
+    from llpmodel.coupling.run.chemsource import Recording
 
     previous = os.umask(mask)
     try:

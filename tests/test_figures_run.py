@@ -1,10 +1,10 @@
-"""The movie's outlines (coupling/figures_run.py): each cell and the whole LLP drawn as one polygon."""
+"""The movie's outlines (coupling/figures/run.py): each cell and the whole LLP drawn as one polygon."""
 
 import numpy as np
 import pytest
 
-from coupling.figures_run import outline
-from coupling.mesh import LLPMesh
+from llpmodel.coupling.figures.run import outline
+from llpmodel.coupling.llp.mesh import LLPMesh
 
 
 def _shoelace(points: np.ndarray) -> float:

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from coupling.geometry import LLPLayout
+from llpmodel.coupling.llp.geometry import LLPLayout
 
 
 def test_cell_rule_gives_106_cells_in_18_rows(layout: LLPLayout) -> None:

@@ -16,11 +16,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coupling.geometry import LLPLayout
-from coupling.mechcase import load_mech_case
-from coupling.mesh import LLPMesh, llp_mesh, single_cell_mesh
-from mech.material import Elastic, cauchy, neo_hookean, solid_stress
-from mech.quasistatic import QuasiStatic
+from llpmodel.coupling.llp.geometry import LLPLayout
+from llpmodel.coupling.cases.mechcase import load_mech_case
+from llpmodel.coupling.llp.mesh import LLPMesh, llp_mesh, single_cell_mesh
+from llpmodel.mech.material import Elastic, cauchy, neo_hookean, solid_stress
+from llpmodel.mech.quasistatic import QuasiStatic
 
 from .conftest import CASES
 from .test_mech_quasistatic import PARAMS, cycle

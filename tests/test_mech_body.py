@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from coupling.mesh import LLPMesh
-from mech.body import body_stress, constants
-from mech.linear import SymmetricSolver, available_backends
-from mech.material import maxwell_update, neo_hookean, solid_stress
-from mech.quasistatic import QuasiStatic
+from llpmodel.coupling.llp.mesh import LLPMesh
+from llpmodel.mech.body import body_stress, constants
+from llpmodel.mech.linear import SymmetricSolver, available_backends
+from llpmodel.mech.material import maxwell_update, neo_hookean, solid_stress
+from llpmodel.mech.quasistatic import QuasiStatic
 
 from .test_mech_quasistatic import PARAMS, cycle
 

@@ -9,8 +9,8 @@ from pathlib import Path
 import meshio
 import pytest
 
-from coupling.cli import main
-from coupling.mechcase import load_mech_case
+from llpmodel.coupling.cli import main
+from llpmodel.coupling.cases.mechcase import load_mech_case
 
 from .conftest import CASES
 

@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coupling.mechcase import load_mech_case
-from mech.material import Elastic, cauchy, maxwell_update, neo_hookean
+from llpmodel.coupling.cases.mechcase import load_mech_case
+from llpmodel.mech.material import Elastic, cauchy, maxwell_update, neo_hookean
 
 from .conftest import CASES
 from .test_mech_body import body_loop

@@ -4,8 +4,8 @@ import numpy as np
 from skfem import Basis, BilinearForm, ElementTriP1, ElementVector, MeshTri
 from skfem.helpers import ddot, sym_grad, trace
 
-from mech.fem import P1Body
-from mech.material import Elastic, neo_hookean
+from llpmodel.mech.fem import P1Body
+from llpmodel.mech.material import Elastic, neo_hookean
 
 
 def test_small_strain_stiffness_equals_scikit_fem_linear_elasticity(coarse_mesh) -> None:
@@ -70,7 +70,7 @@ def test_small_strain_manufactured_solution_converges_at_second_order(layout) ->
     """
     import scipy.sparse.linalg as spla
 
-    from coupling.mesh import llp_mesh
+    from llpmodel.coupling.llp.mesh import llp_mesh
 
     mat = Elastic(E=10.0, nu=0.3)
     p, q = np.pi / 60.0, np.pi / 25.0

@@ -4,7 +4,7 @@ state, objectivity, small-strain limit, Maxwell relaxation."""
 import numpy as np
 import pytest
 
-from mech.material import Elastic, cauchy, maxwell_update, neo_hookean, solid_stress, von_mises
+from llpmodel.mech.material import Elastic, cauchy, maxwell_update, neo_hookean, solid_stress, von_mises
 
 SOLID = Elastic(E=10.0, nu=0.3)      # Table 1, kPa
 FLUID = Elastic(E=0.1, nu=0.4)
@@ -142,7 +142,7 @@ def test_the_cauchy_kernel_stays_inside_its_arrays() -> None:
     and give what the production kernel gives."""
     import numba
 
-    from mech import material
+    from llpmodel.mech import material
 
     rng = np.random.default_rng(3)
     F = np.eye(2) + 0.2 * rng.standard_normal((5, 2, 2))

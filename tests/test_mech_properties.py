@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from mech.material import Elastic, cauchy, maxwell_update, solid_stress
+from llpmodel.mech.material import Elastic, cauchy, maxwell_update, solid_stress
 
 from .test_mech_body import body_loop
 from .test_mech_material import rotation

@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from coupling.mesh import LLPMesh, single_cell_mesh
-from mech.material import Elastic, cauchy, solid_stress
-from mech.quasistatic import MechParams, QuasiStatic, _balance_parts, bdf_weights
+from llpmodel.coupling.llp.mesh import LLPMesh, single_cell_mesh
+from llpmodel.mech.material import Elastic, cauchy, solid_stress
+from llpmodel.mech.quasistatic import MechParams, QuasiStatic, _balance_parts, bdf_weights
 
 PARAMS = MechParams(solid=Elastic(10.0, 0.3), fluid=Elastic(0.1, 0.4), mu_fv=300.0,
                     ecm=Elastic(1.0, 0.3), mu_ecm=300.0, mu_front=0.1, mu_rear=0.1)
@@ -112,7 +112,7 @@ def test_split_solver_matches_the_monolithic_reference_over_four_decades_of_fric
     """
     from dataclasses import replace
 
-    from mech.reference import Reference
+    from llpmodel.mech.reference import Reference
 
     ref = Reference(cell.points, cell.triangles, cell.cell_id, cell.cap, PARAMS.solid,
                     PARAMS.ecm, mu, mu)

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from coupling.geometry import LLPLayout
-from coupling.mesh import LLPMesh, build_mesh, llp_mesh
+from llpmodel.coupling.llp.geometry import LLPLayout
+from llpmodel.coupling.llp.mesh import LLPMesh, build_mesh, llp_mesh
 
 
 def test_area_and_labels(layout: LLPLayout, coarse_mesh: LLPMesh) -> None:

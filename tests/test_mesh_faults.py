@@ -12,12 +12,12 @@ from pathlib import Path
 
 import pytest
 
-import coupling.mechcase  # noqa: F401  (imported before the clock starts: the refusal is timed, not imports)
-import coupling.runcase  # noqa: F401
-from coupling.case import CaseError, load_case
-from coupling.cli import main
-from coupling.geometry import LLPLayout
-from coupling.mesh import llp_mesh
+import llpmodel.coupling.cases.mechcase  # noqa: F401  (imported before the clock starts: the refusal is timed, not imports)
+import llpmodel.coupling.cases.runcase  # noqa: F401
+from llpmodel.coupling.cases.case import CaseError, load_case
+from llpmodel.coupling.cli import main
+from llpmodel.coupling.llp.geometry import LLPLayout
+from llpmodel.coupling.llp.mesh import llp_mesh
 
 from .conftest import CASES
 
@@ -61,7 +61,7 @@ def test_the_limit_is_a_setting_and_case_files_meet_it_too(tmp_path: Path, monke
 @pytest.mark.parametrize("h, cells", [(2.0, True), (1.0, True), (1.0, False)])
 def test_the_estimate_is_within_10_percent_of_gmsh(h: float, cells: bool, layout: LLPLayout, tmp_path) -> None:
     """Measured: -5.5 % at h = 2, +1.0 % at h = 1, +2.7 % at h = 1 without the cells."""
-    from coupling.mesh import estimated_triangles
+    from llpmodel.coupling.llp.mesh import estimated_triangles
 
     made = llp_mesh(layout, h, cache=tmp_path, resolve_cells=cells).n_triangles
     assert abs(estimated_triangles(layout, h, cells) / made - 1) < 0.10
@@ -72,14 +72,14 @@ def test_the_estimate_is_within_10_percent_of_gmsh(h: float, cells: bool, layout
 _WATCHED = """
 import sys
 from pathlib import Path
-import coupling.mesh
-meshing = coupling.mesh.llp_mesh
+import llpmodel.coupling.llp.mesh
+meshing = llpmodel.coupling.llp.mesh.llp_mesh
 def llp_mesh(layout, mesh_size, *args, **kwargs):
     with Path(sys.argv[1]).open("a") as fh:
         fh.write(f"{mesh_size:g}\\n")
     return meshing(layout, mesh_size, *args, **kwargs)
-coupling.mesh.llp_mesh = llp_mesh
-from coupling.cli import main
+llpmodel.coupling.llp.mesh.llp_mesh = llp_mesh
+from llpmodel.coupling.cli import main
 raise SystemExit(main(sys.argv[2:]))
 """
 
@@ -121,7 +121,7 @@ def test_a_sigterm_after_meshing_in_this_process_is_still_a_stop(tmp_path: Path)
     SIGTERM killed ``llp`` outright and left its ``.partial`` folder (a warm mesh cache hid it)."""
     cache, out = tmp_path / "cache", tmp_path / "out"
     env = dict(os.environ, PYTHONPATH=str(ROOT), LLP_CACHE_DIR=str(cache))
-    proc = subprocess.Popen([sys.executable, "-m", "coupling.cli", "mech", "coordinated", "--cycles", "200",
+    proc = subprocess.Popen([sys.executable, "-m", "llpmodel.coupling.cli", "mech", "coordinated", "--cycles", "200",
                              "--mesh-size", "3", "--no-progress", "--out", str(out), "--checkpoint-every", "1"],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     saved = out / "coordinated.checkpoint"

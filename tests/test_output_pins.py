@@ -1,8 +1,9 @@
-"""Run folders and run reuse (coupling/output.py): what is written where, what replaces what, and
+"""Run folders and run reuse (coupling/run/output.py): what is written where, what replaces what, and
 when a run already made is reused.  Each test builds its folders by hand in ``tmp_path``."""
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import json
 import os
@@ -15,24 +16,53 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from coupling import output
-from coupling.output import (PACKAGES, RunFailed, complete_run, failure_line, open_run, open_time_series,
-                             owned_prefix, remove_orphans, replaced_together, run_folder, source_version,
-                             versions, without_sources, write_json)
+from llpmodel.coupling import files
+from llpmodel.coupling.files import owned_prefix, remove_orphans
+from llpmodel.coupling.run import output
+from llpmodel.coupling.run.output import (PACKAGES, RunFailed, complete_run, failure_line, open_run, open_time_series,
+                                             code_digest, replaced_together, run_folder, source_version, versions,
+                                             without_sources, write_json)
 
 
-def test_the_source_version_hashes_each_file_once_with_its_path(tmp_path: Path, monkeypatch) -> None:
-    monkeypatch.setattr(output, "_ROOT", tmp_path)
+def test_the_source_version_hashes_each_file_once_as_its_syntax_tree(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setattr(output, "ROOT", tmp_path)
     (tmp_path / "a.py").write_text("x = 1\n")
     (tmp_path / "b.py").write_text("y = 2\n")
     (tmp_path / "c.txt").write_text("not matched\n")
-    expected = hashlib.sha256(b"a.pyx = 1\nb.pyy = 2\n").hexdigest()[:16]       # sorted paths, path then bytes
+    digests = sorted(hashlib.sha256(ast.dump(ast.parse(text)).encode()).hexdigest() for text in ("x = 1", "y = 2"))
+    expected = hashlib.sha256("".join(digests).encode()).hexdigest()[:16]
     assert source_version(("*.py",)) == expected
-    assert source_version(("b.py", "*.py", "a.py")) == expected                 # each file once, in path order
+    assert source_version(("b.py", "*.py", "a.py")) == expected                 # each file once, in no order
     (tmp_path / "c.txt").write_text("changed, not matched\n")
     assert source_version(("*.py",)) == expected
-    (tmp_path / "b.py").rename(tmp_path / "d.py")                               # same bytes, another name
-    assert source_version(("*.py",)) != expected
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "b.py").rename(tmp_path / "sub" / "d.py")                       # same code, another place
+    assert source_version(("*.py", "sub/*.py")) == expected
+    assert source_version(("*.py",)) != expected                                # a file fewer
+    (tmp_path / "a.py").write_text("x = 2\n")
+    assert source_version(("*.py", "sub/*.py")) != expected
+
+
+def test_a_moved_module_and_its_rewritten_imports_keep_the_code_digest() -> None:
+    before = ('"""Doc."""\nimport numpy.linalg as la\nfrom coupling.mesh import LLPMesh\n'
+              'from . import units\n\n\nclass A:\n    """Doc."""\n    x = 1  # why\n\n\n'
+              'def f(a):\n    """Doc."""\n    return LLPMesh(a)\n\n\nasync def g():\n    """Doc."""\n')
+    after = ('"""Another doc."""\nimport numpy.linalg as la\nfrom llpmodel.coupling.llp.mesh import LLPMesh\n'
+             'from . import units\n\nclass A:\n    x = 1\n\ndef f(a):\n    return LLPMesh(a)\n\nasync def g():\n    """Other."""\n')
+    assert code_digest(before) == code_digest(after)
+    assert code_digest(before) != code_digest(before.replace("return LLPMesh(a)", "return LLPMesh(-a)"))
+    assert code_digest(before) != code_digest(before.replace("import LLPMesh", "import LLPMesh as M"))
+    assert code_digest(before) != code_digest(before.replace("mesh import", "geometry import"))
+    assert code_digest(before) != code_digest(before.replace("as la", "as lb"))
+    assert code_digest(before) != code_digest(before.replace("numpy.linalg", "scipy.linalg"))  # not ours: whole
+    assert code_digest(before) != code_digest(before.replace("from . import", "from .. import"))
+    assert code_digest("from numpy.linalg import norm") != code_digest("from scipy.linalg import norm")
+    assert code_digest("import llpmodel.chem.model as m") == code_digest("import chem.model as m")
+    assert code_digest("import a.b") != code_digest("import c.b")             # binds a, not b: kept whole
+    assert code_digest("x = 1\n's'\n") != code_digest("x = 1\n")        # a string after the first statement stays
+    assert code_digest("def f():\n    1\n    'doc'\n") != code_digest("def f():\n    1\n")
+    assert code_digest("def f():\n    'doc'\n    1\n") == code_digest("def f():\n    1\n")
+    assert code_digest("def f():\n    2\n    1\n") != code_digest("def f():\n    1\n")   # only a string is a docstring
 
 
 def test_versions_name_every_package_and_the_commit_or_none(monkeypatch, tmp_path: Path) -> None:
@@ -227,7 +257,7 @@ def umask_027():
 
 
 def test_the_umask_is_read_from_proc_or_else_set_and_restored(umask_027, monkeypatch) -> None:
-    assert output.umask() == 0o027
+    assert files.umask() == 0o027
 
     class NoProc:
         def __init__(self, *args) -> None:
@@ -236,8 +266,8 @@ def test_the_umask_is_read_from_proc_or_else_set_and_restored(umask_027, monkeyp
         def read_text(self):
             raise OSError("no /proc")
 
-    monkeypatch.setattr(output, "Path", NoProc)
-    assert output.umask() == 0o027
+    monkeypatch.setattr(files, "Path", NoProc)
+    assert files.umask() == 0o027
     assert os.umask(0o027) == 0o027                 # left as it was
 
 
@@ -247,13 +277,13 @@ def test_run_files_and_folders_get_the_umasks_permissions(umask_027, tmp_path: P
     d.mkdir()
     os.chmod(f, 0o600)
     os.chmod(d, 0o700)
-    output.shared(f)
-    output.shared(d, folder=True)
+    files.shared(f)
+    files.shared(d, folder=True)
     assert (f.stat().st_mode & 0o777, d.stat().st_mode & 0o777) == (0o640, 0o750)
     g = tmp_path / "g"
     fd = os.open(g, os.O_CREAT | os.O_WRONLY, 0o600)
     try:
-        output.shared(fd)
+        files.shared(fd)
     finally:
         os.close(fd)
     assert g.stat().st_mode & 0o777 == 0o640
@@ -268,7 +298,7 @@ def test_files_get_read_permission_for_all_under_a_permissive_umask(tmp_path: Pa
         f = tmp_path / "f"
         f.write_text("")
         os.chmod(f, 0o600)
-        output.shared(f)
+        files.shared(f)
     finally:
         os.umask(old)
     assert f.stat().st_mode & 0o777 == 0o664              # 0666 less the umask: never executable

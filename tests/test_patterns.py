@@ -9,9 +9,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from coupling.case import load_case
-from coupling.chemrun import ChemResult, run_chem
-from coupling.polarity import READINGS
+from llpmodel.coupling.cases.case import load_case
+from llpmodel.coupling.run.chemrun import ChemResult, run_chem
+from llpmodel.coupling.llp.polarity import READINGS
 
 from .conftest import CASES
 

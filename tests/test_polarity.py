@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from coupling.polarity import READINGS, PolarityConfig, PolaritySwitch, Regions
+from llpmodel.coupling.llp.polarity import READINGS, PolarityConfig, PolaritySwitch, Regions
 
 FRONT = np.array([True, True, False, False, False])
 REGIONS = Regions(front=FRONT, areas=np.array([1.0, 3.0, 1.0, 1.0, 2.0]))

@@ -1,4 +1,4 @@
-"""The reproduction report's tables and verdicts, from synthetic run summaries (coupling/figures_report.py)."""
+"""The reproduction report's tables and verdicts, from synthetic run summaries (coupling/figures/report.py)."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
-from coupling import figures_report
-from coupling.output import complete_run
-from coupling.report import FIG4, FIG5, PAPER, plan
+from llpmodel.coupling.figures import report as figures_report
+from llpmodel.coupling.run.output import complete_run
+from llpmodel.coupling.studies.report import FIG4, FIG5, PAPER, plan
 
 READINGS = ("per_cell", "llp_mean", "front_mean", "none")
 
@@ -74,7 +74,7 @@ def test_a_complete_run_made_from_another_checkout_is_reused(tmp_path: Path) -> 
     checkout (every ``source`` path differs) is complete; one parameter changed makes it not."""
     import json
 
-    from coupling.output import _ROOT, source_version
+    from llpmodel.coupling.run.output import _ROOT, source_version
 
     case, parent = plan(tmp_path)[0]
     folder = parent / case.name

@@ -1,4 +1,4 @@
-"""Which runs ``llp report`` makes, reuses and reads (coupling/report.py), with the runs and the
+"""Which runs ``llp report`` makes, reuses and reads (coupling/studies/report.py), with the runs and the
 process pool faked: the plan's folders and lengths, the order of the work, the summaries' keys."""
 
 from __future__ import annotations
@@ -9,9 +9,9 @@ from types import SimpleNamespace
 
 import pytest
 
-from coupling import report as R
-from coupling.case import CaseError
-from coupling.c4reading import C4_READINGS
+from llpmodel.coupling.studies import report as R
+from llpmodel.coupling.cases.case import CaseError
+from llpmodel.coupling.llp.c4reading import C4_READINGS
 
 
 def test_the_plan_names_every_run_its_folder_and_its_length(tmp_path: Path) -> None:
@@ -68,7 +68,7 @@ class Pool:
 
 @pytest.fixture
 def faked(monkeypatch):
-    import coupling.coupledrun as coupledrun
+    import llpmodel.coupling.run.coupledrun as coupledrun
 
     calls = []
     monkeypatch.setattr(coupledrun, "run_coupled", lambda case, parent, progress, resume:
@@ -141,7 +141,7 @@ def test_the_summaries_of_missing_experiments_are_refused_by_name(tmp_path: Path
 
 
 def test_the_report_is_written_from_the_runs_with_their_versions(tmp_path: Path, monkeypatch) -> None:
-    from coupling import figures_report
+    from llpmodel.coupling.figures import report as figures_report
 
     runs, docs = tmp_path / "runs", tmp_path / "docs"
     write_summaries(runs, R.plan(runs))

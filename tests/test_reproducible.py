@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from coupling.case import load_case
-from coupling.chemrun import run_chem
+from llpmodel.coupling.cases.case import load_case
+from llpmodel.coupling.run.chemrun import run_chem
 
 from .conftest import CASES
 

@@ -1,4 +1,4 @@
-"""The robustness map (coupling/robustness.py, coupling/conclusions.py): the day's extrapolation, the
+"""The robustness map (coupling/studies/robustness.py, coupling/studies/conclusions.py): the day's extrapolation, the
 five conclusions on hand-made numbers, the shipped sheets, and docs/robustness.md from made-up runs."""
 
 from __future__ import annotations
@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from coupling import conclusions as C
-from coupling.conclusions import CONCLUSIONS, Estimate
-from coupling.robustness import EXPERIMENTS, day_estimate, load_sheets, main
+from llpmodel.coupling.studies import conclusions as C
+from llpmodel.coupling.studies.conclusions import CONCLUSIONS, Estimate
+from llpmodel.coupling.studies.robustness import EXPERIMENTS, day_estimate, load_sheets, main
 
 
 def summary(per_cycle: list[float], stress: list[float], polarity: float | None = None,
@@ -112,8 +112,8 @@ def test_the_map_is_written_from_runs(tmp_path: Path) -> None:
 
 
 def test_a_sheet_at_another_fidelity_is_one_line_and_nothing_runs(tmp_path: Path, monkeypatch, capsys) -> None:
-    from coupling import robustness
-    from coupling.cli import main as cli
+    from llpmodel.coupling.studies import robustness
+    from llpmodel.coupling.cli import main as cli
 
     for sheet in ("default", "plane"):
         (tmp_path / f"{sheet}.toml").write_text((robustness.SHEETS / f"{sheet}.toml").read_text())
@@ -135,7 +135,7 @@ def test_a_verdict_that_turns_with_the_screenings_own_error_is_marked() -> None:
     likewise). A reading
     screened at r18 = 1300 fails "r18 below half of wt (1240)"; corrected by 600/720 it is 1083 and
     holds: that verdict is marked, the others are not."""
-    from coupling.robustness import corrected, fragile, verdicts
+    from llpmodel.coupling.studies.robustness import corrected, fragile, verdicts
 
     screen = {**PAPER, "leaders_r18": est(720), "reversed_r1": est(684)}     # both +20 %
     reading = {**PAPER, "leaders_r18": est(1300), "leaders_r17_r18": est(1400), "leaders_r16_r18": est(1500),

@@ -9,7 +9,7 @@ import meshio
 import numpy as np
 import pytest
 
-from coupling.cli import main
+from llpmodel.coupling.cli import main
 
 from .conftest import CASES
 

@@ -1,4 +1,4 @@
-"""The trackers that turn mechanics steps into the numbers a user reads (coupling/steptrackers.py),
+"""The trackers that turn mechanics steps into the numbers a user reads (coupling/run/steptrackers.py),
 on hand-made steps whose means, alignments and counts are worked out by hand in each test.
 
 A fake step (:func:`view`) carries only what the trackers read; every expectation below is
@@ -12,8 +12,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from coupling.coupled import StepView
-from coupling.steptrackers import MovieFrames, Progress, Series, Snapshots, StressReadings, on_triangles
+from llpmodel.coupling.run.coupled import StepView
+from llpmodel.coupling.run.steptrackers import MovieFrames, Progress, Series, Snapshots, StressReadings, on_triangles
 
 
 def view(k: int, t: float, *, vm=(0.0, 0.0, 0.0), trace=(0.0, 0.0, 0.0), sigma=None, u=None, x=None,

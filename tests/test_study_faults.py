@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from coupling.cli import main
+from llpmodel.coupling.cli import main
 
 PAGES = {"robustness": ("robustness.md", "robustness.png"),
          "report": ("reproduction.md", "reproduction_fig4.png", "reproduction_fig5.png")}
@@ -36,7 +36,8 @@ def test_a_study_with_no_runs_to_read_refuses_and_leaves_its_page(command: str, 
 
 def test_a_page_that_fails_half_way_leaves_the_old_page_and_figure(tmp_path, monkeypatch) -> None:
     """The figure is drawn, then the text fails: neither replaces its committed file."""
-    from coupling import figures_robustness, robustness
+    from llpmodel.coupling.figures import robustness as figures_robustness
+    from llpmodel.coupling.studies import robustness
 
     from .test_robustness import test_the_map_is_written_from_runs
 

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from coupling.case import CaseError
-from coupling.cli import main
-from coupling.sweepspec import load_sweep
+from llpmodel.coupling.cases.case import CaseError
+from llpmodel.coupling.cli import main
+from llpmodel.coupling.cases.sweepspec import load_sweep
 
 from .conftest import CASES
 
@@ -140,7 +140,7 @@ def test_a_sweep_survives_a_failing_run_and_a_killed_worker_and_skips_complete_r
     """Two worker processes (the default cluster; threads would share matplotlib and gmsh, which
     are not thread-safe); one is killed with SIGKILL while it runs a task, which the scheduler
     then gives to a worker again."""
-    from coupling.sweep import local_cluster, run_sweep
+    from llpmodel.coupling.studies.sweep import local_cluster, run_sweep
 
     spec = sweep_file(tmp_path, f'seeds = 2\n[grid]\n"geometry.mesh_size" = ["3 um"]\n'
                                 f'"solver.du_tol" = ["1e-2 um", "{FAILING}", "5e-3 um"]\n'
@@ -183,7 +183,7 @@ def test_a_sweep_survives_a_failing_run_and_a_killed_worker_and_skips_complete_r
     assert [r["reused"] for r in again] == [True, True, False, False, True, True]
     assert [r["distance_um"] for r in again] == [r["distance_um"] for r in rows]
     # a task run again after its worker was lost (as a cluster's shutdown does) reuses a complete run
-    from coupling.sweep import run_one
+    from llpmodel.coupling.studies.sweep import run_one
 
     before = (out / sweep.name / "runs" / sweep.runs[0].name / "summary.json").stat().st_mtime_ns
     assert run_one("mech", sweep.runs[0], out / sweep.name / "runs")["reused"]

@@ -1,4 +1,4 @@
-"""A sweep's table and its reuse of runs (coupling/sweep.py), with the runs and the cluster faked:
+"""A sweep's table and its reuse of runs (coupling/studies/sweep.py), with the runs and the cluster faked:
 each row's numbers are worked out by hand from the summary it is read from."""
 
 from __future__ import annotations
@@ -10,9 +10,9 @@ from types import SimpleNamespace
 
 import pytest
 
-from coupling import sweep as S
-from coupling.output import RunFailed, source_version
-from coupling.sweepspec import Sweep, SweepRun
+from llpmodel.coupling.studies import sweep as S
+from llpmodel.coupling.run.output import RunFailed, source_version
+from llpmodel.coupling.cases.sweepspec import Sweep, SweepRun
 
 
 def case(name: str, config: dict | None = None) -> SimpleNamespace:
@@ -63,8 +63,8 @@ def test_a_complete_run_is_reused_with_its_recorded_wall_time(tmp_path: Path) ->
 @pytest.fixture
 def runs(monkeypatch):
     """run_coupled / run_mech replaced by recorders; a run named "fail*" fails, "crash*" raises."""
-    import coupling.coupledrun as coupledrun
-    import coupling.mechrun as mechrun
+    import llpmodel.coupling.run.coupledrun as coupledrun
+    import llpmodel.coupling.run.mechrun as mechrun
 
     calls = []
 

@@ -1,4 +1,4 @@
-"""One thread per run (coupling/threads.py) in a process that loaded numba before."""
+"""One thread per run (coupling/run/threads.py) in a process that loaded numba before."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ def first(x):
     return s
 
 first(np.ones(8))
-from coupling.threads import single_threaded
+from llpmodel.coupling.run.threads import single_threaded
 single_threaded()
 
 @njit(parallel=True)

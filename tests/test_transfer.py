@@ -1,4 +1,4 @@
-"""Fields between the chemistry and mechanics meshes (coupling/transfer.py).
+"""Fields between the chemistry and mechanics meshes (coupling/llp/transfer.py).
 
 Expectations are geometric: a linear field's exact cell average is its value
 at the triangle's centroid, integrals are areas times means, the cell means
@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from coupling.geometry import LLPLayout
-from coupling.mesh import llp_mesh
-from coupling.transfer import P0Transfer, cell_mean_matrix, triangle_areas
+from llpmodel.coupling.llp.geometry import LLPLayout
+from llpmodel.coupling.llp.mesh import llp_mesh
+from llpmodel.coupling.llp.transfer import P0Transfer, cell_mean_matrix, triangle_areas
 
 
 @pytest.fixture(scope="module")

@@ -36,28 +36,28 @@ TESTS = {
     "mech/body.py": ["test_mech_closed_form.py", "test_mech_properties.py", "test_mech_body.py",
                      "test_mech_quasistatic.py"],
     "mech/fem.py": ["test_mech_fem.py", "test_mech_adhesion.py", "test_mech_quasistatic.py"],
-    "coupling/activation.py": ["test_activation.py"],
-    "coupling/polarity.py": ["test_polarity.py"],
-    "coupling/geometry.py": ["test_geometry.py", "test_mech_adhesion.py", "test_mesh.py"],
+    "coupling/llp/activation.py": ["test_activation.py"],
+    "coupling/llp/polarity.py": ["test_polarity.py"],
+    "coupling/llp/geometry.py": ["test_geometry.py", "test_mech_adhesion.py", "test_mesh.py"],
     # what decides the numbers a user reads and the runs reused (issue 23)
-    "coupling/c4reading.py": ["test_coupled_loop.py::test_c4_readings_by_hand",
+    "coupling/llp/c4reading.py": ["test_coupled_loop.py::test_c4_readings_by_hand",
                               "test_coupled_loop.py::test_c4_readings_scale_the_strain"],
-    "coupling/transfer.py": [f"test_transfer.py::test_{name}" for name in (
+    "coupling/llp/transfer.py": [f"test_transfer.py::test_{name}" for name in (
         "two_unit_squares_by_hand", "cell_mean_matrix_by_hand_and_missing_cells", "triangle_areas",
         "triangle_areas_away_from_the_origin", "cell_means_of_cells_smaller_than_a_unit_area",
         "triangles_that_only_touch_take_no_entry",
         "a_target_triangle_outside_the_source_takes_its_nearest_source_triangle",
         "constants_are_kept_and_integrals_up_to_the_boundary_mismatch",
         "cell_means_are_area_means_and_agree_across_meshes", "transfer_error_falls_at_first_order_in_the_source_size")],
-    "coupling/coupled.py": ["test_coupled_pins.py", "test_coupled_loop.py"],
-    "coupling/conclusions.py": ["test_conclusions_pins.py", *(f"test_robustness.py::test_{name}" for name in (
+    "coupling/run/coupled.py": ["test_coupled_pins.py", "test_coupled_loop.py"],
+    "coupling/studies/conclusions.py": ["test_conclusions_pins.py", *(f"test_robustness.py::test_{name}" for name in (
         "the_papers_own_numbers_pass_every_conclusion", "each_conclusion_fails_when_its_own_numbers_break",
         "a_verdict_inside_the_seed_spread_says_so", "a_verdict_that_turns_with_the_screenings_own_error_is_marked"))],
-    "coupling/steptrackers.py": ["test_steptrackers_pins.py"],
-    "coupling/output.py": ["test_output_pins.py"],
-    "coupling/sweep.py": ["test_sweep_pins.py"],
-    "coupling/report.py": ["test_report_pins.py"],
-    "coupling/checkpoint.py": ["test_checkpoint_pins.py"],
+    "coupling/run/steptrackers.py": ["test_steptrackers_pins.py"],
+    "coupling/run/output.py": ["test_output_pins.py"],
+    "coupling/studies/sweep.py": ["test_sweep_pins.py"],
+    "coupling/studies/report.py": ["test_report_pins.py"],
+    "coupling/run/checkpoint.py": ["test_checkpoint_pins.py"],
 }
 
 #: modules whose compiled functions inline another module's (mutating the key invalidates these too)

@@ -1,9 +1,9 @@
 """Mutation testing with mutmut 2 of the physics modules and of those that decide what a user reads
-and what a run reuses (coupling/output.py, steptrackers.py, checkpoint.py, ...), and its report.
+and what a run reuses (coupling/run/output.py, steptrackers.py, checkpoint.py, ...), and its report.
 
     python tests/mutation/run.py                 # mutate, test, write docs/testing.md's table
     python tests/mutation/run.py --group chem    # one work tree only (chem, mech-material, mech-kernels, coupling)
-    python tests/mutation/run.py --module coupling/transfer.py   # only these modules (repeatable; with --recheck too)
+    python tests/mutation/run.py --module coupling/llp/transfer.py   # only these modules (repeatable; with --recheck too)
     python tests/mutation/run.py --recheck       # re-run the recorded survivors and untested, one at a time
     python tests/mutation/run.py --verify 40     # re-run 40 recorded kills per tree, one at a time
     python tests/mutation/run.py --report        # only rewrite the report from the last results
@@ -370,7 +370,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--report", action="store_true", help="only rewrite the report from the last run")
     parser.add_argument("--group", choices=GROUPS, action="append", help="work tree(s) to run (default: all)")
     parser.add_argument("--module", action="append", metavar="PATH", choices=TESTS,
-                        help="only this module (e.g. coupling/transfer.py; repeatable), in its group's tree")
+                        help="only this module (e.g. coupling/llp/transfer.py; repeatable), in its group's tree")
     parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="work trees at a time")
     parser.add_argument("--recheck", action="store_true",
                         help="re-run the recorded survivors against the current tests, one at a time")

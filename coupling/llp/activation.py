@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from coupling.geometry import LLPLayout
+from llpmodel.coupling.llp.geometry import LLPLayout
 
 #: what a row that the wave does not coordinate does once the LLP has polarised (ledger A3)
 IDLE_ROWS = ("uncoordinated", "passive", "anchored")

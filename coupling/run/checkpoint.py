@@ -44,8 +44,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
-from coupling.coupled import StepView
-from coupling.output import owned_prefix, remove_orphans, shared
+from llpmodel.coupling.run.coupled import StepView
+from llpmodel.coupling.files import owned_prefix, remove_orphans, shared
 
 #: default wall time between checkpoints (s) when no cycle count is given
 EVERY_SECONDS = 300.0

@@ -1,6 +1,6 @@
 """Trackers of a coupled run, one idea each: series, stress readings, snapshots, movie frames, progress.
 
-Each sees every mechanics step through :class:`coupling.coupled.StepView`
+Each sees every mechanics step through :class:`llpmodel.coupling.run.coupled.StepView`
 (``handle``) and closes what it holds in ``finalize``.
 """
 
@@ -12,12 +12,12 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from chem.model import SPECIES
-from coupling.checkpoint import Attributes
-from coupling.chemsource import ChemistrySource
-from coupling.coupled import StepView
-from coupling.output import open_time_series
-from coupling.transfer import P0Transfer
+from llpmodel.chem.model import SPECIES
+from llpmodel.coupling.run.checkpoint import Attributes
+from llpmodel.coupling.run.chemsource import ChemistrySource
+from llpmodel.coupling.run.coupled import StepView
+from llpmodel.coupling.run.output import open_time_series
+from llpmodel.coupling.llp.transfer import P0Transfer
 
 
 def on_triangles(per_cell: np.ndarray, cell_id: np.ndarray, ecm: float = np.nan) -> np.ndarray:
@@ -49,7 +49,7 @@ class Series(Attributes):
 
     def newton(self, qs) -> dict[str, Any]:
         """The Newton counts of the steps taken (none when the first step failed) and the largest
-        audited residual of the states kept (a state past :data:`coupling.coupled.SUSPECT_RESIDUAL`
+        audited residual of the states kept (a state past :data:`llpmodel.coupling.run.coupled.SUSPECT_RESIDUAL`
         fails the run instead)."""
         done = bool(self.iterations)
         return {"iterations_mean": float(np.mean(self.iterations)) if done else None,

@@ -16,17 +16,17 @@ from typing import Any
 
 import numpy as np
 
-from chem.fvmesh import fipy_mesh
-from chem.model import SPECIES, VARIANTS
-from chem.solver import ReactionDiffusion
-from chem.stepping import StepStats, integrate
-from coupling import figures
-from coupling.case import Case
-from coupling.geometry import LLPLayout
-from coupling.mesh import LLPMesh, llp_mesh
-from coupling.output import open_run, write_json
-from coupling.polarity import Regions
-from coupling.trackers import FieldWriter, PolarityTimes, Progress, RegionMeans
+from llpmodel.chem.fvmesh import fipy_mesh
+from llpmodel.chem.model import SPECIES, VARIANTS
+from llpmodel.chem.solver import ReactionDiffusion
+from llpmodel.chem.stepping import StepStats, integrate
+from llpmodel.coupling.figures import chem as figures
+from llpmodel.coupling.cases.case import Case
+from llpmodel.coupling.llp.geometry import LLPLayout
+from llpmodel.coupling.llp.mesh import LLPMesh, llp_mesh
+from llpmodel.coupling.run.output import open_run, write_json
+from llpmodel.coupling.llp.polarity import Regions
+from llpmodel.coupling.run.trackers import FieldWriter, PolarityTimes, Progress, RegionMeans
 
 
 @dataclass

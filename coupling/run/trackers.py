@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from chem.model import SPECIES
-from coupling.output import open_time_series
-from coupling.polarity import READINGS, PolarityConfig, PolaritySwitch, Regions
+from llpmodel.chem.model import SPECIES
+from llpmodel.coupling.run.output import open_time_series
+from llpmodel.coupling.llp.polarity import READINGS, PolarityConfig, PolaritySwitch, Regions
 
 
 class RegionMeans:

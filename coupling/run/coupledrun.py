@@ -18,17 +18,17 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from coupling import figures_run
-from coupling.activation import ActiveStrain
-from coupling.checkpoint import Checkpointing, checkpoint_path, restore, run_key
-from coupling.chemsource import LiveChemistry, Recording, Replay, code_version, recording_path
-from coupling.coupled import CellWeights, StepTracker, co_simulate
-from coupling.mesh import llp_mesh
-from coupling.output import RunFailed, failure_line, open_run, source_version, write_json
-from coupling.runcase import RunCase
-from coupling.steptrackers import MovieFrames, Progress, Series, Snapshots, StressReadings
-from coupling.transfer import P0Transfer
-from mech.quasistatic import QuasiStatic, StepFailed
+from llpmodel.coupling.figures import run as figures_run
+from llpmodel.coupling.llp.activation import ActiveStrain
+from llpmodel.coupling.run.checkpoint import Checkpointing, checkpoint_path, restore, run_key
+from llpmodel.coupling.run.chemsource import LiveChemistry, Recording, Replay, code_version, recording_path
+from llpmodel.coupling.run.coupled import CellWeights, Schedule, StepTracker, co_simulate
+from llpmodel.coupling.llp.mesh import llp_mesh
+from llpmodel.coupling.run.output import RunFailed, failure_line, open_run, source_version, write_json
+from llpmodel.coupling.cases.runcase import RunCase
+from llpmodel.coupling.run.steptrackers import MovieFrames, Progress, Series, Snapshots, StressReadings
+from llpmodel.coupling.llp.transfer import P0Transfer
+from llpmodel.mech.quasistatic import QuasiStatic, StepFailed
 
 #: frames of the movie over a run (one per cycle in runs shorter than this many cycles)
 MOVIE_FRAMES = 96
@@ -65,13 +65,19 @@ def prepare_chemistry(case: RunCase) -> Path:
     return path
 
 
+def schedule(case: RunCase) -> Schedule:
+    """The co-simulation clock of ``case``: its cycles, steps, synchronisation and c4 reading."""
+    return Schedule(case.mech.activation.period, case.mech.run.steps_per_cycle, case.cycles,
+                    case.coupling.sync_interval, case.coupling.c4_reading, case.coupling.polarity_time)
+
+
 def run_coupled(case: RunCase, out_root: Path | None, progress: bool = True, use_cache: bool = True,
                 checkpoint_every: int | None = None, resume: bool = False,
                 trackers: Sequence[StepTracker] = ()) -> RunResult:
     """Run one coupled case; with ``out_root`` write its folder ``out_root/<case name>``.
 
     With ``out_root`` the run also checkpoints beside its folder (every ``checkpoint_every``
-    cycles, or every few minutes of wall time; :mod:`coupling.checkpoint`), and ``resume``
+    cycles, or every few minutes of wall time; :mod:`llpmodel.coupling.run.checkpoint`), and ``resume``
     continues from that checkpoint.  ``trackers`` see every step after the run's own.
     """
     if out_root is None:
@@ -134,7 +140,7 @@ def _simulate(case: RunCase, folder: Path | None, progress: bool, use_cache: boo
     failure = None
     with threadpool_limits(limits=1, user_api="blas"):
         try:
-            co_simulate(case.schedule(), chemistry, qs, act, weights, trackers, start=first)
+            co_simulate(schedule(case), chemistry, qs, act, weights, trackers, start=first)
         except StepFailed as err:
             failure = failure_line(err)
     if not replayed:

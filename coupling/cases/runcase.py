@@ -33,13 +33,13 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from coupling.c4reading import C4_READINGS
-from coupling.case import Case, CaseError, Reader, check_command, load_case, read_integer, read_toml
-from coupling.coupled import Schedule
-from coupling.limits import excess
-from coupling.mechcase import MechCase, load_mech_case
+from llpmodel.coupling import ROOT
+from llpmodel.coupling.llp.c4reading import C4_READINGS
+from llpmodel.coupling.cases.case import Case, CaseError, Reader, check_command, load_case, read_integer, read_toml
+from llpmodel.coupling.limits import excess
+from llpmodel.coupling.cases.mechcase import MechCase, load_mech_case
 
-CASES_DIR = Path(os.environ.get("LLP_CASES_DIR", Path(__file__).resolve().parent.parent / "cases"))
+CASES_DIR = Path(os.environ.get("LLP_CASES_DIR", ROOT / "cases"))
 
 _SECTIONS = {
     "case": {"description", "chemistry", "mechanics", "seed"},
@@ -73,16 +73,12 @@ class RunCase:
     coupling: CouplingConfig
     duration: float
     snapshots: int
-    #: cycles between checkpoints (None: every few minutes of wall time; coupling/checkpoint.py)
+    #: cycles between checkpoints (None: every few minutes of wall time; coupling/run/checkpoint.py)
     checkpoint_every: int | None = None
 
     @property
     def cycles(self) -> int:
         return round(self.duration / self.mech.activation.period)
-
-    def schedule(self) -> Schedule:
-        return Schedule(self.mech.activation.period, self.mech.run.steps_per_cycle, self.cycles,
-                        self.coupling.sync_interval, self.coupling.c4_reading, self.coupling.polarity_time)
 
     @property
     def counterfactual(self) -> bool:
@@ -108,7 +104,7 @@ class RunCase:
         return case
 
     def too_long(self) -> str | None:
-        """Why this run's series cannot be held (:mod:`coupling.limits`): its mechanics steps; None
+        """Why this run's series cannot be held (:mod:`llpmodel.coupling.limits`): its mechanics steps; None
         when they can."""
         return excess(self.cycles * self.mech.run.steps_per_cycle, "mechanics steps", "LLP_MAX_STEPS")
 

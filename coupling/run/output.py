@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
+import ast
 import contextlib
 import hashlib
 import json
 import os
 import platform
 import shutil
-import socket
 import subprocess
 import sys
 import tempfile
@@ -21,23 +21,55 @@ from typing import Any
 import meshio
 import numpy as np
 
-PACKAGES = ("llp", "fipy", "numpy", "scipy", "gmsh", "meshio", "h5py", "matplotlib", "scikit-fem")
-_ROOT = Path(__file__).resolve().parent.parent
+from llpmodel.coupling import ROOT
+from llpmodel.coupling.files import owned_prefix, remove_orphans, shared
+
+PACKAGES = ("llpmodel", "fipy", "numpy", "scipy", "gmsh", "meshio", "h5py", "matplotlib", "scikit-fem")
 #: the modules whose source decides a coupled run's numbers (figures and reports do not)
-PHYSICS = ("chem/*.py", "mech/*.py", "coupling/activation.py", "coupling/c4reading.py", "coupling/case.py",
-           "coupling/chemsource.py", "coupling/coupled.py", "coupling/coupledrun.py", "coupling/geometry.py",
-           "coupling/mechcase.py",
-           "coupling/mesh.py", "coupling/polarity.py", "coupling/runcase.py", "coupling/steptrackers.py",
-           "coupling/trackers.py", "coupling/transfer.py", "coupling/units.py")
+PHYSICS = ("chem/*.py", "mech/*.py",
+           *(f"coupling/llp/{m}.py" for m in ("activation", "c4reading", "geometry", "mesh", "polarity", "transfer",
+                                               "units")),
+           *(f"coupling/cases/{m}.py" for m in ("case", "mechcase", "runcase")),
+           *(f"coupling/run/{m}.py" for m in ("chemsource", "coupled", "coupledrun", "steptrackers", "trackers")))
 
 
 def source_version(patterns: tuple[str, ...] = PHYSICS) -> str:
-    """A hash of the source files matching ``patterns`` (relative to the project root)."""
-    digest = hashlib.sha256()
-    for path in sorted({p for pattern in patterns for p in _ROOT.glob(pattern)}):
-        digest.update(path.relative_to(_ROOT).as_posix().encode())
-        digest.update(path.read_bytes())
-    return digest.hexdigest()[:16]
+    """A hash of the code in the files matching ``patterns`` (relative to :data:`ROOT`).
+
+    Each file enters as its syntax tree (:func:`code_digest`): statements, not text, and not where
+    the file lies.  Comments, docstrings, blank lines, the file's path and the package path of what
+    it imports leave the hash alone, so moving a module and rewriting the imports that name it
+    keep run folders and checkpoints reusable; any change to a statement, or to which names a
+    module imports, changes the hash.  The files enter as a set: each once, in no order.
+    """
+    paths = {p for pattern in patterns for p in ROOT.glob(pattern)}
+    digests = sorted(code_digest(path.read_text()) for path in paths)
+    return hashlib.sha256("".join(digests).encode()).hexdigest()[:16]
+
+
+def code_digest(source: str) -> str:
+    """The sha256 of ``source``'s syntax tree without docstrings, each import of this package's own
+    modules reduced to the module's last name (``from llpmodel.coupling.llp.mesh import LLPMesh`` and
+    ``from coupling.mesh import LLPMesh`` are one statement; ``numpy.linalg`` stays itself)."""
+    tree = ast.parse(source)
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and body
+                and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
+                and isinstance(body[0].value.value, str)):
+            node.body = body[1:]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and _own(node.module):
+            node.module = node.module.rpartition(".")[2]
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.asname and _own(alias.name):
+                    alias.name = alias.name.rpartition(".")[2]
+    return hashlib.sha256(ast.dump(tree).encode()).hexdigest()
+
+
+def _own(module: str | None) -> bool:
+    """Whether ``module`` is this package's, under its name now or before issue 24's move."""
+    return (module or "").partition(".")[0] in ("llpmodel", "coupling", "chem", "mech")
 
 
 def versions() -> dict[str, str | None]:
@@ -75,55 +107,6 @@ def open_time_series(path: Path, points: np.ndarray, triangles: np.ndarray
 
 def write_json(path: Path, data: Any) -> None:
     path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n")
-
-
-def umask() -> int:
-    """The process's umask, read without changing it where Linux tells it (/proc), else by setting
-    and restoring it."""
-    try:
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith("Umask:"):
-                return int(line.split()[1], 8)
-    except OSError:
-        pass
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-def shared(path: Path | int, folder: bool = False) -> None:
-    """Give ``path`` (or an open file descriptor) the permissions the user's umask gives a new file
-    or folder. tempfile makes its files 0600 and folders 0700, so on a shared cluster no colleague
-    could read a run folder, a cached mesh or a chemistry recording."""
-    mode = (0o777 if folder else 0o666) & ~umask()
-    if isinstance(path, int):
-        os.fchmod(path, mode)
-    else:
-        os.chmod(path, mode)
-
-
-def owned_prefix(target: Path) -> str:
-    """The name prefix of a temporary beside ``target`` owned by this process (see :func:`remove_orphans`)."""
-    return f".{target.name}.{socket.gethostname()}-{os.getpid()}."
-
-
-def remove_orphans(target: Path, suffix: str) -> None:
-    """Remove the temporaries of ``target`` (named ``owned_prefix(target) + ... + suffix``) left by
-    processes of this host that were killed; a live process keeps its own."""
-    mine = f".{target.name}.{socket.gethostname()}-"
-    for tmp in target.parent.glob(f".{target.name}.*{suffix}"):
-        pid = tmp.name[len(mine):].split(".")[0] if tmp.name.startswith(mine) else ""
-        if not pid.isdigit():
-            continue
-        try:
-            os.kill(int(pid), 0)
-        except ProcessLookupError:
-            if tmp.is_dir():
-                shutil.rmtree(tmp, ignore_errors=True)
-            else:
-                tmp.unlink(missing_ok=True)
-        except PermissionError:
-            pass                     # alive, another user's
 
 
 @contextmanager
@@ -198,7 +181,7 @@ class RunFailed(RuntimeError):
 
 
 def failure_line(error: Any) -> str:
-    """The failed step's message with its simulated time (a :class:`mech.quasistatic.StepFailed`)."""
+    """The failed step's message with its simulated time (a :class:`llpmodel.mech.quasistatic.StepFailed`)."""
     return f"{error} (t = {error.t:.0f} s = {error.t / 3600:.2f} h)"
 
 

@@ -12,7 +12,7 @@ fidelity over the whole day, against which the screening is checked.
 A screening run stops after ``hours`` and its day is extrapolated: the day's
 distance is the distance reached plus the last simulated hour's mean speed
 over the hours left, and each mean stress likewise (:func:`day_estimate`).
-The conclusions are tested on the estimates (coupling/conclusions.py), per
+The conclusions are tested on the estimates (coupling/studies/conclusions.py), per
 reading; the mean-stress readings of ledger S1 are outputs of every run, so
 their rows come from the default's runs at no extra cost.
 """
@@ -28,11 +28,13 @@ from typing import Any
 
 import numpy as np
 
-from coupling.case import CaseError
-from coupling.conclusions import CONCLUSIONS, Estimate, Verdict, stress_order
-from coupling.output import replaced_together
-from coupling.runcase import CASES_DIR
-from coupling.sweepspec import Sweep, load_sweep
+from llpmodel.coupling.cases.case import CaseError
+from llpmodel.coupling.figures import robustness as figures_robustness
+from llpmodel.coupling.studies import robustness_doc
+from llpmodel.coupling.studies.conclusions import CONCLUSIONS, Estimate, Verdict, stress_order
+from llpmodel.coupling.run.output import replaced_together
+from llpmodel.coupling.cases.runcase import CASES_DIR
+from llpmodel.coupling.cases.sweepspec import Sweep, load_sweep
 
 SHEETS = CASES_DIR / "sweeps" / "robustness"
 FULL = SHEETS / "full_fidelity" / "default_full.toml"
@@ -87,9 +89,9 @@ def load_sheets(folder: Path | None = None) -> tuple[dict[str, Sweep], list[Read
     for name, sheet in sheets.items():
         if name == DEFAULT:
             continue
-        if sheet.fixed != base.fixed or hours_of(sheet) < hours_of(base) or sheet.kind != "run":
+        if sheet.fixed != base.fixed or sheet.hours < base.hours or sheet.kind != "run":
             raise CaseError(f"{sheet.source}: its [set] must be the default's ({base.fixed}) and sweep.hours at "
-                            f"least the default's ({hours_of(base):g} h): one screening fidelity for the map")
+                            f"least the default's ({base.hours:g} h): one screening fidelity for the map")
         unknown = {Path(b).stem for b in sheet.bases} - set(EXPERIMENTS)
         if unknown:
             raise CaseError(f"{sheet.source}: sweep.base = {sorted(unknown)}: not one of the twelve experiments")
@@ -104,16 +106,6 @@ def load_sheets(folder: Path | None = None) -> tuple[dict[str, Sweep], list[Read
     return sheets, sorted(readings, key=lambda r: order[r.ledger])
 
 
-def hours_of(sheet: Sweep) -> float:
-    """The simulated hours of a sheet's runs."""
-    return sheet.runs[0].case.duration / 3600.0
-
-
-def run_folder(runs: Path, sheet: Sweep, run) -> Path:
-    """Where ``llp sweep`` writes ``run`` of ``sheet``."""
-    return sheet.runs_folder(runs) / run.name
-
-
 def estimates(sheet: Sweep, runs: Path, overrides: dict[str, Any]) -> dict[str, Estimate]:
     """Per experiment of ``sheet`` under ``overrides``: the seeds' estimates."""
     out = {}
@@ -121,7 +113,7 @@ def estimates(sheet: Sweep, runs: Path, overrides: dict[str, Any]) -> dict[str, 
         chosen = [r for r in sheet.runs if r.base == base.stem and r.overrides == overrides]
         days, polarity, failed, ran = [], None, "", 0
         for run in chosen:
-            path = run_folder(runs, sheet, run) / "summary.json"
+            path = sheet.runs_folder(runs) / run.name / "summary.json"
             if not path.exists():
                 failed = failed or f"{run.name}: not run"
                 continue
@@ -186,7 +178,7 @@ def verdicts(e: dict[str, Estimate]) -> dict[str, Verdict]:
 
 
 def run_sheets(sheets: list[Sweep], runs: Path, client, log: Callable[[str], None] = print) -> None:
-    from coupling.sweep import run_sweep
+    from llpmodel.coupling.studies.sweep import run_sweep
 
     for sheet in sheets:
         run_sweep(sheet, runs, client, log)
@@ -194,8 +186,6 @@ def run_sheets(sheets: list[Sweep], runs: Path, client, log: Callable[[str], Non
 
 def main(runs: Path, docs: Path, client=None, full: bool = True, log: Callable[[str], None] = print) -> Path:
     """Run what is missing on ``client`` (None: nothing is run) and write ``docs/robustness.md``."""
-    from coupling import figures_robustness
-
     start = time.perf_counter()
     sheets, readings = load_sheets()
     full_sheet = load_sweep(FULL)
@@ -220,6 +210,6 @@ def main(runs: Path, docs: Path, client=None, full: bool = True, log: Callable[[
     path = docs / "robustness.md"
     with replaced_together(path, docs / "robustness.png") as (md, png):
         figures_robustness.distance_png(png, table, EXPERIMENTS)
-        md.write_text(figures_robustness.markdown(table, stress_rows, full_e, sheets, full_sheet, runs,
+        md.write_text(robustness_doc.markdown(table, stress_rows, full_e, sheets, full_sheet, runs,
                                                   time.perf_counter() - start, fragile(table, default, full_e)))
     return path

@@ -35,7 +35,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from coupling.geometry import LLPLayout
+from llpmodel.coupling.llp.geometry import LLPLayout
 
 #: Bumped whenever the meshing recipe changes, so stale cache entries are never reused.
 MESH_RECIPE = 1
@@ -53,7 +53,6 @@ BOUNDARY_FACTOR = 1.5
 #: 0.65 s at h = 0.75, 46,500 estimated).  Every shipped case and benchmark meshes in this process.
 IN_PROCESS_TRIANGLES = 50_000
 #: The folder holding this ``coupling`` package, first on the mesher child's path.
-_ROOT = Path(__file__).resolve().parent.parent
 
 
 @dataclass(frozen=True)
@@ -199,7 +198,7 @@ def llp_mesh(layout: LLPLayout, mesh_size: float, cache: Path | None = None,
         with np.load(path) as data:
             return LLPMesh(mesh_size=float(mesh_size), **{k: data[k] for k in data.files})
     folder.mkdir(parents=True, exist_ok=True)
-    from coupling.output import remove_orphans
+    from llpmodel.coupling.files import remove_orphans
 
     remove_orphans(path, ".part")
     small = estimate <= IN_PROCESS_TRIANGLES
@@ -221,11 +220,11 @@ def llp_mesh(layout: LLPLayout, mesh_size: float, cache: Path | None = None,
 
 @contextmanager
 def _temporary(target: Path) -> Iterator[Path]:
-    """A new file beside ``target`` named as this process's (``coupling.output.owned_prefix``, suffix
+    """A new file beside ``target`` named as this process's (``llpmodel.coupling.run.output.owned_prefix``, suffix
     ``.part``), removed on leaving unless renamed away: none is left after an error or Ctrl-C, and
     one left by a killed process is removed by the next :func:`llp_mesh` of the same entry.  Its
-    permissions are the umask's (``coupling.output.shared``), so colleagues can read the cache."""
-    from coupling.output import owned_prefix, shared
+    permissions are the umask's (``llpmodel.coupling.run.output.shared``), so colleagues can read the cache."""
+    from llpmodel.coupling.files import owned_prefix, shared
 
     fd, name = tempfile.mkstemp(prefix=owned_prefix(target), suffix=".part", dir=target.parent)
     try:
@@ -251,9 +250,10 @@ def _upper_half_in_child(layout: LLPLayout, mesh_size: float, resolve_cells: boo
                "px0": layout.px0, "centres": layout.centres.tolist()}
     with _temporary(target) as tmp:
         job = json.dumps({"outline": outline, "h": float(mesh_size), "cells": bool(resolve_cells),
-                          "out": str(tmp), "parent": os.getpid(), "path": [str(_ROOT), *sys.path]})
-        # -S: the parent's own path instead of site's, the same numpy and gmsh and a faster start
-        proc = subprocess.Popen([sys.executable, "-S", "-c", _CHILD, job],
+                          "out": str(tmp), "parent": os.getpid(), "path": sys.path})
+        # the parent's path first, so that the child imports the same numpy and gmsh; site runs too,
+        # since an editable install finds the package through a hook that site installs
+        proc = subprocess.Popen([sys.executable, "-c", _CHILD, job],
                                 stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         try:
             _, err = proc.communicate()
@@ -270,9 +270,9 @@ def _upper_half_in_child(layout: LLPLayout, mesh_size: float, resolve_cells: boo
             return data["points"], data["triangles"], data["surface"]
 
 
-#: The child's program: the parent's path (this project's ``coupling`` first), then :func:`_child`.
+#: The child's program: the parent's path, then :func:`_child`.
 _CHILD = ("import json, sys; job = json.loads(sys.argv[1]); sys.path[:0] = job['path']; "
-          "from coupling.mesh import _child; _child(job)")
+          "from llpmodel.coupling.llp.mesh import _child; _child(job)")
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """Mechanics case files: geometry, Table 1 materials, the activation law, the run.
 
-Same rules as chemistry cases (coupling/case.py): units on every dimensional
+Same rules as chemistry cases (coupling/cases/case.py): units on every dimensional
 number, converted once; unknown keys, wrong types and bad values rejected
 with one line naming file, key and value.
 """
@@ -12,21 +12,21 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from coupling.activation import IDLE_ROWS, ActivationConfig
-from coupling.case import CaseError, GeometryConfig, Reader, check_command, read_geometry, read_integer, read_toml
-from coupling.limits import excess
-from coupling.units import parse_quantity
-from mech.material import Elastic
-from mech.quasistatic import MechParams
+from llpmodel.coupling.llp.activation import IDLE_ROWS, ActivationConfig
+from llpmodel.coupling.cases.case import CaseError, GeometryConfig, Reader, check_command, read_geometry, read_integer, read_toml
+from llpmodel.coupling.limits import excess
+from llpmodel.coupling.llp.units import parse_quantity
+from llpmodel.mech.material import Elastic
+from llpmodel.mech.quasistatic import MechParams
 
 MODES = ("coordinated", "uncoordinated")
-#: Newton's start in each step (mech.quasistatic.QuasiStatic.predictor): "wave" extrapolates the
+#: Newton's start in each step (llpmodel.mech.quasistatic.QuasiStatic.predictor): "wave" extrapolates the
 #: activation's period exactly, "quadratic" is the plain extrapolation of the releases before it,
 #: "cycle" the better of the wave's and the last cycle's (QuasiStatic.cycle_prediction)
 PREDICTORS = ("wave", "quadratic", "cycle")
 #: the precision of the factorised tangent of Newton's corrections (mech/linear.py)
 FACTORS = ("double", "single")
-#: the BDF formula of the ECM's strain rate (mech.quasistatic.QuasiStatic.ecm_rate), by its order
+#: the BDF formula of the ECM's strain rate (llpmodel.mech.quasistatic.QuasiStatic.ecm_rate), by its order
 ECM_RATES = {f"bdf{k}": k for k in range(2, 7)}
 #: the 2D reading (ledger M2): plane strain, or plane stress through the equivalent constants
 PLANES = ("strain", "stress")
@@ -48,7 +48,7 @@ class MechRun:
     cycles: int
     steps_per_cycle: int
     snapshots: int
-    #: cycles between checkpoints (None: every few minutes of wall time; coupling/checkpoint.py)
+    #: cycles between checkpoints (None: every few minutes of wall time; coupling/run/checkpoint.py)
     checkpoint_every: int | None = None
 
 
@@ -90,18 +90,18 @@ class MechCase:
         return case
 
     def too_long(self) -> str | None:
-        """Why this run's series cannot be held (:mod:`coupling.limits`): its mechanics steps; None
+        """Why this run's series cannot be held (:mod:`llpmodel.coupling.limits`): its mechanics steps; None
         when they can."""
         return excess(self.run.cycles * self.run.steps_per_cycle, "mechanics steps", "LLP_MAX_STEPS")
 
     def newton(self) -> dict[str, Any]:
-        """The Newton loop's options, as :class:`mech.quasistatic.QuasiStatic` takes them."""
+        """The Newton loop's options, as :class:`llpmodel.mech.quasistatic.QuasiStatic` takes them."""
         return {"du_tol": self.du_tol, "refresh_ratio": self.refresh_ratio,
                 "period": self.activation.period if self.predictor in ("wave", "cycle") else None,
                 "cycle_predictor": self.predictor == "cycle",
                 "single_factor": self.factor == "single", "threads": self.threads,
                 "ecm_order": ECM_RATES[self.ecm_rate],
-                # the accepted state's own residual once a cycle: the run's health (coupling/steptrackers.py)
+                # the accepted state's own residual once a cycle: the run's health (coupling/run/steptrackers.py)
                 "audit_every": self.run.steps_per_cycle}
 
     def resolved(self) -> dict[str, Any]:
@@ -124,7 +124,7 @@ def _elastic(r: Reader, E: str, nu: str) -> Elastic:
 
 
 def load_mech_case(path: str | Path, data: dict[str, Any] | None = None, where: str | None = None) -> MechCase:
-    """Read and validate one mechanics case file (``data``, ``where``: as :func:`coupling.case.load_case`)."""
+    """Read and validate one mechanics case file (``data``, ``where``: as :func:`llpmodel.coupling.cases.case.load_case`)."""
     path = Path(path)
     raw = read_toml(path) if data is None else data
     check_command(where or path, raw, "llp mech")

@@ -1,4 +1,4 @@
-"""docs/robustness.md and its figure: the conclusions under every reading, the distances, the fidelity."""
+"""docs/robustness.md: the conclusions under every reading, the distances, the fidelity."""
 
 from __future__ import annotations
 
@@ -9,56 +9,14 @@ import platform
 from pathlib import Path
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
-import numpy as np
-
-from coupling import conclusions as C
-from coupling.conclusions import CONCLUSIONS, Estimate, Verdict
-from coupling.robustness import hours_of, run_folder
-
-SHORT = {"wt": "wt", "apc": "apc", "su5402": "SU5402", "dkk1": "dkk1", "leaders_r18": "r18",
-         "leaders_r17_r18": "r17-18", "leaders_r16_r18": "r16-18", "leaders_front": "r14-18",
-         "reversed_r1": "rev r1", "reversed_r1_r2": "rev r1-2", "reversed_r1_r3": "rev r1-3",
-         "reversed_r1_r5": "rev r1-5"}
-
-Row = tuple[Any, dict[str, Estimate], dict[str, Verdict]]
-
-
-def _name(reading) -> str:
-    return f"{reading.ledger}: {reading.label}" if reading.ledger else reading.label
-
-
-def distance_png(path: Path, table: list[Row], experiments: tuple[str, ...]) -> None:
-    """Every experiment's day distance under every reading: a grid coloured by the ratio to the default,
-    each cell labelled with its distance (µm); a failed run is a grey cell marked with a cross."""
-    names = [_name(r) for r, _, _ in table]
-    d = np.array([[e[x].distance if e[x].distance is not None else np.nan for x in experiments]
-                  for _, e, _ in table])
-    ratio = np.log2(d / d[0])
-    fig, ax = plt.subplots(figsize=(1.0 * len(experiments) + 3.5, 0.42 * len(names) + 1.8))
-    cmap = plt.get_cmap("RdBu").with_extremes(bad="0.8")
-    image = ax.imshow(np.ma.masked_invalid(ratio), cmap=cmap, vmin=-2, vmax=2, aspect="auto")
-    for i in range(len(names)):
-        for j in range(len(experiments)):
-            text = "x" if np.isnan(d[i, j]) else f"{d[i, j]:.0f}"
-            ax.text(j, i, text, ha="center", va="center", fontsize=7,
-                    color="k" if np.isnan(ratio[i, j]) or abs(ratio[i, j]) < 1.2 else "w")
-    ax.set_xticks(range(len(experiments)), [SHORT.get(x, x) for x in experiments], rotation=35, ha="right")
-    ax.set_yticks(range(len(names)), names, fontsize=8)
-    bar = fig.colorbar(image, ax=ax, shrink=0.8)
-    bar.set_label("log2(distance / default's)")
-    ax.set_title("Bow displacement over the day (µm) under each reading (x: the run failed)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+from llpmodel.coupling.figures.robustness import Row, reading_name
+from llpmodel.coupling.studies import conclusions as C
+from llpmodel.coupling.studies.conclusions import CONCLUSIONS, Estimate, Verdict
 
 
 def _versions(runs: Path, sheet) -> dict[str, Any]:
     for run in sheet.runs:
-        path = run_folder(runs, sheet, run) / "versions.json"
+        path = sheet.runs_folder(runs) / run.name / "versions.json"
         if path.exists():
             return json.loads(path.read_text())
     return {}
@@ -72,7 +30,7 @@ def _walls(runs: Path, sheets) -> list[float]:
     out = []
     for sheet in sheets:
         for run in sheet.runs:
-            path = run_folder(runs, sheet, run) / "summary.json"
+            path = sheet.runs_folder(runs) / run.name / "summary.json"
             if path.exists():
                 out.append(float(json.loads(path.read_text()).get("wall_s", 0.0)))
     return out
@@ -83,7 +41,7 @@ def summary_lines(table: list[Row], stress_rows: list[tuple[str, Verdict]]) -> l
     lines = []
     default = table[0][2]
     for k, title in enumerate(CONCLUSIONS):
-        other = [(_name(r), v[title]) for r, _, v in table[1:]]
+        other = [(reading_name(r), v[title]) for r, _, v in table[1:]]
         if k == 1:
             other += [(f"S1: {name}", v) for name, v in stress_rows]
         base = default[title].holds
@@ -113,7 +71,7 @@ def markdown(table: list[Row], stress_rows: list[tuple[str, Verdict]], full: dic
              turns: list[dict[str, bool]] | None = None) -> str:
     default_sheet = sheets["default"]
     versions = _versions(runs, default_sheet)
-    hours = hours_of(default_sheet)
+    hours = default_sheet.hours
     seeds = sorted({r.seed for r in default_sheet.runs})
     today = datetime.date.today().isoformat()
     titles = list(CONCLUSIONS)
@@ -127,7 +85,7 @@ def markdown(table: list[Row], stress_rows: list[tuple[str, Verdict]], full: dic
         "",
         "## How the conclusions are tested",
         "",
-        "The paper's words, read into criteria fixed before any run of this map (coupling/conclusions.py):",
+        "The paper's words, read into criteria fixed before any run of this map (coupling/studies/conclusions.py):",
         "",
         f"1. *wt and dkk1 migrate far more than apc and SU5402*: min(wt, dkk1) >= {C.FAR:g} x max(apc, SU5402).",
         "2. *coordinated migration coincides with low mean stress*: max(stress of wt, dkk1) < min(stress of apc, "
@@ -151,7 +109,7 @@ def markdown(table: list[Row], stress_rows: list[tuple[str, Verdict]], full: dic
         "| reading | " + " | ".join(titles) + " |",
         "|---|" + "---|" * len(titles),
     ]
-    rows = [(_name(r), [v[t] for t in titles]) for r, _, v in table]
+    rows = [(reading_name(r), [v[t] for t in titles]) for r, _, v in table]
     rows += [(f"S1: {name} (run mean)", [None, v, None, None, None]) for name, v in stress_rows]
     marks = [[turns[i][t] for t in titles] if turns else [False] * len(titles) for i in range(len(table))]
     marks += [[False] * len(titles)] * len(stress_rows)
@@ -175,13 +133,13 @@ def markdown(table: list[Row], stress_rows: list[tuple[str, Verdict]], full: dic
             "| reading | " + " | ".join(SHORT[x] for x in table[0][1]) + " |",
             "|---|" + "---|" * len(table[0][1])]
     for reading, e, _ in table:
-        out.append(f"| {_name(reading)} | " + " | ".join(_distance(e[x]) for x in table[0][1]) + " |")
+        out.append(f"| {reading_name(reading)} | " + " | ".join(_distance(e[x]) for x in table[0][1]) + " |")
     out += ["", "Day distances in µm (the seeds' range in brackets where there are several); n/a: the runs "
             "failed, with where they stopped:", ""]
     for reading, e, _ in table:
         for x, est in e.items():
             if est.failed and (reading.sheet == "default" or est is not table[0][1].get(x)):
-                out.append(f"- {_name(reading)}, {x}: {est.failed}")
+                out.append(f"- {reading_name(reading)}, {x}: {est.failed}")
     notes = [f"- **{sheet.ledger or name}** ({name}.toml): {sheet.note}" for name, sheet in sheets.items() if sheet.note]
     if notes:
         out += ["", "## Notes on the readings", "", *notes]
@@ -212,10 +170,10 @@ def cost_lines(runs: Path, sheets: dict[str, Any], full_sheet, wall_s: float) ->
     # a sheet not run yet is priced at the mean screening run, scaled by its simulated hours
     every = [*sheets.values(), *([full_sheet] if full_sheet is not None else [])]
     screening = [w for name, ws in groups if name != getattr(full_sheet, "name", None) for w in ws]
-    hours = hours_of(sheets["default"])
+    hours = sheets["default"].hours
     cost = []
     for sheet, (_, ws) in zip(every, groups):
-        each = np.mean(ws) if ws else np.mean(screening or walls) * hours_of(sheet) / hours
+        each = np.mean(ws) if ws else np.mean(screening or walls) * sheet.hours / hours
         cost.append((len(sheet.runs) * each, max(ws) if ws else each))
     total = sum(c for c, _ in cost)
     priced = (" (sheets not run yet priced at the mean screening run, scaled by their simulated hours: an "
@@ -266,3 +224,4 @@ def _fidelity_section(screen: dict[str, Estimate], full: dict[str, Estimate] | N
     out += ["", "The verdicts " + ("**agree** at the two fidelities." if same else
                                    "**differ** between the two fidelities: see the rows above.")]
     return out
+

@@ -16,11 +16,12 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from coupling.c4reading import C4_READINGS
-from coupling.case import CaseError
-from coupling.output import complete_run, replaced_together
-from coupling.threads import environment, single_threaded
-from coupling.runcase import CASES_DIR, RunCase, load_run_case
+from llpmodel.coupling import ROOT
+from llpmodel.coupling.llp.c4reading import C4_READINGS
+from llpmodel.coupling.cases.case import CaseError
+from llpmodel.coupling.run.output import complete_run, replaced_together
+from llpmodel.coupling.run.threads import environment, single_threaded
+from llpmodel.coupling.cases.runcase import CASES_DIR, RunCase, load_run_case
 
 FIG4 = ("wt", "apc", "su5402", "dkk1")
 FIG5 = ("leaders_r18", "leaders_r17_r18", "leaders_r16_r18", "leaders_front",
@@ -32,7 +33,7 @@ C4_HOURS = 3.0
 #: the default reading, whose short runs are the first hours of the day runs; the wild type's is
 #: run anyway, to check that claim bit for bit
 DEFAULT_C4 = "per_cell"
-DOCS = Path(__file__).resolve().parent.parent / "docs"
+DOCS = ROOT / "docs"
 
 
 def plan(runs: Path, hours: float | None = None, leader_hours: float | None = None
@@ -60,7 +61,7 @@ def distinct_chemistries(cases: list[RunCase]) -> list[RunCase]:
 
 
 def _run_one(job: tuple[RunCase, Path]) -> tuple[str, str, float]:
-    from coupling.coupledrun import run_coupled
+    from llpmodel.coupling.run.coupledrun import run_coupled
 
     case, parent = job
     start = time.perf_counter()
@@ -69,7 +70,7 @@ def _run_one(job: tuple[RunCase, Path]) -> tuple[str, str, float]:
 
 
 def _chemistry(case: RunCase) -> str:
-    from coupling.coupledrun import prepare_chemistry
+    from llpmodel.coupling.run.coupledrun import prepare_chemistry
 
     return str(prepare_chemistry(case))
 
@@ -121,7 +122,7 @@ def load_summaries(runs: Path, hours: float | None = None, leader_hours: float |
 def main(runs: Path, jobs_at_once: int, hours: float | None = None, docs: Path = DOCS,
          leader_hours: float | None = None, run: bool = True) -> Path:
     """Run what is missing (unless not ``run``) and write the report from the runs in ``runs``."""
-    from coupling import figures_report
+    from llpmodel.coupling.figures import report as figures_report
 
     timing = (run_all(runs, jobs_at_once, hours, leader_hours) if run
               else {"total_s": 0.0, "runs_s": {}, "ran": 0, "reused": len(plan(runs, hours, leader_hours))})

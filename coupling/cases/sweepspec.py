@@ -34,9 +34,9 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from coupling.case import CaseError, check_command, read_toml
-from coupling.mechcase import MechCase, load_mech_case
-from coupling.runcase import CASES_DIR, RunCase, load_run_case
+from llpmodel.coupling.cases.case import CaseError, check_command, read_toml
+from llpmodel.coupling.cases.mechcase import MechCase, load_mech_case
+from llpmodel.coupling.cases.runcase import CASES_DIR, RunCase, load_run_case
 
 KINDS = {"run": CASES_DIR / "run", "mech": CASES_DIR / "mech"}
 _KEYS = {"sweep": {"description", "base", "kind", "hours", "cycles", "seeds", "ledger", "note"}}
@@ -67,6 +67,11 @@ class Sweep:
     fixed: dict[str, Any]
     ledger: str = ""
     note: str = ""
+
+    @property
+    def hours(self) -> float:
+        """The simulated hours of the sweep's runs (the first run's: a sweep's runs share their duration)."""
+        return self.runs[0].case.duration / 3600.0
 
     def runs_folder(self, out: Path) -> Path:
         """Where ``llp sweep --out OUT`` puts this sweep's run folders: OUT/<sweep>/runs."""

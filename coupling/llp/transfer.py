@@ -1,6 +1,6 @@
 """Fields between the chemistry's and the mechanics' triangulations of the LLP.
 
-Both meshes are built by :func:`coupling.mesh.llp_mesh` from one layout at
+Both meshes are built by :func:`llpmodel.coupling.llp.mesh.llp_mesh` from one layout at
 different sizes (chemistry h = 3 µm, mechanics h = 1 µm); both resolve every
 cell arc, so each triangle lies wholly in one cell or in the ECM.
 

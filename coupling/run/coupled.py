@@ -3,7 +3,7 @@
 Both solvers meet at synchronisation times t_0 = 0, t_1, ... (default: every
 10 min, ledger X2).  Before the mechanics crosses the window [t_k, t_k+1]
 the chemistry is advanced to t_k+1 with its own error-controlled steps
-(:class:`chem.stepping.Stepper`; they land on the synchronisation times,
+(:class:`llpmodel.chem.stepping.Stepper`; they land on the synchronisation times,
 never on the mechanics' 3.75-s steps).  Inside the window, per-cell c4 is
 interpolated linearly in time between the two synchronisation states, and
 at every mechanics step the coupling evaluates:
@@ -33,11 +33,11 @@ from typing import Protocol
 
 import numpy as np
 
-from chem.model import SPECIES
-from coupling.activation import ActiveStrain
-from coupling.c4reading import C4_READINGS
-from coupling.chemsource import ChemistrySource
-from mech.quasistatic import QuasiStatic, StepFailed, StepInfo
+from llpmodel.chem.model import SPECIES
+from llpmodel.coupling.llp.activation import ActiveStrain
+from llpmodel.coupling.llp.c4reading import C4_READINGS
+from llpmodel.coupling.run.chemsource import ChemistrySource
+from llpmodel.mech.quasistatic import QuasiStatic, StepFailed, StepInfo
 
 C4 = SPECIES.index("c4")
 #: how often a mechanics step that fails is halved before the run fails
@@ -58,7 +58,7 @@ class Schedule:
 
 
 #: the relative residual of accepted states that healthy runs stay below, audited once a cycle
-#: (mech.quasistatic.StepInfo.audited): 0.034 at most in the shipped wild-type day (docs/mechanics.md)
+#: (llpmodel.mech.quasistatic.StepInfo.audited): 0.034 at most in the shipped wild-type day (docs/mechanics.md)
 HEALTHY_RESIDUAL = 0.04
 #: past it an accepted state is no equilibrium and the run fails at that step: a Newton tolerance of
 #: 1 µm reaches 0.39 in 3 cycles, an E_se of 1e-6 Pa 5.9e3 (tests/test_faults.py)
@@ -125,7 +125,7 @@ def co_simulate(clock: Schedule, chemistry: ChemistrySource, qs: QuasiStatic, ac
     """Advance both solvers over ``clock``'s cycles; every tracker sees every mechanics step.
 
     ``start``: the mechanics steps already taken, at a synchronisation time (a run resumed
-    from a checkpoint, :mod:`coupling.checkpoint`, whose parts are restored to that step).
+    from a checkpoint, :mod:`llpmodel.coupling.run.checkpoint`, whose parts are restored to that step).
     """
     n = clock.steps_per_cycle
     dt = clock.period / n

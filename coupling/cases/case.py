@@ -14,13 +14,13 @@ from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
-from chem.model import SPECIES, VARIANTS, Coefficients
-from chem.stepping import StepControl
-from coupling.geometry import LLPLayout
-from coupling.limits import excess
-from coupling.mesh import MeshSizeError, check_mesh_size
-from coupling.polarity import READINGS, PolarityConfig
-from coupling.units import parse_quantity
+from llpmodel.chem.model import SPECIES, VARIANTS, Coefficients
+from llpmodel.chem.stepping import StepControl
+from llpmodel.coupling.llp.geometry import LLPLayout
+from llpmodel.coupling.limits import excess
+from llpmodel.coupling.llp.mesh import MeshSizeError, check_mesh_size
+from llpmodel.coupling.llp.polarity import READINGS, PolarityConfig
+from llpmodel.coupling.llp.units import parse_quantity
 
 
 class CaseError(ValueError):
@@ -98,7 +98,7 @@ class Case:
         return case
 
     def too_long(self) -> str | None:
-        """Why this run's series cannot be held (:mod:`coupling.limits`): the fewest steps its
+        """Why this run's series cannot be held (:mod:`llpmodel.coupling.limits`): the fewest steps its
         ``dt_max`` allows and its output times; None when they can."""
         return excess(self.run.duration / self.steps.dt_max + self.run.duration / self.run.output_interval,
                       "steps and output times at the least", "LLP_MAX_STEPS")

@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.tri import Triangulation  # noqa: E402
 
-from chem.model import SPECIES  # noqa: E402
+from llpmodel.chem.model import SPECIES  # noqa: E402
 
 LABELS = {"W": "W (Wnt/β-catenin)", "F": "F (FGF)", "c4": "c4 (cxcr4b)", "c7": "c7 (cxcr7b)"}
 

@@ -14,8 +14,8 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import PolyCollection  # noqa: E402
 from matplotlib.tri import Triangulation  # noqa: E402
 
-from coupling import figures  # noqa: E402
-from coupling.mesh import LLPMesh  # noqa: E402
+from llpmodel.coupling.figures import chem as figures  # noqa: E402
+from llpmodel.coupling.llp.mesh import LLPMesh  # noqa: E402
 
 
 def _polarity_line(ax, polarity_h: float | None, unit: float = 1.0) -> None:

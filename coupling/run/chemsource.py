@@ -25,20 +25,21 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from chem.fvmesh import fipy_mesh
-from chem.model import SPECIES, VARIANTS
-from chem.solver import ReactionDiffusion
-from chem.stepping import Stepper
-from coupling.case import Case
-from coupling.mesh import LLPMesh, cache_dir
-from coupling.output import shared, source_version
-from coupling.polarity import Regions
-from coupling.trackers import PolarityTimes, RegionMeans
-from coupling.transfer import cell_mean_matrix
+from llpmodel.chem.fvmesh import fipy_mesh
+from llpmodel.chem.model import SPECIES, VARIANTS
+from llpmodel.chem.solver import ReactionDiffusion
+from llpmodel.chem.stepping import Stepper
+from llpmodel.coupling.cases.case import Case
+from llpmodel.coupling.llp.mesh import LLPMesh, cache_dir
+from llpmodel.coupling.files import shared
+from llpmodel.coupling.run.output import source_version
+from llpmodel.coupling.llp.polarity import Regions
+from llpmodel.coupling.run.trackers import PolarityTimes, RegionMeans
+from llpmodel.coupling.llp.transfer import cell_mean_matrix
 
 #: files whose source decides a recording's numbers (part of the cache key)
-_CODE = ("chem/*.py", "coupling/polarity.py", "coupling/transfer.py", "coupling/chemsource.py",
-         "coupling/trackers.py", "coupling/mesh.py", "coupling/case.py", "coupling/units.py")
+_CODE = ("chem/*.py", "coupling/llp/polarity.py", "coupling/llp/transfer.py", "coupling/run/chemsource.py",
+         "coupling/run/trackers.py", "coupling/llp/mesh.py", "coupling/cases/case.py", "coupling/llp/units.py")
 
 
 class ChemistrySource(Protocol):
@@ -55,7 +56,7 @@ class ChemistrySource(Protocol):
         """The species (species x chemistry triangles) at a snapshot time ``t`` already reached."""
 
     def state(self) -> dict[str, Any]:
-        """Everything the next :meth:`advance_to` depends on (a checkpoint, coupling/checkpoint.py)."""
+        """Everything the next :meth:`advance_to` depends on (a checkpoint, coupling/run/checkpoint.py)."""
 
     def restore(self, state: Mapping[str, Any]) -> None:
         """Continue from :meth:`state`."""

@@ -31,11 +31,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from coupling import figures_sweep
-from coupling.output import RunFailed, complete_run
-from coupling.report import distinct_chemistries
-from coupling.threads import single_threaded
-from coupling.sweepspec import Sweep, SweepRun
+from llpmodel.coupling.figures import sweep as figures_sweep
+from llpmodel.coupling.run.output import RunFailed, complete_run
+from llpmodel.coupling.studies.report import distinct_chemistries
+from llpmodel.coupling.run.threads import single_threaded
+from llpmodel.coupling.cases.sweepspec import Sweep, SweepRun
 
 STRESS = ("von_mises_llp", "von_mises_cells", "von_mises_ecm", "pressure_llp")
 FIELDS = ("name", "seed", "status", "distance_um", "mean_stress_pa", "von_mises_llp_pa", "von_mises_cells_pa",
@@ -66,8 +66,8 @@ def reused(run: SweepRun, parent: Path) -> dict[str, Any] | None:
 def run_one(kind: str, run: SweepRun, parent: Path) -> dict[str, Any]:
     """Make one run (reusing it if complete, resuming its checkpoint if it has one) and return its
     row; never raises."""
-    from coupling.coupledrun import run_coupled
-    from coupling.mechrun import run_mech
+    from llpmodel.coupling.run.coupledrun import run_coupled
+    from llpmodel.coupling.run.mechrun import run_mech
 
     done = reused(run, parent)       # a task rerun after its result was lost with a worker
     if done:
@@ -89,7 +89,7 @@ def run_one(kind: str, run: SweepRun, parent: Path) -> dict[str, Any]:
 
 
 def _prepare_chemistry(case) -> str:
-    from coupling.coupledrun import prepare_chemistry
+    from llpmodel.coupling.run.coupledrun import prepare_chemistry
 
     single_threaded()
 
@@ -98,7 +98,7 @@ def _prepare_chemistry(case) -> str:
 
 def local_cluster(workers: int | None = None, processes: bool = True):
     """One worker per core (or ``workers``), one task at a time, as processes unless told otherwise
-    (each task holds its libraries to one thread: :func:`coupling.threads.single_threaded`)."""
+    (each task holds its libraries to one thread: :func:`llpmodel.coupling.run.threads.single_threaded`)."""
     import dask
     from distributed import LocalCluster
 

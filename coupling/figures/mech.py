@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.tri import Triangulation  # noqa: E402
 
-from coupling.mesh import LLPMesh  # noqa: E402
+from llpmodel.coupling.llp.mesh import LLPMesh  # noqa: E402
 
 
 def deformed_png(path: Path, mesh: LLPMesh, frames: list[dict[str, Any]], title: str,

@@ -17,16 +17,16 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from coupling import figures_mech
-from coupling.activation import ActiveStrain
-from coupling.checkpoint import Attributes, Checkpointing, checkpoint_path, restore, run_key
-from coupling.chemsource import FixedChemistry
-from coupling.coupled import CellWeights, Schedule, StepTracker, StepView, co_simulate
-from coupling.mechcase import MechCase
-from coupling.mesh import LLPMesh, llp_mesh
-from coupling.output import RunFailed, failure_line, open_run, source_version, write_json
-from coupling.steptrackers import Progress, Series, Snapshots
-from mech.quasistatic import QuasiStatic, StepFailed
+from llpmodel.coupling.figures import mech as figures_mech
+from llpmodel.coupling.llp.activation import ActiveStrain
+from llpmodel.coupling.run.checkpoint import Attributes, Checkpointing, checkpoint_path, restore, run_key
+from llpmodel.coupling.run.chemsource import FixedChemistry
+from llpmodel.coupling.run.coupled import CellWeights, Schedule, StepTracker, StepView, co_simulate
+from llpmodel.coupling.cases.mechcase import MechCase
+from llpmodel.coupling.llp.mesh import LLPMesh, llp_mesh
+from llpmodel.coupling.run.output import RunFailed, failure_line, open_run, source_version, write_json
+from llpmodel.coupling.run.steptrackers import Progress, Series, Snapshots
+from llpmodel.mech.quasistatic import QuasiStatic, StepFailed
 
 
 @dataclass
@@ -39,7 +39,7 @@ class MechResult:
 def run_mech(case: MechCase, out_root: Path | None, progress: bool = True, checkpoint_every: int | None = None,
              resume: bool = False, trackers: Sequence[StepTracker] = ()) -> MechResult:
     """Run one mechanics case; with ``out_root`` write (and checkpoint) ``out_root/<case name>``
-    (checkpoints and ``trackers`` as in :func:`coupling.coupledrun.run_coupled`)."""
+    (checkpoints and ``trackers`` as in :func:`llpmodel.coupling.run.coupledrun.run_coupled`)."""
     start = time.perf_counter()
     layout = case.geometry.layout()
     mesh = llp_mesh(layout, case.geometry.mesh_size)
