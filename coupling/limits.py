@@ -17,23 +17,51 @@ from the environment at each check:
   ``llp run``, each held until the run ends as a frame for the figures and a
   record for the XDMF: about 3.5 MB at h = 1 µm (28,064 triangles: positions,
   stresses, principal directions and the four species), 3.5 GB at the default.
+- ``LLP_MAX_TRIANGLES`` (default 1,000,000): the largest mesh made, in estimated
+  triangles (:func:`llpmodel.coupling.llp.mesh.check_mesh_size`).
+
+Each is a whole number >= 1, written as digits or in exponent form ("5e6").
 """
 
 from __future__ import annotations
 
+import math
 import os
 
-#: the settings and their defaults
-LIMITS = {"LLP_MAX_STEPS": 10_000_000, "LLP_MAX_SNAPSHOTS": 1_000}
+#: the settings and their defaults; the triangles' is about 10x the h = 0.5 µm mesh (94,480
+#: triangles), where the finest mesh a shipped case or benchmark uses is h = 0.75 (44,620)
+LIMITS = {"LLP_MAX_STEPS": 10_000_000, "LLP_MAX_SNAPSHOTS": 1_000, "LLP_MAX_TRIANGLES": 1_000_000}
+
+
+class LimitError(ValueError):
+    """A limit's setting that is not a whole number >= 1 (the message names it and its value)."""
+
+
+def limit(setting: str) -> int:
+    """The value of ``setting`` in the environment, else its default (:data:`LIMITS`).
+
+    Read at each call, so a sweep's workers and a test's monkeypatch see the setting of the moment.
+    """
+    raw = os.environ.get(setting)
+    if raw is None:
+        return LIMITS[setting]
+    try:
+        value = float(raw)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value >= 1 and value.is_integer()):
+        raise LimitError(f"${setting} = {raw!r}: must be a whole number >= 1, such as 5000000 or 5e6 "
+                         f"(default {LIMITS[setting]:,})")
+    return int(value)
 
 
 def excess(count: float, noun: str, setting: str) -> str | None:
     """Why ``count`` ``noun`` cannot run (past the limit ``setting``, or the setting is not a
     number), for the caller's one-line error naming its file and key; None when they can."""
-    raw = os.environ.get(setting)
-    most = LIMITS[setting] if raw is None else int(raw) if raw.strip().isdigit() else 0
-    if most < 1:
-        return f"${setting} = {raw!r}: must be a whole number >= 1 (default {LIMITS[setting]:,})"
+    try:
+        most = limit(setting)
+    except LimitError as e:
+        return str(e)
     if count <= most:
         return None
     return (f"{count:.3g} {noun}, past the limit of {most:,} ({setting}: the series of a longer run "

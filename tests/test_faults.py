@@ -213,9 +213,14 @@ def test_the_step_limit_is_a_setting(monkeypatch) -> None:
     assert case.with_overrides(cycles=10).run.cycles == 10
     with pytest.raises(CaseError, match=r"--cycles: 11: 110 mechanics steps, past the limit of 100 \(LLP_MAX_STEPS"):
         case.with_overrides(cycles=11)
-    monkeypatch.setenv("LLP_MAX_STEPS", "many")
-    with pytest.raises(CaseError, match=r"\$LLP_MAX_STEPS = 'many': must be a whole number >= 1"):
-        case.with_overrides(cycles=1)
+    monkeypatch.setenv("LLP_MAX_STEPS", "1e2")                # one reader for every limit: "1e2" is 100
+    assert case.with_overrides(cycles=10).run.cycles == 10
+    with pytest.raises(CaseError, match=r"past the limit of 100 \(LLP_MAX_STEPS"):
+        case.with_overrides(cycles=11)
+    for bad in ("many", "0", "2.5", "inf", " "):
+        monkeypatch.setenv("LLP_MAX_STEPS", bad)
+        with pytest.raises(CaseError, match=rf"\$LLP_MAX_STEPS = '{bad}': must be a whole number >= 1"):
+            case.with_overrides(cycles=1)
 
 
 @pytest.mark.parametrize("argv", [["run", "--hour", "0.5"], ["mech", "--cycle", "1"], ["report", "--leader", "3"],

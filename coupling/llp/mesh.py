@@ -8,7 +8,7 @@ meshed and reflected.
 
 Two guards keep a mesh from taking the machine (issue 23).  A mesh size whose
 estimated triangle count (:func:`estimated_triangles`) passes the limit
-``LLP_MAX_TRIANGLES`` (default :data:`MAX_TRIANGLES`) is refused before gmsh
+``LLP_MAX_TRIANGLES`` (default 1,000,000) is refused before gmsh
 starts, in one line naming the size, the estimate and the limit.  And a mesh
 past :data:`IN_PROCESS_TRIANGLES` is made in a child process: gmsh's C++
 meshing holds the thread that called it, so a signal handler of this process
@@ -35,15 +35,14 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from llpmodel.coupling.limits import LimitError, limit
 from llpmodel.coupling.llp.geometry import LLPLayout
 
 #: Bumped whenever the meshing recipe changes, so stale cache entries are never reused.
 MESH_RECIPE = 1
-#: The environment variable that sets the largest mesh made, in triangles (estimated).
+#: The environment variable that sets the largest mesh made, in triangles (estimated; default
+#: 1,000,000, :data:`llpmodel.coupling.limits.LIMITS`): h = 0.2 µm (about 530,000) passes, h = 0.14 not.
 LIMIT_SETTING = "LLP_MAX_TRIANGLES"
-#: Its default: about 10x the h = 0.5 µm mesh (94,480 triangles); the finest mesh a shipped case or
-#: benchmark uses is h = 0.75 (44,620).  h = 0.2 µm (about 530,000) passes, h = 0.14 does not.
-MAX_TRIANGLES = 1_000_000
 #: Triangles per µm of resolved curve and per 1/h beyond the area's, fitted to gmsh's meshes of
 #: the wild type at h = 3, 2 and 1 µm (1.38, 1.68, 1.45)
 BOUNDARY_FACTOR = 1.5
@@ -131,21 +130,11 @@ def estimated_triangles(lengths: Lengths, mesh_size: float, resolve_cells: bool 
 
 
 def max_triangles() -> int:
-    """The largest mesh made, in estimated triangles: ``$LLP_MAX_TRIANGLES``, else :data:`MAX_TRIANGLES`.
-
-    Read at each check, so a sweep's workers and a test's monkeypatch see the setting of the moment.
-    """
-    raw = os.environ.get(LIMIT_SETTING)
-    if raw is None:
-        return MAX_TRIANGLES
+    """The largest mesh made, in estimated triangles: ``$LLP_MAX_TRIANGLES`` (:func:`~llpmodel.coupling.limits.limit`)."""
     try:
-        value = float(raw)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value >= 1 and value.is_integer()):
-        raise MeshSizeError(f"${LIMIT_SETTING} = {raw!r}: must be a whole number of triangles, such as 5000000 "
-                            f"(default {MAX_TRIANGLES:,})")
-    return int(value)
+        return limit(LIMIT_SETTING)
+    except LimitError as e:
+        raise MeshSizeError(str(e)) from None
 
 
 def check_mesh_size(lengths: Lengths, mesh_size: float, resolve_cells: bool = True) -> int:
