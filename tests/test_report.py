@@ -74,13 +74,14 @@ def test_a_complete_run_made_from_another_checkout_is_reused(tmp_path: Path) -> 
     checkout (every ``source`` path differs) is complete; one parameter changed makes it not."""
     import json
 
-    from llpmodel.coupling.run.output import _ROOT, source_version
+    from llpmodel.coupling import ROOT
+    from llpmodel.coupling.run.output import source_version
 
     case, parent = plan(tmp_path)[0]
     folder = parent / case.name
     folder.mkdir(parents=True)
     config = json.loads(json.dumps(case.resolved()))
-    elsewhere = json.loads(json.dumps(config).replace(str(_ROOT), "/elsewhere/checkout"))
+    elsewhere = json.loads(json.dumps(config).replace(str(ROOT), "/elsewhere/checkout"))
     elsewhere["source"] = "/elsewhere/checkout/cases/run/wt.toml"
     assert elsewhere != config
     (folder / "config.json").write_text(json.dumps(elsewhere))
