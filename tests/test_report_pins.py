@@ -171,4 +171,4 @@ def test_the_papers_numbers_are_those_of_sec_3_2() -> None:
     numbers tests/test_robustness.py's PAPER holds)."""
     assert R.PAPER == {"wt": (2480.0, 583.0), "apc": (193.0, 1236.0), "su5402": (415.0, 1068.0),
                        "dkk1": (3170.0, 781.0)}
-    assert R.DOCS == Path(R.__file__).resolve().parent.parent / "docs"
+    assert R.DOCS == Path(R.__file__).resolve().parent.parent.parent / "docs"

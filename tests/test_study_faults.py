@@ -36,8 +36,7 @@ def test_a_study_with_no_runs_to_read_refuses_and_leaves_its_page(command: str, 
 
 def test_a_page_that_fails_half_way_leaves_the_old_page_and_figure(tmp_path, monkeypatch) -> None:
     """The figure is drawn, then the text fails: neither replaces its committed file."""
-    from llpmodel.coupling.figures import robustness as figures_robustness
-    from llpmodel.coupling.studies import robustness
+    from llpmodel.coupling.studies import robustness, robustness_doc
 
     from .test_robustness import test_the_map_is_written_from_runs
 
@@ -50,7 +49,7 @@ def test_a_page_that_fails_half_way_leaves_the_old_page_and_figure(tmp_path, mon
     def broken(*args, **kwargs):
         raise RuntimeError("the text fails")
 
-    monkeypatch.setattr(figures_robustness, "markdown", broken)
+    monkeypatch.setattr(robustness_doc, "markdown", broken)
     with pytest.raises(RuntimeError, match="the text fails"):
         robustness.main(tmp_path, docs, client=None, full=False)
     assert {p.name: p.read_bytes() for p in docs.iterdir()} == before

@@ -9,7 +9,9 @@ import platform
 from pathlib import Path
 from typing import Any
 
-from llpmodel.coupling.figures.robustness import Row, reading_name
+import numpy as np
+
+from llpmodel.coupling.figures.robustness import SHORT, Row, reading_name
 from llpmodel.coupling.studies import conclusions as C
 from llpmodel.coupling.studies.conclusions import CONCLUSIONS, Estimate, Verdict
 
