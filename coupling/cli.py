@@ -1,4 +1,8 @@
-"""The ``llp`` command.
+"""The ``llp`` command: a thin layer over the Python API (:mod:`llpmodel.coupling.api`, docs/api.md).
+
+Each command parses its flags, calls the API (``load``, ``configure`` and ``run`` for
+``chem``, ``mech`` and ``run``; ``sweep``, ``report`` and ``robustness`` for the studies) and
+prints one line per run; an API error (:class:`~llpmodel.coupling.cases.case.CaseError`) is its one line on stderr.
 
     llp chem [CASE ...] [--out DIR] [--mesh-size H] [--hours T] [--no-progress]
     llp mech [CASE] [--out DIR] [--cycles N] [--mesh-size H] [--no-progress] [--checkpoint-every N] [--resume]
@@ -27,39 +31,29 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import signal
 import sys
 import threading
 from pathlib import Path
 
+import llpmodel.coupling.api as llp
 from llpmodel.coupling import ROOT
-from llpmodel.coupling.cases.case import Case, CaseError, load_case
+from llpmodel.coupling.cases.case import CaseError
 from llpmodel.coupling.run.output import RunFailed
-from llpmodel.coupling.cases.runcase import CASES_DIR
+
+
+def _fail(err: CaseError) -> int:
+    sys.stderr.write(f"llp: error: {err}\n")
+    return 2
 
 
 def _mech(args: argparse.Namespace) -> int:
-    from llpmodel.coupling.cases.mechcase import load_mech_case
-
     try:
-        name = args.case or "coordinated"
-        p = Path(name)
-        if not (p.suffix == ".toml" or p.exists() or os.sep in name):
-            p = CASES_DIR / "mech" / f"{name}.toml"
-        case = load_mech_case(p).with_overrides(args.cycles, args.mesh_size)
+        case = llp.configure(llp.load(args.case, kind="mech"), cycles=args.cycles, mesh_size=args.mesh_size)
+        result = llp.run(case, out=args.out, progress=not args.no_progress,
+                         checkpoint_every=args.checkpoint_every, resume=args.resume)
     except CaseError as err:
-        sys.stderr.write(f"llp: error: {err}\n")
-        return 2
-    from llpmodel.coupling.run.checkpoint import CheckpointError
-    from llpmodel.coupling.run.mechrun import run_mech
-
-    try:
-        result = run_mech(case, args.out, progress=not args.no_progress,
-                          checkpoint_every=args.checkpoint_every, resume=args.resume)
-    except CheckpointError as err:
-        sys.stderr.write(f"llp: error: {err}\n")
-        return 2
+        return _fail(err)
     s = result.summary
     print(f"{case.name}: bow {s['bow_displacement_um']:.3f} µm in {s['cycles']} cycles "
           f"(last cycle {s['per_cycle_bow_um'][-1]:.3f} µm); mean stress {s['mean_stress_last_cycle_pa']:.0f} Pa; "
@@ -68,52 +62,22 @@ def _mech(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from llpmodel.coupling.cases.runcase import load_run_case
-
     try:
-        cases = [load_run_case(p).with_overrides(args.hours, args.mesh_size)
-                 for p in resolve_cases(args.cases, CASES_DIR / "run")]
+        # every case loaded and checked before the first one runs
+        cases = [llp.configure(llp.load(p, kind="run"), hours=args.hours, mesh_size=args.mesh_size)
+                 for p in llp.case_paths(args.cases, "run")]
+        for case in cases:
+            result = llp.run(case, out=args.out, progress=not args.no_progress, use_cache=not args.no_cache,
+                             checkpoint_every=args.checkpoint_every, resume=args.resume)
+            s = result.summary
+            when = result.polarity_h
+            print(f"{case.name}: bow {s['bow_displacement_um']:.1f} µm in {case.duration / 3600:g} h; polarity "
+                  f"{'never' if when is None else f'{when:.2f} h'} ({s['polarity']['source']}); mean stress "
+                  f"{s['stress_readings']['von_mises_llp']['run_mean_pa']:.0f} Pa; {s['wall_s']:.0f} s "
+                  f"-> {result.folder}")
     except CaseError as err:
-        sys.stderr.write(f"llp: error: {err}\n")
-        return 2
-    from llpmodel.coupling.run.coupledrun import run_coupled
-
-    from llpmodel.coupling.run.checkpoint import CheckpointError
-
-    for case in cases:
-        try:
-            result = run_coupled(case, args.out, progress=not args.no_progress, use_cache=not args.no_cache,
-                                 checkpoint_every=args.checkpoint_every, resume=args.resume)
-        except CheckpointError as err:
-            sys.stderr.write(f"llp: error: {err}\n")
-            return 2
-        s = result.summary
-        when = s["polarity"]["time_h"]
-        print(f"{case.name}: bow {s['bow_displacement_um']:.1f} µm in {case.duration / 3600:g} h; polarity "
-              f"{'never' if when is None else f'{when:.2f} h'} ({s['polarity']['source']}); mean stress "
-              f"{s['stress_readings']['von_mises_llp']['run_mean_pa']:.0f} Pa; {s['wall_s']:.0f} s -> {result.folder}")
+        return _fail(err)
     return 0
-
-
-def resolve_cases(names: list[str], folder: Path = CASES_DIR) -> list[Path]:
-    """Case files for the command-line arguments (files, folders or case names in ``folder``)."""
-    paths: list[Path] = []
-    for name in names or ["wt"]:
-        p = Path(name)
-        if p.is_dir():
-            found = sorted(p.glob("*.toml"))
-            if not found:
-                raise CaseError(f"{p}: folder holds no case files (*.toml)")
-            paths.extend(found)
-        elif p.suffix == ".toml" or p.exists() or os.sep in name:
-            paths.append(p)
-        elif (folder / f"{name}.toml").exists():
-            paths.append(folder / f"{name}.toml")
-        else:
-            known = ", ".join(sorted(q.stem for q in folder.glob("*.toml")))
-            raise CaseError(f"{name}: no such case file, and no case of that name in {folder} "
-                            f"(known: {known})")
-    return paths
 
 
 def _positive(cast: type, noun: str):
@@ -217,129 +181,66 @@ def parser() -> argparse.ArgumentParser:
     return top
 
 
-def _client(args: argparse.Namespace):
-    """A dask client on ``--scheduler`` or on a new LocalCluster; a one-line error if there is none."""
-    try:
-        from distributed import Client
-    except ImportError:
-        raise CaseError("this command needs dask.distributed (pip install 'dask[distributed]')") from None
-    from llpmodel.coupling.studies.sweep import local_cluster
-
-    try:
-        return (Client(args.scheduler, timeout="10s") if args.scheduler
-                else Client(local_cluster(args.workers)))
-    except (OSError, TimeoutError, ValueError) as err:
-        raise CaseError(f"--scheduler {args.scheduler}: cannot connect ({err})") from None
-
-
 def _robustness(args: argparse.Namespace) -> int:
-    from llpmodel.coupling.studies import robustness
-
     try:
-        robustness.load_sheets()
-        client = None if args.no_run else _client(args)
+        path = llp.robustness(args.runs, args.docs, args.scheduler, args.workers, full=not args.no_full,
+                              run_missing=not args.no_run)
     except CaseError as err:
-        sys.stderr.write(f"llp: error: {err}\n")
-        return 2
-    try:
-        path = robustness.main(args.runs, args.docs, client, full=not args.no_full)
-    except CaseError as err:
-        sys.stderr.write(f"llp: error: {err}\n")
-        return 2
-    finally:
-        if client is not None:
-            if not args.scheduler:
-                client.cluster.close()
-            client.close()
+        return _fail(err)
     print(f"robustness: {path}")
     return 0
 
 
 def _report(args: argparse.Namespace) -> int:
-    from llpmodel.coupling.studies import report
-
     try:
-        path = report.main(args.runs, args.jobs, args.hours, leader_hours=args.leader_hours, run=not args.no_run,
-                           **({"docs": args.docs} if args.docs else {}))
+        path = llp.report(args.runs, args.jobs, args.hours, leader_hours=args.leader_hours,
+                          run_missing=not args.no_run, docs=args.docs)
     except CaseError as err:
-        sys.stderr.write(f"llp: error: {err}\n")
-        return 2
+        return _fail(err)
     print(f"report: {path}")
     return 0
 
 
 def _chem(args: argparse.Namespace) -> int:
     try:
-        cases: list[Case] = [load_case(p).with_overrides(args.mesh_size, args.hours)
-                             for p in resolve_cases(args.cases)]
+        cases = [llp.configure(llp.load(p, kind="chem"), hours=args.hours, mesh_size=args.mesh_size)
+                 for p in llp.case_paths(args.cases, "chem")]
+        names = [c.name for c in cases]
+        if len(set(names)) != len(names):
+            raise CaseError(f"two cases share a name ({', '.join(names)}); each run folder is named after "
+                            "its case file")
+        results = []
+        for case in cases:
+            result = llp.run(case, out=args.out, progress=not args.no_progress)
+            results.append(result)
+            s = result.summary
+            when = result.polarity_h
+            print(f"{case.name}: polarity ({s['polarity']['reading']}) "
+                  f"{'never' if when is None else f'{when:.2f} h'}; "
+                  f"{json.dumps({k: round(v, 3) for k, v in s['final_region_means'].items()})}; "
+                  f"{s['wall_s']:.1f} s -> {result.folder}")
+        if len(results) > 1:
+            print(f"comparison: {llp.compare_chem(results, args.out)}")
     except CaseError as err:
-        sys.stderr.write(f"llp: error: {err}\n")
-        return 2
-    names = [c.name for c in cases]
-    if len(set(names)) != len(names):
-        sys.stderr.write(f"llp: error: two cases share a name ({', '.join(names)}); "
-                         "each run folder is named after its case file\n")
-        return 2
-    from llpmodel.coupling.run.chemrun import run_chem, write_comparison
-
-    results = []
-    for case in cases:
-        result = run_chem(case, args.out, progress=not args.no_progress)
-        results.append(result)
-        s = result.summary
-        when = s["polarity"]["time_h"]
-        print(f"{case.name}: polarity ({s['polarity']['reading']}) "
-              f"{'never' if when is None else f'{when:.2f} h'}; "
-              f"{json.dumps({k: round(v, 3) for k, v in s['final_region_means'].items()})}; "
-              f"{s['wall_s']:.1f} s -> {result.folder}")
-    if len(results) > 1:
-        path = write_comparison(results, args.out)
-        print(f"comparison: {path}")
+        return _fail(err)
     return 0
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from llpmodel.coupling.cases.sweepspec import load_sweep
-
     try:
-        sweep = load_sweep(args.spec)
+        plan = llp.load_sweep(args.spec)
+        rows = llp.sweep(plan, args.out, args.workers, args.scheduler)
     except CaseError as err:
-        sys.stderr.write(f"llp: error: {err}\n")
-        return 2
-    from llpmodel.coupling.studies.sweep import run_sweep
-
-    try:
-        client = _client(args)
-    except CaseError as err:
-        sys.stderr.write(f"llp: error: {err}\n")
-        return 2
-    with client:
-        rows = run_sweep(sweep, args.out, client)
-        if not args.scheduler:
-            client.cluster.close()
+        return _fail(err)
     failed = [r for r in rows if r["status"] != "complete"]
-    print(f"sweep {sweep.name}: {len(rows) - len(failed)} of {len(rows)} runs complete -> "
-          f"{args.out / sweep.name / 'sweep.csv'}")
+    print(f"sweep {plan.name}: {len(rows) - len(failed)} of {len(rows)} runs complete -> "
+          f"{args.out / plan.name / 'sweep.csv'}")
     return 1 if failed else 0
 
 
 #: the commands, by name
 COMMANDS = {"chem": _chem, "mech": _mech, "run": _run, "report": _report, "sweep": _sweep,
             "robustness": _robustness}
-
-
-def _writable(out: Path) -> str | None:
-    """Why ``out`` cannot hold run folders (None if it can): checked before any work."""
-    if out.exists():
-        if not out.is_dir():
-            return "exists and is not a folder"
-        return None if os.access(out, os.W_OK | os.X_OK) else "is not writable"
-    parent = out.parent
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        return f"cannot be created ({parent} is not a writable folder)"
-    return None
 
 
 def _interrupt(signum: int, _frame: object) -> None:
@@ -358,7 +259,7 @@ def _interruption(error: BaseException) -> KeyboardInterrupt | None:
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     out = getattr(args, "out", None) or getattr(args, "runs", None)
-    if out is not None and (why := _writable(out)) is not None:
+    if out is not None and (why := llp.unwritable(out)) is not None:
         sys.stderr.write(f"llp: error: {'--out' if hasattr(args, 'out') else '--runs'}: {out}: {why}\n")
         return 2
     # SIGTERM (a scheduler's or a worker's stop) ends a run as Ctrl-C does: its temporary folder removed,
