@@ -58,6 +58,12 @@ TESTS = {
     "coupling/studies/sweep.py": ["test_sweep_pins.py"],
     "coupling/studies/report.py": ["test_report_pins.py"],
     "coupling/run/checkpoint.py": ["test_checkpoint_pins.py"],
+    # the base modules of issue 24: the run folders' file helpers, the one reader of the limits
+    "coupling/files.py": ["test_output_pins.py"],
+    "coupling/limits.py": ["test_faults.py::test_the_step_limit_is_a_setting",
+                           "test_mesh_faults.py::test_the_limit_is_a_setting_and_case_files_meet_it_too",
+                           "test_faults.py::test_a_run_too_long_for_its_series_is_refused_up_front",
+                           "test_mesh_faults.py::test_an_enormous_mesh_is_refused_in_one_line_before_anything_is_written"],
 }
 
 #: modules whose compiled functions inline another module's (mutating the key invalidates these too)
@@ -65,16 +71,25 @@ COMPILED_INTO = {"mech/material.py": ["mech/body.py"]}
 
 WARM = Path(".numba-warm")       # relative to the work tree, where mutmut runs
 FRESH = Path(".numba-mutant")
+#: the work tree's own ``llpmodel`` namespace (links to its chem/, mech/, coupling/, cases/, made by
+#: run.py), first on the tests' PYTHONPATH: the editable install maps ``llpmodel`` to the checkout,
+#: whose unmutated modules the tests would otherwise import, so that every mutant survived
+PACKAGE = Path(".llpmodel")
 
 
-def command(tests: list[str], cache: Path) -> str:
-    """The test command; any failure exits 1, the only code mutmut 2 counts as a kill
-    (pytest exits 2 when a mutant breaks the import of a test module).  A mutant that keeps
-    the tests running past 3 minutes (they take under one) has broken them too: a stalled
+def package_path(tree: Path) -> str:
+    """The PYTHONPATH under which ``tree``'s tests import ``tree``'s modules."""
+    return str((tree / PACKAGE).resolve())
+
+
+def command(tests: list[str], cache: Path, tree: Path) -> str:
+    """The test command in work tree ``tree``; any failure exits 1, the only code mutmut 2 counts
+    as a kill (pytest exits 2 when a mutant breaks the import of a test module).  A mutant that
+    keeps the tests running past 3 minutes (they take under one) has broken them too: a stalled
     step loop would otherwise hold the run for mutmut's own limit, ten baselines."""
     paths = " ".join(f"tests/{t}" for t in tests)
-    return (f"sh -c \"env NUMBA_CACHE_DIR={cache.resolve()} timeout 180 {sys.executable} -m pytest -x -q "
-            f"-p no:cacheprovider -m 'not slow' {paths} || exit 1\"")
+    return (f"sh -c \"env PYTHONPATH={package_path(tree)} NUMBA_CACHE_DIR={cache.resolve()} timeout 180 "
+            f"{sys.executable} -m pytest -x -q -p no:cacheprovider -m 'not slow' {paths} || exit 1\"")
 
 
 def fresh_cache(mutated: str) -> Path:
@@ -93,4 +108,4 @@ def fresh_cache(mutated: str) -> Path:
 
 def pre_mutation(context) -> None:
     rel = Path(context.filename).as_posix()
-    context.config.test_command = command(TESTS[rel], fresh_cache(rel))
+    context.config.test_command = command(TESTS[rel], fresh_cache(rel), Path.cwd())

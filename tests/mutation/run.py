@@ -59,7 +59,7 @@ RECORD = HERE / "record"
 GROUPS = {"chem": ("chem/",), "mech-material": ("mech/material.py",),
           "mech-kernels": ("mech/body.py", "mech/fem.py"), "coupling": ("coupling/",)}
 sys.path.insert(0, str(HERE))
-from mutmut_config import TESTS, WARM, command, fresh_cache  # noqa: E402
+from mutmut_config import PACKAGE, TESTS, WARM, command, fresh_cache, package_path  # noqa: E402
 
 STATUS = {"ok_killed": "killed", "killed_on_recheck": "killed (on recheck)", "bad_survived": "survived",
           "bad_timeout": "timeout", "ok_suspicious": "killed (slow)", "skipped": "skipped", "untested": "untested"}
@@ -78,12 +78,29 @@ def sync_tree(tree: Path) -> None:
     shutil.copy2(HERE / "mutmut_config.py", tree / "mutmut_config.py")
     for stale in tree.rglob("*.py.bak"):      # left by a mutmut run that was killed
         stale.unlink()
+    link_package(tree)
 
 
-def check_isolation(tree: Path) -> None:
-    """The tests in the work tree must import the work tree's modules, not the checkout's."""
-    out = subprocess.run([sys.executable, "-c", "import chem, mech, coupling; print(chem.__file__, "
-                          "mech.__file__, coupling.__file__)"], cwd=tree, check=True,
+def link_package(tree: Path) -> None:
+    """The tree's ``llpmodel`` namespace (:data:`mutmut_config.PACKAGE`): a link to each of its
+    top-level folders, as pyproject.toml's package-dir maps them for the install."""
+    mapping = tomllib.loads((tree / "pyproject.toml").read_text())["tool"]["setuptools"]["package-dir"]
+    package = tree / PACKAGE / "llpmodel"
+    package.mkdir(parents=True, exist_ok=True)
+    for name, folder in mapping.items():
+        if name.count(".") == 1:          # llpmodel.X = "X"; the packages below it follow their folders
+            link = package / name.partition(".")[2]
+            if not link.is_symlink():
+                link.symlink_to(Path("..", "..", folder))
+
+
+def check_isolation(tree: Path, chosen: list[str]) -> None:
+    """The tests in the work tree must import the work tree's copies of the mutated modules, not the
+    checkout's (which the editable install maps ``llpmodel`` to)."""
+    names = ["llpmodel." + rel.removesuffix(".py").replace("/", ".") for rel in chosen]
+    out = subprocess.run([sys.executable, "-c", "import importlib, sys; print(*(importlib.import_module(n)"
+                          ".__file__ for n in sys.argv[1:]))", *names], cwd=tree, check=True,
+                         env={**os.environ, "PYTHONPATH": package_path(tree)},
                          capture_output=True, text=True).stdout.split()
     if not all(Path(p).resolve().is_relative_to(tree.resolve()) for p in out):
         raise SystemExit(f"the work tree imports {out}, not its own copies: mutants would not be tested")
@@ -152,13 +169,13 @@ def run_group(group: str, only: list[str] | None = None) -> int:
 
 
 def _run_locked(tree: Path, group: str, chosen: list[str]) -> int:
-    check_isolation(tree)
+    check_isolation(tree, chosen)
     # the baseline runs every test of the chosen modules on the unmutated tree and fills the warm numba cache
     shutil.rmtree(tree / WARM, ignore_errors=True)
     tests = {t for rel in chosen for t in TESTS[rel]}
     every_test = sorted(t for t in tests if t.split("::")[0] == t or t.split("::")[0] not in tests)
     args = [sys.executable, "-m", "mutmut", "run", "--paths-to-mutate", ",".join(chosen),
-            "--runner", command(every_test, tree / WARM), "--tests-dir", "tests",
+            "--runner", command(every_test, tree / WARM, tree), "--tests-dir", "tests",
             "--disable-mutation-types", "string,fstring,decorator", "--simple-output"]
     with (WORK / f"{group}.log").open("w") as log:
         # its own process group: mutmut's worker processes outlive a killed mutmut and would
@@ -347,7 +364,7 @@ def rerun(group: str, status: str, pick=lambda pks: pks, only: list[str] | None 
                 subprocess.run([sys.executable, "-m", "mutmut", "apply", str(pk)], check=True,
                                capture_output=True)
                 try:
-                    cmd = command(TESTS[rel], fresh_cache(rel))
+                    cmd = command(TESTS[rel], fresh_cache(rel), tree)
                     failed[pk] = subprocess.run(shlex.split(cmd), capture_output=True).returncode != 0
                 finally:
                     shutil.copy2(ROOT / rel, rel)
