@@ -104,7 +104,9 @@ def test_a_mechanics_result_and_out_none_writes_nothing(mech: tuple[llp.Result, 
     for key in ("bow_x_um", "centroid_x_um", "mean_stress_pa"):
         assert unwritten.summary[key] == s[key], key
     fields = llp.open_fields(written.folder)
-    assert len(fields.times) == 10 and fields.times[-1] == 120.0                 # the case's 10 snapshots
+    # the case's 10 snapshots, every 2 steps (and t = 0 where the file holds the reference state)
+    np.testing.assert_allclose(fields.times[fields.times > 0], 12.0 * np.arange(1, 11), rtol=1e-12)
+    assert set(fields.times) <= set(s["t_s"])
     assert "W" not in fields.names and fields.deformed(3).shape == fields.points.shape
 
 
