@@ -8,6 +8,8 @@ once by a gather: each entry sums its element contributions in element order, as
 (1.4 against 2.5 ms at h = 1 µm).  The internal force stays a sequential scatter:
 its gather, with scattered reads, was slower (0.31 against 0.23 ms).
 DOF numbering: 2 * node + component.  Lengths in µm, stresses in kPa.
+Imported as ``llpmodel.mech.fem``; numba caches the compiled loops in ``__pycache__``, keyed by
+this file's stamp, and a cache made under another module name cannot be loaded.
 """
 
 from __future__ import annotations
