@@ -24,3 +24,6 @@ from pathlib import Path
 #: the folder that holds ``chem/``, ``mech/``, ``coupling/`` and ``cases/``: the repository in a
 #: checkout, ``site-packages/llpmodel`` in an installed wheel
 ROOT = Path(__file__).resolve().parent.parent
+#: where ``llp report`` and ``llp robustness`` write their pages by default: the checkout's docs/,
+#: or, in an installed wheel (which carries none), ``docs`` in the working folder
+DOCS = ROOT / "docs" if (ROOT / "docs").is_dir() else Path("docs")

@@ -37,7 +37,7 @@ from typing import Any
 import meshio
 import numpy as np
 
-from llpmodel.coupling import ROOT
+from llpmodel.coupling import DOCS
 from llpmodel.coupling.cases.case import Case, CaseError, load_case, read_toml
 from llpmodel.coupling.cases.mechcase import MechCase, load_mech_case
 from llpmodel.coupling.cases.runcase import CASES_DIR, RunCase, load_run_case
@@ -447,7 +447,7 @@ def report(runs: str | Path = Path("runs/report"), jobs: int = 1, hours: float |
                       **({"docs": Path(docs)} if docs is not None else {}))
 
 
-def robustness(runs: str | Path = Path("runs/robustness"), docs: str | Path = ROOT / "docs",
+def robustness(runs: str | Path = Path("runs/robustness"), docs: str | Path = DOCS,
                scheduler: str | None = None, workers: int | None = None, full: bool = True,
                run_missing: bool = True, log: Callable[[str], None] = print) -> Path:
     """The robustness map (``llp robustness``): the paper's conclusions under every reading of the

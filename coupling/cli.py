@@ -37,7 +37,7 @@ import threading
 from pathlib import Path
 
 import llpmodel.coupling.api as llp
-from llpmodel.coupling import ROOT
+from llpmodel.coupling import DOCS
 from llpmodel.coupling.cases.case import CaseError
 from llpmodel.coupling.run.output import RunFailed
 
@@ -171,7 +171,7 @@ def parser() -> argparse.ArgumentParser:
                                                "docs/robustness.md")
     robust.add_argument("--runs", type=Path, default=Path("runs/robustness"),
                         help="parent of the sweeps' folders, reused where complete (default: runs/robustness)")
-    robust.add_argument("--docs", type=Path, default=ROOT / "docs",
+    robust.add_argument("--docs", type=Path, default=DOCS,
                         help="where to write robustness.md and robustness.png (default: docs/)")
     robust.add_argument("--scheduler", metavar="ADDRESS", help="a running dask.distributed scheduler")
     robust.add_argument("--workers", type=_positive_int, metavar="N", help="local workers (default: one per core)")

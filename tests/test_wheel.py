@@ -173,13 +173,15 @@ def test_the_wheel_holds_every_module_and_case_file_and_nothing_else(files: list
 
 def test_the_fresh_environment_imports_the_wheel_and_no_old_top_level_name(installed: Installed) -> None:
     probe = ("import importlib.util, json, llpmodel, llpmodel.coupling as c; "
-             "print(json.dumps({'file': c.__file__, 'root': str(c.ROOT), 'path': list(llpmodel.__path__), "
+             "print(json.dumps({'file': c.__file__, 'root': str(c.ROOT), 'docs': str(c.DOCS), "
+             "'path': list(llpmodel.__path__), "
              "'old': [n for n in ('chem', 'mech', 'coupling') if importlib.util.find_spec(n)]}))")
     seen = json.loads(check([installed.python, "-c", probe], cwd=installed.elsewhere, env=installed.env).stdout)
     site = installed.site.resolve()
     assert Path(seen["file"]).resolve().is_relative_to(site), seen["file"]
     assert not Path(seen["file"]).resolve().is_relative_to(ROOT)
     assert Path(seen["root"]).resolve() == site / "llpmodel"
+    assert seen["docs"] == "docs"            # the wheel carries no docs/: pages go to the working folder's
     assert [Path(p).resolve() for p in seen["path"]] == [site / "llpmodel"]
     assert seen["old"] == []
 

@@ -16,7 +16,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from llpmodel.coupling import ROOT
+from llpmodel.coupling import DOCS
 from llpmodel.coupling.llp.c4reading import C4_READINGS
 from llpmodel.coupling.cases.case import CaseError
 from llpmodel.coupling.run.output import complete_run, replaced_together
@@ -33,7 +33,6 @@ C4_HOURS = 3.0
 #: the default reading, whose short runs are the first hours of the day runs; the wild type's is
 #: run anyway, to check that claim bit for bit
 DEFAULT_C4 = "per_cell"
-DOCS = ROOT / "docs"
 
 
 def plan(runs: Path, hours: float | None = None, leader_hours: float | None = None
