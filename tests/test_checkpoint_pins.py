@@ -351,3 +351,38 @@ def test_by_default_a_run_checkpoints_by_wall_time_and_does_not_resume(tmp_path:
     assert not (tmp_path / "wt.checkpoint").exists()
     with pytest.raises(dataclasses.FrozenInstanceError):
         how.resume = True
+
+
+def test_the_cycles_between_checkpoints_come_from_the_command_else_the_case(tmp_path: Path) -> None:
+    """``run.checkpoint_every``, read the same way by the mechanics and the coupled loader, and the
+    one rule by which both runs take ``--checkpoint-every`` over it (:meth:`Checkpointing.beside`)."""
+    from llpmodel.coupling.cases.mechcase import load_mech_case
+    from llpmodel.coupling.cases.runcase import load_run_case
+
+    from .conftest import CASES
+
+    mech = (CASES / "mech" / "coordinated.toml").read_text()
+    assert "checkpoint_every" not in mech
+    assert load_mech_case(CASES / "mech" / "coordinated.toml").run.checkpoint_every is None
+    (tmp_path / "m.toml").write_text(mech.replace("snapshots = 10", "snapshots = 10\ncheckpoint_every = 4"))
+    assert load_mech_case(tmp_path / "m.toml").run.checkpoint_every == 4
+    coupled = (CASES / "run" / "leaders_r18.toml").read_text()
+    assert load_run_case(CASES / "run" / "leaders_r18.toml").checkpoint_every is None
+    (tmp_path / "r.toml").write_text(coupled.replace("snapshots = 8", "snapshots = 8\ncheckpoint_every = 3")
+                                     .replace('"wt"', f'"{CASES / "wt.toml"}"')
+                                     .replace('"coordinated"', f'"{CASES / "mech" / "coordinated.toml"}"'))
+    assert load_run_case(tmp_path / "r.toml").checkpoint_every == 3
+    for text, bad in ((mech.replace("snapshots = 10", "snapshots = 10\ncheckpoint_every = 0"), "= 0"),
+                      (coupled.replace("snapshots = 8", "snapshots = 8\ncheckpoint_every = 1.5"), "= 1.5")):
+        (tmp_path / "bad.toml").write_text(text)
+        load = load_mech_case if "E_se" in text else load_run_case
+        with pytest.raises(ValueError, match=f"bad.toml.*run.checkpoint_every {bad}: must be a whole number >= 1"):
+            load(tmp_path / "bad.toml")
+    beside = Checkpointing.beside
+    assert beside(tmp_path, "wt", 2, 3, False) == Checkpointing(tmp_path / "wt.checkpoint", 2, False)
+    assert beside(tmp_path, "wt", None, 3, True) == Checkpointing(tmp_path / "wt.checkpoint", 3, True)
+    assert beside(tmp_path, "wt", None, None, False).every_cycles is None          # by wall time
+    write(tmp_path / "wt.checkpoint", PAYLOAD)
+    with pytest.raises(CheckpointError, match="holds the checkpoint of an interrupted run"):
+        beside(tmp_path, "wt", 2, 3, False)                     # checked before the run folder opens
+    assert beside(tmp_path, "wt", 2, 3, True).resume

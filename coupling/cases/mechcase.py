@@ -111,6 +111,12 @@ class MechCase:
         return out
 
 
+def read_checkpoint_every(r: Reader) -> int | None:
+    """``run.checkpoint_every`` of a mechanics or a coupled case: the cycles between checkpoints,
+    None when not given (every few minutes of wall time)."""
+    return read_integer(r, "run", "checkpoint_every") if r.get("run", "checkpoint_every", None) is not None else None
+
+
 def plane_stress(m: Elastic) -> Elastic:
     """The constants under which the plane-strain law is plane stress at small strain (ledger M2):
     the same shear modulus and lambda* = 2 lambda mu / (lambda + 2 mu)."""
@@ -197,8 +203,7 @@ def load_mech_case(path: str | Path, data: dict[str, Any] | None = None, where: 
         run=MechRun(cycles=read_integer(r, "run", "cycles"),
                     steps_per_cycle=read_integer(r, "run", "steps_per_cycle"),
                     snapshots=read_integer(r, "run", "snapshots"),
-                    checkpoint_every=(read_integer(r, "run", "checkpoint_every")
-                                      if r.get("run", "checkpoint_every", None) is not None else None)),
+                    checkpoint_every=read_checkpoint_every(r)),
         du_tol=r.quantity("solver", "du_tol", "length", default="1e-3 um", positive=True),
         predictor=r.name("solver", "predictor", PREDICTORS, default="wave"),
         refresh_ratio=r.number("solver", "refresh_ratio", default=0.6, positive=True, high=1.0),

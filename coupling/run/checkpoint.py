@@ -283,6 +283,16 @@ class Checkpointing:
     every_cycles: int | None = None
     resume: bool = False
 
+    @classmethod
+    def beside(cls, out_root: Path, name: str, every_cycles: int | None, case_every: int | None,
+               resume: bool) -> Checkpointing:
+        """How the run ``name`` of ``out_root`` checkpoints: beside its folder, every ``every_cycles``
+        (``--checkpoint-every``), else every ``case_every`` (the case's ``run.checkpoint_every``), else
+        by wall time; checked (:meth:`check`) before the run folder is opened."""
+        plan = cls(checkpoint_path(out_root, name), case_every if every_cycles is None else every_cycles, resume)
+        plan.check()
+        return plan
+
     def check(self) -> None:
         """Refuse, when not resuming, a checkpoint found at :attr:`path`: it holds an interrupted run's
         hours, which this run's checkpoints would overwrite and its end would delete.  Called before the
