@@ -47,8 +47,9 @@ def test_run_writes_a_complete_folder(tmp_path: Path, capsys: pytest.CaptureFixt
     with meshio.xdmf.TimeSeriesReader(str(folder / "fields.xdmf")) as reader:
         points, cells = reader.read_points_cells()
         assert reader.num_steps == 2                         # t = 0 and t = 0.5 h
+        assert reader.read_data(0)[0] == 0.0
         t, _, cell_data = reader.read_data(reader.num_steps - 1)
-        assert t == pytest.approx(0.5) and set(cell_data) == {"W", "F", "c4", "c7"}
+        assert t == 1800.0 and set(cell_data) == {"W", "F", "c4", "c7"}      # in s, as every fields.xdmf
         assert cell_data["W"][0].shape == (cells[0].data.shape[0],)
     out = capsys.readouterr().out
     assert "wt: polarity (contrast)" in out and "comparison:" in out

@@ -9,8 +9,10 @@ import signal
 import subprocess
 import sys
 import time
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import meshio
 import pytest
 
 from llpmodel.coupling.cli import COMMANDS, main
@@ -129,6 +131,15 @@ def test_a_step_the_mechanics_cannot_take_fails_in_one_line_and_keeps_what_was_c
     summary = json.loads((tmp_path / "out" / "loose" / "summary.json").read_text())
     assert summary["status"] == "failed" and summary["error"] in err
     assert summary["t_s"] == [3.75 * k for k in range(14)]
+    # its fields: t = 0 and the 8 of its 10 snapshots (steps 2, 3, 5, 6, 8, 10, 11, 13) taken before
+    # step 14, and the file says it is a failed run's, as its summary does
+    fields = tmp_path / "out" / "loose" / "fields.xdmf"
+    with meshio.xdmf.TimeSeriesReader(str(fields)) as reader:
+        reader.read_points_cells()
+        times = [reader.read_data(k)[0] for k in range(reader.num_steps)]
+    assert times == [3.75 * k for k in (0, 2, 3, 5, 6, 8, 10, 11, 13)]
+    info = {i.get("Name"): i.get("Value") for i in ET.parse(fields).getroot().iter("Information")}
+    assert info == {"status": "failed", "error": summary["error"]}
 
 
 def test_a_step_newton_cannot_take_whole_is_taken_in_halves(tmp_path: Path) -> None:

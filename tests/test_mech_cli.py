@@ -35,10 +35,16 @@ def test_short_coordinated_run(tmp_path: Path, capsys: pytest.CaptureFixture) ->
     assert 0 < s["wall_s"] <= elapsed and s["inertia_to_friction_max"] < 1e-3
     with meshio.xdmf.TimeSeriesReader(str(folder / "fields.xdmf")) as reader:
         reader.read_points_cells()
-        t, point_data, cell_data = reader.read_data(reader.num_steps - 1)
-        assert {"sigma_xx_kPa", "sigma_yy_kPa", "sigma_xy_kPa", "von_mises_kPa",
-                "principal_direction"} <= set(cell_data)
-        assert "displacement_um" in point_data
+        steps = [reader.read_data(k) for k in range(reader.num_steps)]
+    # in s: t = 0 (the reference configuration, unstressed), then the case's 10 snapshots, every 2 steps of 6 s
+    assert [t for t, _, _ in steps] == [12.0 * k for k in range(11)]
+    _, start_points, start = steps[0]
+    assert not start_points["displacement_um"].any() and not start["von_mises_kPa"][0].any()
+    assert set(start["c4_active"][0][start["cell_id"][0] >= 0]) == {1.0}          # the case's c4, in every cell
+    _, point_data, cell_data = steps[-1]
+    assert {"sigma_xx_kPa", "sigma_yy_kPa", "sigma_xy_kPa", "von_mises_kPa",
+            "principal_direction"} <= set(cell_data) == set(start)
+    assert "W" not in cell_data and point_data["displacement_um"].any()       # no chemistry under llp mech
     assert "coordinated: bow" in capsys.readouterr().out
 
 

@@ -55,10 +55,19 @@ def test_a_short_coupled_run_writes_a_complete_folder(short_runs: Path) -> None:
     assert config["counterfactual_polarity"] is False
     with meshio.xdmf.TimeSeriesReader(str(folder / "fields.xdmf")) as reader:
         reader.read_points_cells()
-        t, point_data, cell_data = reader.read_data(reader.num_steps - 1)
-    assert t == pytest.approx(180.0)
-    assert {"W", "F", "c4", "c7", "c4_active", "von_mises_kPa"} <= set(cell_data)
-    assert "displacement_um" in point_data
+        steps = [reader.read_data(k) for k in range(reader.num_steps)]
+    # in s, from t = 0: 8 snapshots asked of 3 synchronisation windows give one at each
+    assert [t for t, _, _ in steps] == [0.0, 60.0, 120.0, 180.0]
+    _, start_points, start = steps[0]
+    # t = 0: the reference configuration, unstressed, under the initial chemistry (W 0.1 in front, F 0, c4 = c7 = 1)
+    assert not start_points["displacement_um"].any() and not start["von_mises_kPa"][0].any()
+    assert 0.0 <= start["W"][0].min() and start["W"][0].max() == pytest.approx(0.1, rel=1e-12)
+    assert not start["F"][0].any() and np.allclose(start["c4"][0], 1.0, rtol=1e-12)
+    in_cells = start["cell_id"][0] >= 0
+    assert np.allclose(start["c4_active"][0][in_cells], 1.0, rtol=1e-12) and not start["c4_active"][0][~in_cells].any()
+    _, point_data, cell_data = steps[-1]
+    assert {"W", "F", "c4", "c7", "c4_active", "von_mises_kPa"} <= set(cell_data) == set(start)
+    assert point_data["displacement_um"].any()
     c4 = cell_data["c4"][0]
     # dc4/dt >= -Rc c4 F >= -Rc c4 (F <= 1): c4 >= exp(-2e-4 x 180) = 0.9646 after three minutes
     assert np.exp(-2e-4 * 180.0) < c4.min() and c4.max() <= 1.0

@@ -147,9 +147,20 @@ def test_snapshots_at_their_steps_with_the_principal_direction_and_the_species()
     assert set(bare.frames[0]) == {"t_s", "x", "von_mises", "angle", "c4_cell", "polarity_time"}
 
 
-def test_snapshots_write_the_records_to_xdmf(tmp_path) -> None:
+def xdmf(path):
+    """Every time of an XDMF time series (its stamp, point data, cell data) and its Information."""
+    import xml.etree.ElementTree as ET
+
     import meshio
 
+    with meshio.xdmf.TimeSeriesReader(str(path)) as reader:
+        reader.read_points_cells()
+        steps = [reader.read_data(k) for k in range(reader.num_steps)]
+    info = {i.get("Name"): i.get("Value") for i in ET.parse(path).getroot().iter("Information")}
+    return steps, info
+
+
+def test_snapshots_write_the_records_to_xdmf(tmp_path) -> None:
     points = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
     snap = Snapshots(tmp_path / "fields.xdmf", points, np.array([[0, 1, 2]]), np.array([1]), {1, 2})
     sigma = np.array([[[0.0, 1.0], [1.0, 0.0]]])
@@ -161,12 +172,56 @@ def test_snapshots_write_the_records_to_xdmf(tmp_path) -> None:
     assert rec[1]["c4_active"][0].tolist() == [0.7] and rec[1]["cell_id"][0].tolist() == [1.0]
     assert rec[1]["sigma_xy_kPa"][0].tolist() == [1.0] and rec[1]["sigma_xx_kPa"][0].tolist() == [0.0]
     snap.finalize()
-    with meshio.xdmf.TimeSeriesReader(str(tmp_path / "fields.xdmf")) as reader:
-        reader.read_points_cells()
-        assert reader.num_steps == 2
-        t, point_data, cell_data = reader.read_data(1)
-    assert t == 20.0 and point_data["displacement_um"][1].tolist() == [0.0, 4.0, 0.0]
+    assert not (tmp_path / "fields.xdmf").exists()        # the loop's end writes nothing: the run does
+    snap.write(np.array([0.2, 0.9]))
+    steps, info = xdmf(tmp_path / "fields.xdmf")
+    # t = 0 first: the reference configuration, unstressed, with the c4 of the first step's start
+    assert [t for t, _, _ in steps] == [0.0, 10.0, 20.0]
+    t0, points0, cells0 = steps[0]
+    assert not points0["displacement_um"].any() and cells0["von_mises_kPa"][0].tolist() == [0.0]
+    assert cells0["sigma_xy_kPa"][0].tolist() == [0.0] and cells0["c4_active"][0].tolist() == [0.9]
+    assert cells0["principal_direction"][0].tolist() == [[1.0, 0.0, 0.0]] and cells0["cell_id"][0].tolist() == [1.0]
+    assert steps[0][2].keys() == steps[2][2].keys()          # every time holds every field
+    t, point_data, cell_data = steps[2]
+    assert point_data["displacement_um"][1].tolist() == [0.0, 4.0, 0.0]
     assert cell_data["von_mises_kPa"][0].tolist() == [3.0]
+    assert info == {"status": "complete"}
+
+
+def test_a_failed_run_writes_what_was_computed_and_says_it_failed(tmp_path) -> None:
+    """The snapshots taken before the failure, and the failure itself in the file (as in summary.json)."""
+    snap = Snapshots(tmp_path / "fields.xdmf", np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]),
+                     np.array([[0, 1, 2]]), np.array([0]), {1, 2, 3})
+    snap.handle(view(1, 5.0, u=[0, 0, 1, 0, 0, 0]))
+    snap.write(np.array([1.0]), "step 2: Newton failed (t = 10 s = 0.00 h)")
+    steps, info = xdmf(tmp_path / "fields.xdmf")
+    assert [t for t, _, _ in steps] == [0.0, 5.0] and steps[1][1]["displacement_um"][1].tolist() == [1.0, 0.0, 0.0]
+    assert info == {"status": "failed", "error": "step 2: Newton failed (t = 10 s = 0.00 h)"}
+
+
+def test_the_first_time_holds_the_initial_chemistry(tmp_path) -> None:
+    species = np.arange(4 * 2, dtype=float).reshape(4, 2) + 1.0
+    asked = []
+    chemistry = SimpleNamespace(fields=lambda t: asked.append(t) or species * (t + 1.0))
+    snap = Snapshots(tmp_path / "fields.xdmf", np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]),
+                     np.array([[0, 1, 2], [0, 2, 1]]), np.array([0, -1]), {1}, chemistry,
+                     transfer=lambda values: values[::-1])
+    snap.handle(view(1, 60.0, sigma=np.zeros((2, 2, 2)), vm=(0.0, 0.0)))
+    snap.write(np.array([0.3]))
+    steps, _ = xdmf(tmp_path / "fields.xdmf")
+    assert asked == [60.0, 0.0]
+    # at t = 0 the species as the chemistry holds them then (rows W, F, c4, c7), transferred
+    assert [steps[0][2][name][0].tolist() for name in ("W", "F", "c4", "c7")] == [[2.0, 1.0], [4.0, 3.0],
+                                                                                  [6.0, 5.0], [8.0, 7.0]]
+    assert steps[1][2]["c4"][0].tolist() == [366.0, 305.0]             # (6, 5) x 61 at t = 60 s
+    assert steps[0][2]["c4_active"][0].tolist() == [0.3, 0.0]
+
+
+def test_no_file_no_write(tmp_path) -> None:
+    snap = Snapshots(None, np.zeros((3, 2)), np.array([[0, 1, 2]]), np.array([0]), {1},
+                     SimpleNamespace(fields=lambda t: pytest.fail("no file: no fields asked for")))
+    snap.write(np.array([1.0]), "failed")
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_progress_counts_simulated_hours_and_shows_the_polarity_once_reached() -> None:

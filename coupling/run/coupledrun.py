@@ -2,7 +2,8 @@
 
 Writes ``case.toml``, ``config.json`` (resolved), ``versions.json``,
 ``summary.json``, ``fields.xdmf`` + ``.h5`` (mechanics mesh: displacement,
-stress, the four species, the c4 that scaled each cell), ``bow.png``,
+stress, the four species, the c4 that scaled each cell; at t = 0 and the
+snapshot times, in s), ``bow.png``,
 ``deformed_c4.png``, ``deformed_stress.png``, ``alignment.png``,
 ``region_means.png`` and ``movie.mp4`` (GIF where ffmpeg is missing).
 """
@@ -20,11 +21,12 @@ from threadpoolctl import threadpool_limits
 
 from llpmodel.coupling.figures import run as figures_run
 from llpmodel.coupling.llp.activation import ActiveStrain
-from llpmodel.coupling.run.checkpoint import Checkpointing, checkpoint_path, restore, run_key
+from llpmodel.coupling.llp.c4reading import C4_READINGS
+from llpmodel.coupling.run.checkpoint import Checkpointing, restore, run_key
 from llpmodel.coupling.run.chemsource import LiveChemistry, Recording, Replay, code_version, recording_path
-from llpmodel.coupling.run.coupled import CellWeights, Schedule, StepTracker, co_simulate
+from llpmodel.coupling.run.coupled import C4, CellWeights, Schedule, StepTracker, co_simulate
 from llpmodel.coupling.llp.mesh import llp_mesh
-from llpmodel.coupling.run.output import RunFailed, failure_line, open_run, source_version, write_json
+from llpmodel.coupling.run.output import failure_line, open_run, raise_if_failed, source_version, write_json
 from llpmodel.coupling.cases.runcase import RunCase
 from llpmodel.coupling.run.steptrackers import MovieFrames, Progress, Series, Snapshots, StressReadings
 from llpmodel.coupling.llp.transfer import P0Transfer
@@ -42,13 +44,14 @@ class RunResult:
 
 
 def output_times(case: RunCase) -> tuple[np.ndarray, np.ndarray, set[int]]:
-    """Synchronisation times, snapshot times (s) and the mechanics steps at the snapshots."""
+    """Synchronisation times, snapshot times (s; the first is t = 0, whose chemistry the fields
+    start from) and the mechanics steps at the snapshots after t = 0."""
     sync = case.coupling.sync_interval
     n_sync = round(case.duration / sync)
     sync_times = np.arange(n_sync + 1) * sync
-    picks = np.unique(np.linspace(0, n_sync, case.snapshots + 1).round().astype(int)[1:])
+    picks = np.unique(np.linspace(0, n_sync, case.snapshots + 1).round().astype(int))
     steps_per_sync = round(sync / case.mech.activation.period) * case.mech.run.steps_per_cycle
-    return sync_times, sync_times[picks], {int(p * steps_per_sync) for p in picks}
+    return sync_times, sync_times[picks], {int(p * steps_per_sync) for p in picks[1:]}
 
 
 def prepare_chemistry(case: RunCase) -> Path:
@@ -83,16 +86,12 @@ def run_coupled(case: RunCase, out_root: Path | None, progress: bool = True, use
     if out_root is None:
         return RunResult(case, _simulate(case, None, progress, use_cache, Checkpointing(), trackers), None)
     target = Path(out_root) / case.name
-    every = checkpoint_every if checkpoint_every is not None else case.checkpoint_every
-    plan = Checkpointing(checkpoint_path(Path(out_root), case.name), every, resume)
-    plan.check()
+    plan = Checkpointing.beside(Path(out_root), case.name, checkpoint_every, case.checkpoint_every, resume)
     with open_run(target, case.source, case.resolved(), {"chemistry_code": code_version()}) as folder:
         summary = _simulate(case, folder, progress, use_cache, plan, trackers)
         write_json(folder / "summary.json", summary)
     plan.done()
-    if summary["status"] == "failed":
-        raise RunFailed(f"{case.name}: {summary['error']}; what was computed is in {target} (status failed)",
-                        target)
+    raise_if_failed(case.name, summary, target)
     return RunResult(case, summary, target)
 
 
@@ -149,6 +148,9 @@ def _simulate(case: RunCase, folder: Path | None, progress: bool, use_cache: boo
             recording.save(cached)
     else:
         recording = chemistry.recording
+    # the c4 of the first step's start, as co_simulate reads it: the reading of the means at t = 0
+    snapshots.write(C4_READINGS[case.coupling.c4_reading](recording.cell_means[0][C4], weights.areas,
+                                                          weights.front), failure)
     summary = _summary(case, series, stress, qs, recording, replayed, mech_mesh, chem_mesh)
     summary |= {"status": "complete"} if failure is None else {"status": "failed", "error": failure}
     if folder is not None:

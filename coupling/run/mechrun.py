@@ -2,7 +2,7 @@
 
 Writes, like ``llp chem``: ``case.toml``, ``config.json``, ``versions.json``,
 ``summary.json``, ``fields.xdmf`` + ``.h5`` (displacement, Cauchy stress,
-von Mises stress, principal direction, at the snapshot times),
+von Mises stress, principal direction, at t = 0 and the snapshot times, in s),
 ``deformed.png`` and ``bow.png``.
 """
 
@@ -19,12 +19,12 @@ from threadpoolctl import threadpool_limits
 
 from llpmodel.coupling.figures import mech as figures_mech
 from llpmodel.coupling.llp.activation import ActiveStrain
-from llpmodel.coupling.run.checkpoint import Attributes, Checkpointing, checkpoint_path, restore, run_key
+from llpmodel.coupling.run.checkpoint import Attributes, Checkpointing, restore, run_key
 from llpmodel.coupling.run.chemsource import FixedChemistry
-from llpmodel.coupling.run.coupled import CellWeights, Schedule, StepTracker, StepView, co_simulate
+from llpmodel.coupling.run.coupled import C4, CellWeights, Schedule, StepTracker, StepView, co_simulate
 from llpmodel.coupling.cases.mechcase import MechCase
 from llpmodel.coupling.llp.mesh import LLPMesh, llp_mesh
-from llpmodel.coupling.run.output import RunFailed, failure_line, open_run, source_version, write_json
+from llpmodel.coupling.run.output import failure_line, open_run, raise_if_failed, source_version, write_json
 from llpmodel.coupling.run.steptrackers import Progress, Series, Snapshots
 from llpmodel.mech.quasistatic import QuasiStatic, StepFailed
 
@@ -47,9 +47,7 @@ def run_mech(case: MechCase, out_root: Path | None, progress: bool = True, check
         summary, _ = _simulate(case, layout, mesh, None, progress, start, Checkpointing(), trackers)
         return MechResult(case, summary, None)
     target = Path(out_root) / case.name
-    every = checkpoint_every if checkpoint_every is not None else case.run.checkpoint_every
-    plan = Checkpointing(checkpoint_path(Path(out_root), case.name), every, resume)
-    plan.check()
+    plan = Checkpointing.beside(Path(out_root), case.name, checkpoint_every, case.run.checkpoint_every, resume)
     with open_run(target, case.source, case.resolved()) as folder:
         summary, frames = _simulate(case, layout, mesh, folder, progress, start, plan, trackers)
         if frames:                # a run that failed before its first snapshot has none
@@ -58,9 +56,7 @@ def run_mech(case: MechCase, out_root: Path | None, progress: bool = True, check
         summary["wall_s"] = time.perf_counter() - start
         write_json(folder / "summary.json", summary)
     plan.done()
-    if summary["status"] == "failed":
-        raise RunFailed(f"{case.name}: {summary['error']}; what was computed is in {target} (status failed)",
-                        target)
+    raise_if_failed(case.name, summary, target)
     return MechResult(case, summary, target)
 
 
@@ -123,6 +119,7 @@ def _simulate(case: MechCase, layout, mesh: LLPMesh, folder: Path | None, progre
                         [series, snapshots, inertia, bar, *([writer] if writer else []), *extra], start=first)
         except StepFailed as err:
             failure = failure_line(err)
+    snapshots.write(chemistry.latest()[C4], failure)      # prescribed activation: the case's c4 from t = 0
     bow_x = np.asarray(series.data["bow_x_um"])
     stress = np.asarray(series.data["mean_stress_pa"])
     summary = {

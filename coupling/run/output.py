@@ -12,7 +12,8 @@ import shutil
 import subprocess
 import sys
 import tempfile
-from collections.abc import Iterator
+import xml.etree.ElementTree as ET
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
@@ -105,6 +106,15 @@ def open_time_series(path: Path, points: np.ndarray, triangles: np.ndarray
     return writer
 
 
+def close_time_series(writer: meshio.xdmf.TimeSeriesWriter, information: Mapping[str, str] | None = None) -> None:
+    """Write out and close a writer of :func:`open_time_series`; ``information``: name-value pairs
+    kept in the file as XDMF ``Information`` elements of its domain (readers of the time series,
+    meshio's and ParaView's, pass over them)."""
+    for name, value in (information or {}).items():
+        ET.SubElement(writer.domain, "Information", Name=name, Value=value)
+    writer.__exit__(None, None, None)
+
+
 def write_json(path: Path, data: Any) -> None:
     path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n")
 
@@ -178,6 +188,13 @@ class RunFailed(RuntimeError):
     def __init__(self, message: str, folder: Path) -> None:
         super().__init__(message)
         self.folder = folder
+
+
+def raise_if_failed(name: str, summary: Mapping[str, Any], folder: Path) -> None:
+    """Raise :class:`RunFailed` for the summary of a failed run, once its ``folder`` is in place: the
+    one line names the run, the failure and where what was computed is kept."""
+    if summary["status"] == "failed":
+        raise RunFailed(f"{name}: {summary['error']}; what was computed is in {folder} (status failed)", folder)
 
 
 def failure_line(error: Any) -> str:

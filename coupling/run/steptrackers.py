@@ -16,7 +16,7 @@ from llpmodel.chem.model import SPECIES
 from llpmodel.coupling.run.checkpoint import Attributes
 from llpmodel.coupling.run.chemsource import ChemistrySource
 from llpmodel.coupling.run.coupled import StepView
-from llpmodel.coupling.run.output import open_time_series
+from llpmodel.coupling.run.output import close_time_series, open_time_series
 from llpmodel.coupling.llp.transfer import P0Transfer
 
 
@@ -125,11 +125,19 @@ class StressReadings(Attributes):
         pass
 
 
+def principal_angle(sigma: np.ndarray) -> np.ndarray:
+    """The angle of the first principal direction of each in-plane stress (rad, from x)."""
+    return 0.5 * np.arctan2(2.0 * sigma[:, 0, 1], sigma[:, 0, 0] - sigma[:, 1, 1])
+
+
 class Snapshots(Attributes):
     """Fields on the mechanics mesh at the snapshot times: XDMF (ParaView) and frames for the figures.
 
     Without a chemistry (``llp mech``): displacement and stress only.  The XDMF is
-    written when the run ends, from the records kept (a resumed run has them all).
+    written by :meth:`write` once the run has ended, from the records kept (a resumed
+    run has them all): first t = 0, the reference configuration with the initial
+    chemistry, then every snapshot, stamped in s.  An interrupted run writes none (its
+    folder is removed); a failed run's ends at its last snapshot before the failure.
 
     The four species are carried from the chemistry mesh by the conservative
     P0 transfer, on the reference configuration; as the material triangles
@@ -153,34 +161,56 @@ class Snapshots(Attributes):
     def handle(self, v: StepView) -> None:
         if v.k not in self.steps:
             return
-        on_mech = {}
-        if self.chemistry is not None:      # prescribed activation (llp mech) has no species
-            species = self.chemistry.fields(v.t)
-            on_mech = {name: self.transfer(species[i]) for i, name in enumerate(SPECIES)}
-        s = v.sigma
-        angle = 0.5 * np.arctan2(2.0 * s[:, 0, 1], s[:, 0, 0] - s[:, 1, 1])
-        frame = {"t_s": v.t, "x": v.qs.x.copy(), "von_mises": v.von_mises.copy(), "angle": angle,
+        on_mech = self._species(v.t)
+        frame = {"t_s": v.t, "x": v.qs.x.copy(), "von_mises": v.von_mises.copy(), "angle": principal_angle(v.sigma),
                  "c4_cell": v.c4.copy(), "polarity_time": v.polarity_time, **on_mech}
         self.frames.append(frame)
         if self.path is not None:
-            self.records.append((v.t, {
-                "displacement_um": np.column_stack([v.qs.u.reshape(-1, 2), np.zeros(len(self.points))])},
+            self.records.append(self._record(v.t, v.qs.u, v.sigma, v.von_mises, v.c4, on_mech))
+
+    def _species(self, t: float) -> dict[str, np.ndarray]:
+        """The four species at ``t`` on the mechanics mesh (none under prescribed activation, llp mech)."""
+        if self.chemistry is None:
+            return {}
+        species = self.chemistry.fields(t)
+        return {name: self.transfer(species[i]) for i, name in enumerate(SPECIES)}
+
+    def _record(self, t: float, u: np.ndarray, s: np.ndarray, von_mises: np.ndarray, c4: np.ndarray,
+                on_mech: dict[str, np.ndarray]) -> tuple[float, dict[str, np.ndarray], dict[str, list[np.ndarray]]]:
+        """One time of the XDMF: displacement (point data) and the cell data, from the step's state."""
+        angle = principal_angle(s)
+        return (t, {"displacement_um": np.column_stack([u.reshape(-1, 2), np.zeros(len(self.points))])},
                 {"sigma_xx_kPa": [s[:, 0, 0]], "sigma_yy_kPa": [s[:, 1, 1]],
-                 "sigma_xy_kPa": [s[:, 0, 1]], "von_mises_kPa": [v.von_mises],
+                 "sigma_xy_kPa": [s[:, 0, 1]], "von_mises_kPa": [von_mises],
                  "principal_direction": [np.column_stack([np.cos(angle), np.sin(angle), np.zeros_like(angle)])],
                  "cell_id": [self.cell_id.astype(float)],
-                 "c4_active": [on_triangles(v.c4, self.cell_id, 0.0)],
-                 **{name: [values] for name, values in on_mech.items()}}))
+                 "c4_active": [on_triangles(c4, self.cell_id, 0.0)],
+                 **{name: [values] for name, values in on_mech.items()}})
 
-    def finalize(self) -> None:
+    def write(self, c4_start: np.ndarray, failure: str | None = None) -> None:
+        """Write the XDMF (with a path): t = 0, then the records.  ``c4_start``: the c4 that scales
+        each cell at t = 0 (after the case's reading); ``failure``: the failed run's error line.
+
+        At t = 0 the LLP is in its reference configuration, unstressed (no step taken yet: the
+        series' mean stress at t = 0 is 0 too), under the initial chemistry.  The file says how its
+        run ended, as summary.json does: an XDMF ``Information`` ``status`` (complete or failed)
+        and, for a failed run, ``error``.
+        """
         if self.path is None:
             return
+        n = len(self.triangles)
+        start = self._record(0.0, np.zeros(2 * len(self.points)), np.zeros((n, 2, 2)), np.zeros(n),
+                             np.asarray(c4_start, float), self._species(0.0))
         writer = open_time_series(self.path, self.points, self.triangles)
         try:
-            for t, point_data, cell_data in self.records:
+            for t, point_data, cell_data in [start, *self.records]:
                 writer.write_data(t, point_data=point_data, cell_data=cell_data)
         finally:
-            writer.__exit__(None, None, None)
+            close_time_series(writer, {"status": "complete"} if failure is None
+                              else {"status": "failed", "error": failure})
+
+    def finalize(self) -> None:
+        pass
 
 
 class MovieFrames(Attributes):

@@ -12,7 +12,7 @@ import numpy as np
 from tqdm import tqdm
 
 from llpmodel.chem.model import SPECIES
-from llpmodel.coupling.run.output import open_time_series
+from llpmodel.coupling.run.output import close_time_series, open_time_series
 from llpmodel.coupling.llp.polarity import READINGS, PolarityConfig, PolaritySwitch, Regions
 
 
@@ -59,7 +59,8 @@ class PolarityTimes:
 
 
 class FieldWriter:
-    """XDMF time series of the four species (cell data) at the output times."""
+    """XDMF time series of the four species (cell data) at the output times, stamped in s (the
+    internal unit, as every run's fields.xdmf)."""
 
     def __init__(self, path: Path, points: np.ndarray, triangles: np.ndarray,
                  times: list[float]) -> None:
@@ -71,11 +72,11 @@ class FieldWriter:
         if self.written and t <= self.written[-1]:
             return
         if any(abs(t - s) <= 1e-6 * max(1.0, s) for s in self.times):
-            self._writer.write_data(t / 3600.0, cell_data={s: [np.asarray(state[s])] for s in SPECIES})
+            self._writer.write_data(t, cell_data={s: [np.asarray(state[s])] for s in SPECIES})
             self.written.append(t)
 
     def finalize(self) -> None:
-        self._writer.__exit__(None, None, None)
+        close_time_series(self._writer)
 
 
 class Progress:
