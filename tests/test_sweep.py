@@ -3,15 +3,20 @@ LocalCluster that survives a failing run and a lost worker, and skips complete r
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import os
 import signal
+import socket
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
 
 import pytest
 
+from llpmodel.coupling import ROOT
 from llpmodel.coupling.cases.case import CaseError
 from llpmodel.coupling.cli import main
 from llpmodel.coupling.cases.sweepspec import load_sweep
@@ -176,12 +181,23 @@ def test_a_sweep_survives_a_failing_run_and_a_killed_worker_and_skips_complete_r
     assert (out / sweep.name / "distance.png").stat().st_size > 0
     # the run whose worker was killed is complete like the others: nothing lost, no debris
     assert sorted(p.name for p in (out / sweep.name / "runs").iterdir()) == sorted(r.name for r in sweep.runs)
-    # rerun: the four complete runs are reused, the failed ones tried again (and fail again)
-    with distributed.Client(local_cluster(2)) as client:
-        again = run_sweep(sweep, out, client, log=lambda _: None)
-        client.cluster.close()
-    assert [r["reused"] for r in again] == [True, True, False, False, True, True]
-    assert [r["distance_um"] for r in again] == [r["distance_um"] for r in rows]
+    # rerun by the command, with dask's port 8787 taken (as by any other cluster on this machine): the
+    # four complete runs are reused, the failed ones tried again (and fail again), and on stderr only
+    # llp's own lines, none of dask's (the HTTP server's port, a worker killed at the cluster's close)
+    # nor the resource tracker's (a leaked semaphore)
+    with socket.socket() as taken:
+        with contextlib.suppress(OSError):          # taken already: the same test
+            taken.bind(("127.0.0.1", 8787))
+            taken.listen()
+        done = subprocess.run([sys.executable, "-m", "llpmodel.coupling.cli", "sweep", str(spec), "--out", str(out),
+                               "--workers", "2"], capture_output=True, text=True, timeout=600,
+                              env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert done.returncode == 1 and "sweep s: 4 of 6 runs complete" in done.stdout, done.stdout + done.stderr
+    assert [line for line in done.stderr.splitlines() if not line.startswith("llp: ")] == [], done.stderr
+    with (out / sweep.name / "sweep.csv").open() as f:
+        again = list(csv.DictReader(f))
+    assert [r["reused"] for r in again] == ["True", "True", "False", "False", "True", "True"]
+    assert [float(r["distance_um"]) for r in again] == [r["distance_um"] for r in rows]
     # a task run again after its worker was lost (as a cluster's shutdown does) reuses a complete run
     from llpmodel.coupling.studies.sweep import run_one
 

@@ -86,6 +86,9 @@ def runs(monkeypatch):
     monkeypatch.setattr(coupledrun, "prepare_chemistry", lambda c: Path("/chem") / c.name)
     threads = []
     monkeypatch.setattr(S, "single_threaded", lambda: threads.append(1))
+    from tqdm import tqdm
+
+    monkeypatch.setattr(tqdm, "_lock", tqdm.get_lock())      # a worker's lock for the bars: undone after
     return SimpleNamespace(calls=calls, threads=threads)
 
 
@@ -123,13 +126,45 @@ def test_the_local_cluster_has_one_single_threaded_worker_per_core(monkeypatch) 
     monkeypatch.setattr(distributed, "LocalCluster", cluster)
     monkeypatch.setattr(S.os, "cpu_count", lambda: 6)
     assert S.local_cluster() == "cluster"
-    assert made[0] == ({"n_workers": 6, "threads_per_worker": 1, "processes": True, "dashboard_address": None},
-                       None, False)
+    # no dashboard, the scheduler's HTTP server on a free port of this machine, patient nannies
+    assert made[0] == ({"n_workers": 6, "threads_per_worker": 1, "processes": True, "dashboard_address": None,
+                        "scheduler_kwargs": {"dashboard_address": "127.0.0.1:0"},
+                        "worker_class": S._patient_nanny()}, None, False)
     S.local_cluster(3, processes=False)
     assert made[1][0]["n_workers"] == 3 and made[1][0]["processes"] is False
+    assert "worker_class" not in made[1][0]                  # threads in this process: no nanny
     monkeypatch.setattr(S.os, "cpu_count", lambda: None)
     S.local_cluster()
     assert made[2][0]["n_workers"] == 1
+
+
+def test_a_closing_cluster_waits_for_its_worker_processes_to_exit(monkeypatch) -> None:
+    """dask's nanny kills a worker process still alive 4 s into its close; a sweep's waits longer."""
+    import asyncio
+
+    import distributed
+
+    closed = []
+
+    async def close(self, timeout: float = 5, reason: str = "nanny-close"):
+        closed.append((timeout, reason))
+
+    monkeypatch.setattr(distributed.Nanny, "close", close)
+    nanny = S._patient_nanny()
+    assert issubclass(nanny, distributed.Nanny) and nanny is S._patient_nanny()       # one class
+    asyncio.run(nanny.close(object.__new__(nanny)))
+    asyncio.run(nanny.close(object.__new__(nanny), 2.0, "nanny-restart"))
+    assert closed == [(S.WORKER_EXIT_S, "nanny-close"), (2.0, "nanny-restart")] and S.WORKER_EXIT_S >= 30
+
+
+def test_a_worker_process_runs_single_threaded_and_its_bars_share_no_semaphore(monkeypatch, runs) -> None:
+    """tqdm's default lock is a semaphore between processes, which a killed worker leaks."""
+    import threading
+
+    from tqdm import tqdm
+
+    S._worker_process()
+    assert runs.threads == [1] and type(tqdm.get_lock()) is type(threading.RLock())
 
 
 class Future:

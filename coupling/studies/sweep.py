@@ -24,8 +24,10 @@ error) and the figures are written when all runs have ended.
 from __future__ import annotations
 
 import csv
+import functools
 import json
 import os
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -72,7 +74,7 @@ def run_one(kind: str, run: SweepRun, parent: Path) -> dict[str, Any]:
     done = reused(run, parent)       # a task rerun after its result was lost with a worker
     if done:
         return done
-    single_threaded()          # in this worker process, whatever the cluster's environment
+    _worker_process()
     start = time.perf_counter()
     try:
         if kind == "run":
@@ -91,9 +93,39 @@ def run_one(kind: str, run: SweepRun, parent: Path) -> dict[str, Any]:
 def _prepare_chemistry(case) -> str:
     from llpmodel.coupling.run.coupledrun import prepare_chemistry
 
-    single_threaded()
-
+    _worker_process()
     return str(prepare_chemistry(case))
+
+
+def _worker_process() -> None:
+    """Ready this worker process for a run, whatever the cluster's environment: its libraries on one
+    thread each, and the progress bars' lock a lock of this process.  tqdm's default lock is a POSIX
+    semaphore, for bars shared between processes (a worker's never are), which a worker that is
+    killed (lost, or stopped by force at the cluster's close) never releases: the resource tracker
+    then ended the sweep's output with a warning of a leaked semaphore."""
+    from tqdm import tqdm
+
+    single_threaded()
+    tqdm.set_lock(threading.RLock())
+
+
+#: how long a closing cluster lets each worker process take to exit (s) before killing it.  A worker
+#: that holds a run's libraries (numba, FiPy, gmsh) takes 1-2 s to tear them down on an idle machine
+#: and more beside other work; dask's own 4 s ended many sweeps with "Worker process still alive
+#: after 4.0 seconds, killing".
+WORKER_EXIT_S = 60.0
+
+
+@functools.cache
+def _patient_nanny() -> type:
+    """dask's nanny, waiting :data:`WORKER_EXIT_S` for its worker process to exit when it closes."""
+    from distributed import Nanny
+
+    class PatientNanny(Nanny):
+        async def close(self, timeout: float = WORKER_EXIT_S, reason: str = "nanny-close"):
+            return await super().close(timeout=timeout, reason=reason)
+
+    return PatientNanny
 
 
 def local_cluster(workers: int | None = None, processes: bool = True):
@@ -109,7 +141,12 @@ def local_cluster(workers: int | None = None, processes: bool = True):
     # every 10 ms from a loop of short compiled calls.
     with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
                           "distributed.worker.profile.enabled": False}):
-        return LocalCluster(n_workers=n, threads_per_worker=1, processes=processes, dashboard_address=None)
+        # no dashboard; the scheduler's HTTP server (its health routes, always started) on a free
+        # port of this machine: on dask's 8787, taken by any other cluster here, it warned "Port 8787
+        # is already in use ... Hosting the HTTP server on port ... instead"
+        return LocalCluster(n_workers=n, threads_per_worker=1, processes=processes, dashboard_address=None,
+                            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                            **({"worker_class": _patient_nanny()} if processes else {}))
 
 
 def run_sweep(sweep: Sweep, out: Path, client, log: Callable[[str], None] = print) -> list[dict[str, Any]]:
