@@ -56,7 +56,7 @@ def _instrument() -> None:
             (MovieFrames, "handle", "trackers: movie frames"),
             (Progress, "handle", "trackers: progress"),
             (Checkpointer, "handle", "checkpoints"),
-            (Snapshots, "finalize", "output: fields.xdmf"),
+            (Snapshots, "write", "output: fields.xdmf"),
             (figures_run, "bow_png", "output: figures"),
             (figures_run, "deformed_png", "output: figures"),
             (figures_run, "alignment_png", "output: figures"),

@@ -361,8 +361,7 @@ def open_fields(folder: str | Path) -> Fields:
     folder = Path(folder)
     path = folder / "fields.xdmf"
     if not path.is_file():
-        raise CaseError(f"{folder}: holds no fields.xdmf (not a run folder, or a run that failed before "
-                        "its first snapshot)")
+        raise CaseError(f"{folder}: holds no fields.xdmf (not a run folder)")
     try:
         summary = json.loads((folder / "summary.json").read_text())
     except (OSError, ValueError) as err:
@@ -379,8 +378,9 @@ def open_fields(folder: str | Path) -> Fields:
 
 
 def _seconds(stamps: Sequence[float], steps_s: np.ndarray, path: Path) -> np.ndarray:
-    """The file's time stamps in s.  Chemistry runs have written theirs in hours, the others in s:
-    the unit is the one in which every stamp is a time of the run's own series (``steps_s``)."""
+    """The file's time stamps in s.  Every run writes seconds; chemistry folders made before issue 24
+    hold hours: the unit is the one in which every stamp is a time of the run's own series
+    (``steps_s``)."""
     for unit in (1.0, 3600.0):
         matches = [np.flatnonzero(np.isclose(steps_s, t * unit, rtol=1e-9, atol=1e-6)) for t in stamps]
         if all(m.size for m in matches):
@@ -409,9 +409,10 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     try:
         yield client
     finally:
-        if not scheduler:
-            client.cluster.close()
-        client.close()
+        cluster = None if scheduler else client.cluster
+        client.close()               # the client first: closed after its cluster, it would retry it
+        if cluster is not None:
+            cluster.close()
 
 
 def sweep(spec: str | Path | Sweep, out: str | Path = Path("runs/sweeps"), workers: int | None = None,

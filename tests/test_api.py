@@ -119,7 +119,7 @@ def test_a_chemistry_result(tmp_path: Path) -> None:
     means = result.region_means
     assert means["t_h"][-1] == pytest.approx(0.1) and means["W_front"][-1] == s["final_region_means"]["W_front"]
     fields = llp.open_fields(result.folder)
-    np.testing.assert_array_equal(fields.times, [0.0, 360.0])                    # s, though the file has hours
+    np.testing.assert_array_equal(fields.times, [0.0, 360.0])                    # s
     assert set(fields.names) == {"W", "F", "c4", "c7"}
     assert fields.step(0)["c4"].shape == (len(fields.triangles),) and np.all(fields.step(0)["c4"] == 1.0)
     with pytest.raises(llp.CaseError, match="no displacement_um"):
