@@ -66,11 +66,29 @@ RUNS = {
                          "--out", "{out}"],
 }
 
-#: the command line's entry point, wherever the revision keeps it
-MAIN = ("import sys\n"
-        "try:\n    from llpmodel.coupling.cli import main\n"
-        "except ImportError:\n    from coupling.cli import main\n"
-        "sys.exit(main(sys.argv[1:]))\n")
+#: the command line's entry point: the flat layout's ``coupling.cli``, or ``llpmodel.coupling.cli``
+#: of the namespace on the path, which must be the tree's (an editable install maps llpmodel to
+#: this checkout, whatever the working folder)
+MAIN = ("import sys, pathlib\n"
+        "tree = pathlib.Path(sys.argv[1]).resolve()\n"
+        "if (tree / 'coupling' / 'case.py').exists():\n"
+        "    import coupling.cli as cli\n"
+        "else:\n"
+        "    import llpmodel.coupling.cli as cli\n"
+        "where = pathlib.Path(cli.__file__).resolve()\n"
+        "assert where.is_relative_to(tree), f'{where} is not in {tree}'\n"
+        "sys.exit(cli.main(sys.argv[2:]))\n")
+
+
+def namespace(tree: Path, parent: Path) -> Path:
+    """A folder whose ``llpmodel`` links to ``tree``'s folders, to put first on the path."""
+    ns = parent / "namespace"
+    (ns / "llpmodel").mkdir(parents=True, exist_ok=True)
+    for name in ("chem", "mech", "coupling", "cases"):
+        link = ns / "llpmodel" / name
+        if not link.exists():
+            link.symlink_to(tree / name)
+    return ns
 
 
 def run_all(tree: Path, out: Path) -> dict[str, dict[str, Any]]:
@@ -82,8 +100,9 @@ def run_all(tree: Path, out: Path) -> dict[str, dict[str, Any]]:
     for name, args in RUNS.items():
         argv = [a.format(cases=cases, work=out, out=out / name) for a in args]
         print(f"  {tree.name}: llp {' '.join(argv[:2])} ...", flush=True)
-        subprocess.run([sys.executable, "-c", MAIN, *argv], cwd=tree, check=True,
-                       env={"PYTHONPATH": str(tree), "PATH": "/usr/bin:/bin", "HOME": str(Path.home()),
+        path = tree if (tree / "coupling" / "case.py").exists() else namespace(tree, out)
+        subprocess.run([sys.executable, "-c", MAIN, str(tree), *argv], cwd=tree, check=True,
+                       env={"PYTHONPATH": str(path), "PATH": "/usr/bin:/bin", "HOME": str(Path.home()),
                             "LLP_CACHE_DIR": str(out / "cache")})
         (summary,) = (out / name).glob("*/summary.json")
         summaries[name] = json.loads(summary.read_text())
