@@ -19,8 +19,9 @@ import pytest
 from llpmodel.coupling import files
 from llpmodel.coupling.files import owned_prefix, remove_orphans
 from llpmodel.coupling.run import output
-from llpmodel.coupling.run.output import (PACKAGES, RunFailed, complete_run, failure_line, open_run, open_time_series,
-                                             code_digest, replaced_together, run_folder, source_version, versions,
+from llpmodel.coupling.run.output import (PACKAGES, RunFailed, close_time_series, code_digest, complete_run,
+                                             failure_line, open_run, open_time_series, raise_if_failed,
+                                             replaced_together, run_folder, source_version, versions,
                                              without_sources, write_json)
 
 
@@ -58,6 +59,7 @@ def test_a_moved_module_and_its_rewritten_imports_keep_the_code_digest() -> None
     assert code_digest(before) != code_digest(before.replace("from . import", "from .. import"))
     assert code_digest("from numpy.linalg import norm") != code_digest("from scipy.linalg import norm")
     assert code_digest("import llpmodel.chem.model as m") == code_digest("import chem.model as m")
+    assert code_digest("import llpmodel.chem.model as m") != code_digest("import llpmodel.chem.solver as m")
     assert code_digest("import a.b") != code_digest("import c.b")             # binds a, not b: kept whole
     assert code_digest("x = 1\n's'\n") != code_digest("x = 1\n")        # a string after the first statement stays
     assert code_digest("def f():\n    1\n    'doc'\n") != code_digest("def f():\n    1\n")
@@ -101,6 +103,32 @@ def test_a_time_series_is_written_beside_its_xdmf_from_any_working_folder(tmp_pa
         t, point_data, _ = reader.read_data(0)
     assert read_points.tolist() == [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
     assert cells[0].type == "triangle" and cells[0].data.tolist() == [[0, 1, 2]] and t == 5.0
+
+
+def test_a_closed_time_series_keeps_the_information_it_is_given_and_only_that(tmp_path: Path) -> None:
+    import xml.etree.ElementTree as ET
+
+    import meshio
+
+    points, triangles = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), np.array([[0, 1, 2]])
+    for name, information in (("failed", {"status": "failed", "error": "step 3: diverged"}), ("plain", None)):
+        writer = open_time_series(tmp_path / f"{name}.xdmf", points, triangles)
+        writer.write_data(0.0, point_data={"u": np.zeros((3, 3))})
+        close_time_series(writer, information)
+        domain = ET.parse(tmp_path / f"{name}.xdmf").getroot().find("Domain")
+        written = [(i.get("Name"), i.get("Value")) for i in domain.iter("Information")]
+        assert written == list((information or {}).items())
+        with meshio.xdmf.TimeSeriesReader(str(tmp_path / f"{name}.xdmf")) as reader:    # readers pass over them
+            reader.read_points_cells()
+            assert reader.num_steps == 1 and reader.read_data(0)[0] == 0.0
+
+
+def test_only_a_failed_summary_raises_naming_the_run_its_error_and_its_folder(tmp_path: Path) -> None:
+    assert raise_if_failed("wt", {"status": "complete", "error": None}, tmp_path) is None
+    with pytest.raises(RunFailed) as failed:
+        raise_if_failed("wt", {"status": "failed", "error": "step 7: diverged"}, tmp_path)
+    assert str(failed.value) == f"wt: step 7: diverged; what was computed is in {tmp_path} (status failed)"
+    assert failed.value.folder == tmp_path
 
 
 def test_json_is_indented_ends_in_a_newline_and_refuses_nan(tmp_path: Path) -> None:

@@ -60,10 +60,11 @@ TESTS = {
     "coupling/run/checkpoint.py": ["test_checkpoint_pins.py"],
     # the base modules of issue 24: the run folders' file helpers, the one reader of the limits
     "coupling/files.py": ["test_output_pins.py"],
-    "coupling/limits.py": ["test_faults.py::test_the_step_limit_is_a_setting",
+    "coupling/limits.py": ["test_limits_pins.py", "test_faults.py::test_the_step_limit_is_a_setting",
                            "test_mesh_faults.py::test_the_limit_is_a_setting_and_case_files_meet_it_too",
                            "test_faults.py::test_a_run_too_long_for_its_series_is_refused_up_front",
-                           "test_mesh_faults.py::test_an_enormous_mesh_is_refused_in_one_line_before_anything_is_written"],
+                           "test_mesh_faults.py::test_an_enormous_mesh_is_refused_in_one_line_"
+                           "before_anything_is_written"],
 }
 
 #: modules whose compiled functions inline another module's (mutating the key invalidates these too)

@@ -19,7 +19,8 @@ group ends or is stopped its cache is copied to tests/mutation/record/ (commit i
 from which a new work tree starts: a run spread over several sessions adds up.
 Each module runs only the tests that pin it, on a numba cache cleared of the
 mutated module and of the modules that compile it in
-(tests/mutation/mutmut_config.py).
+(tests/mutation/mutmut_config.py), importing the work tree's own ``llpmodel``
+(mutmut_config.PACKAGE), not the checkout's that the editable install names.
 
 Mutant kinds not run: string literals (error-message text and labels, not
 physics; labels are validated on construction, so a mutated gate name fails
