@@ -54,3 +54,10 @@ def test_every_file_and_name_a_doc_cites_exists(doc: Path) -> None:
         elif name and name not in defined(file):
             missing.append(f"{path}: {name}")
     assert not missing, f"{doc.name} cites what does not exist: {sorted(set(missing))}"
+
+
+@pytest.mark.parametrize("doc", [*DOCS, ROOT / "examples" / "README.md"], ids=lambda p: p.name)
+def test_every_relative_link_of_a_doc_exists(doc: Path) -> None:
+    links = re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", doc.read_text())
+    missing = [link for link in links if "://" not in link and not (doc.parent / link).exists()]
+    assert not missing, f"{doc.name} links to what does not exist: {missing}"
