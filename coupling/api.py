@@ -60,15 +60,21 @@ _LOADERS = {"run": lambda path, data, where: load_run_case(path, data=data, wher
 # --- cases ---------------------------------------------------------------------------------------
 
 def case_path(name: str | Path, kind: str = "run") -> Path:
-    """The file of a case: ``name`` itself when it is a path (ends ``.toml``, exists, or holds a
-    folder separator), else ``<name>.toml`` in the kind's folder (:data:`FOLDERS`)."""
+    """The file of a case.  A bare name (no ``.toml``, no folder separator) is first the kind's
+    shipped case ``<name>.toml`` (:data:`FOLDERS`), so that a folder ``wt`` in the working folder
+    does not hide the wild type; a path is itself, or else relative to the shipped cases
+    (``"variants/dkk1_polarised"``)."""
     folder = _folder(kind)
     path = Path(name)
-    if path.suffix == ".toml" or path.exists() or os.sep in str(name):
-        return path
+    bare = path.suffix != ".toml" and os.sep not in str(name)
     candidate = folder / f"{name}.toml"
-    if candidate.is_file():
+    if bare and candidate.is_file():
         return candidate
+    if path.exists():
+        return path
+    if not bare:
+        shipped = CASES_DIR / path.with_suffix(".toml")
+        return shipped if shipped.is_file() else path        # the loader names a missing file
     known = ", ".join(sorted(p.stem for p in folder.glob("*.toml")))
     raise CaseError(f"{name}: no such case file, and {candidate}: no such case file either (known: {known})")
 
@@ -79,7 +85,7 @@ def case_paths(names: Sequence[str | Path], kind: str = "run") -> list[Path]:
     paths: list[Path] = []
     for name in names or [DEFAULT_CASES[kind]]:
         path = Path(name)
-        if path.is_dir():
+        if path.is_dir() and not (os.sep not in str(name) and (_folder(kind) / f"{name}.toml").is_file()):
             found = sorted(path.glob("*.toml"))
             if not found:
                 raise CaseError(f"{path}: folder holds no case files (*.toml)")

@@ -15,6 +15,8 @@ import pytest
 import llpmodel.coupling.api as llp
 from llpmodel.coupling.cli import main
 
+from .conftest import CASES
+
 #: the coupled wild type meeting every cycle (3 cycles are then whole), with a stiffer ECM
 COUPLED = {"coupling.sync_interval": "60 s", "mech.mechanics.E_ecm": "10 kPa"}
 
@@ -213,3 +215,20 @@ def test_the_run_commands_go_through_the_api(argv: list[str], expected: dict, tm
         assert case.name == "coordinated" and case.run.cycles == 4 and seen["resume"] is True
     else:
         assert case.name == "apc" and case.run.duration == 7200.0
+
+
+def test_a_bare_name_is_the_shipped_case_before_a_folder_of_that_name(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "wt").mkdir()                                  # e.g. a run folder of the wild type
+    assert llp.case_path("wt") == CASES / "run" / "wt.toml"
+    assert llp.case_paths(["wt"]) == [CASES / "run" / "wt.toml"]
+    assert llp.case_path("coordinated", "mech") == CASES / "mech" / "coordinated.toml"
+    assert llp.case_path("variants/dkk1_polarised") == CASES / "variants" / "dkk1_polarised.toml"
+    (tmp_path / "variants").mkdir()
+    (tmp_path / "variants" / "dkk1_polarised.toml").write_text("")
+    assert llp.case_path("variants/dkk1_polarised.toml") == Path("variants/dkk1_polarised.toml")  # here first
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "a.toml").write_text("")
+    assert llp.case_paths(["mine"]) == [Path("mine/a.toml")]   # no shipped case "mine": the folder's files
+    with pytest.raises(llp.CaseError, match="nope: no such case file, and .*nope.toml: no such case file either"):
+        llp.case_path("nope")

@@ -44,8 +44,22 @@ def source_version(patterns: tuple[str, ...] = PHYSICS) -> str:
     module imports, changes the hash.  The files enter as a set: each once, in no order.
     """
     paths = {p for pattern in patterns for p in ROOT.glob(pattern)}
-    digests = sorted(code_digest(path.read_text()) for path in paths)
+    digests = sorted(_file_digest(path.read_bytes()) for path in paths)
     return hashlib.sha256("".join(digests).encode()).hexdigest()[:16]
+
+
+def _file_digest(source: bytes) -> str:
+    """:func:`code_digest` of ``source``, parsed once for each text: a run asks for the hash twice
+    and a suite hundreds of times; parsing the physics modules takes 0.25-0.8 s, hashing their
+    bytes 2 ms."""
+    key = hashlib.sha256(source).digest()
+    if key not in _DIGESTS:
+        _DIGESTS[key] = code_digest(source.decode())
+    return _DIGESTS[key]
+
+
+#: :func:`_file_digest`'s parsed sources, by the sha256 of their bytes
+_DIGESTS: dict[bytes, str] = {}
 
 
 def code_digest(source: str) -> str:
