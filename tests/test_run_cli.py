@@ -27,8 +27,10 @@ def short_runs(tmp_path_factory: pytest.TempPathFactory):
                     .replace('mechanics = "coordinated"', f'mechanics = "{CASES / "mech" / "coordinated.toml"}"')
                     .replace('sync_interval = "600 s"', 'sync_interval = "60 s"'))
     args = ["run", str(case), "--hours", "0.05", "--mesh-size", "2", "--no-progress"]
-    assert main([*args, "--out", str(out / "live")]) == 0
-    assert main([*args, "--out", str(out / "replay")]) == 0
+    with pytest.MonkeyPatch.context() as mp:    # a cache of its own: other tests record this chemistry too
+        mp.setenv("LLP_CACHE_DIR", str(out / "cache"))
+        assert main([*args, "--out", str(out / "live")]) == 0
+        assert main([*args, "--out", str(out / "replay")]) == 0
     return out
 
 
