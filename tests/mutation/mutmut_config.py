@@ -90,7 +90,7 @@ def command(tests: list[str], cache: Path, tree: Path) -> str:
     step loop would otherwise hold the run for mutmut's own limit, ten baselines."""
     paths = " ".join(f"tests/{t}" for t in tests)
     return (f"sh -c \"env PYTHONPATH={package_path(tree)} NUMBA_CACHE_DIR={cache.resolve()} timeout 180 "
-            f"{sys.executable} -m pytest -x -q -p no:cacheprovider -m 'not slow' {paths} || exit 1\"")
+            f"{sys.executable} -m pytest -x -q -p no:cacheprovider -n 0 -m 'not slow' {paths} || exit 1\"")
 
 
 def fresh_cache(mutated: str) -> Path:
