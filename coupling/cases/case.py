@@ -298,7 +298,11 @@ def load_case(path: str | Path, data: dict[str, Any] | None = None, where: str |
     return case
 
 
-def read_integer(r: Reader, section: str, key: str) -> int:
+def read_integer(r: Reader, section: str, key: str, default: Any = ...) -> Any:
+    """A whole number >= 1 at ``section.key``; ``default`` when the key is absent (if one is given,
+    as :meth:`Reader.get`)."""
+    if default is not ... and key not in r.section(section):
+        return default
     raw = r.get(section, key)
     if isinstance(raw, bool) or not isinstance(raw, int) or raw < 1:
         raise r.fail(f"{section}.{key}", raw, "must be a whole number >= 1")

@@ -111,12 +111,6 @@ class MechCase:
         return out
 
 
-def read_checkpoint_every(r: Reader) -> int | None:
-    """``run.checkpoint_every`` of a mechanics or a coupled case: the cycles between checkpoints,
-    None when not given (every few minutes of wall time)."""
-    return read_integer(r, "run", "checkpoint_every") if r.get("run", "checkpoint_every", None) is not None else None
-
-
 def plane_stress(m: Elastic) -> Elastic:
     """The constants under which the plane-strain law is plane stress at small strain (ledger M2):
     the same shear modulus and lambda* = 2 lambda mu / (lambda + 2 mu)."""
@@ -203,12 +197,12 @@ def load_mech_case(path: str | Path, data: dict[str, Any] | None = None, where: 
         run=MechRun(cycles=read_integer(r, "run", "cycles"),
                     steps_per_cycle=read_integer(r, "run", "steps_per_cycle"),
                     snapshots=read_integer(r, "run", "snapshots"),
-                    checkpoint_every=read_checkpoint_every(r)),
+                    checkpoint_every=read_integer(r, "run", "checkpoint_every", default=None)),
         du_tol=r.quantity("solver", "du_tol", "length", default="1e-3 um", positive=True),
         predictor=r.name("solver", "predictor", PREDICTORS, default="wave"),
         refresh_ratio=r.number("solver", "refresh_ratio", default=0.6, positive=True, high=1.0),
         factor=r.name("solver", "factor", FACTORS, default="double"),
-        threads=read_integer(r, "solver", "threads") if r.get("solver", "threads", None) is not None else 1,
+        threads=read_integer(r, "solver", "threads", default=1),
         ecm_rate=r.name("solver", "ecm_rate", ECM_RATES, default="bdf2"),
     )
     if why := case.too_long():

@@ -37,7 +37,7 @@ from llpmodel.coupling import ROOT
 from llpmodel.coupling.llp.c4reading import C4_READINGS
 from llpmodel.coupling.cases.case import Case, CaseError, Reader, check_command, load_case, read_integer, read_toml
 from llpmodel.coupling.limits import excess
-from llpmodel.coupling.cases.mechcase import MechCase, load_mech_case, read_checkpoint_every
+from llpmodel.coupling.cases.mechcase import MechCase, load_mech_case
 
 CASES_DIR = Path(os.environ.get("LLP_CASES_DIR", ROOT / "cases"))
 
@@ -202,7 +202,7 @@ def load_run_case(path: str | Path, cases_dir: Path | None = None, data: dict[st
         raise r.fail("run.snapshots", snapshots, why)
     case = RunCase(name=path.stem, description=description, source=str(path), chem=chem, mech=mech,
                    coupling=CouplingConfig(reading, sync, polarity_time), duration=duration,
-                   snapshots=snapshots, checkpoint_every=read_checkpoint_every(r))
+                   snapshots=snapshots, checkpoint_every=read_integer(r, "run", "checkpoint_every", default=None))
     if why := case.too_long():
         raise r.fail("run.duration", r.get("run", "duration"), why)
     return case
