@@ -84,14 +84,14 @@ def case_paths(names: Sequence[str | Path], kind: str = "run") -> list[Path]:
     it holds; no names: the kind's default case (:data:`DEFAULT_CASES`)."""
     paths: list[Path] = []
     for name in names or [DEFAULT_CASES[kind]]:
-        path = Path(name)
-        if path.is_dir() and not (os.sep not in str(name) and (_folder(kind) / f"{name}.toml").is_file()):
+        path = case_path(name, kind)          # a shipped case before a folder of its name
+        if path.is_dir():
             found = sorted(path.glob("*.toml"))
             if not found:
                 raise CaseError(f"{path}: folder holds no case files (*.toml)")
             paths.extend(found)
         else:
-            paths.append(case_path(name, kind))
+            paths.append(path)
     return paths
 
 
@@ -442,7 +442,7 @@ def sweep(spec: str | Path | Sweep, out: str | Path = Path("runs/sweeps"), worke
 
 
 def report(runs: str | Path = Path("runs/report"), jobs: int = 1, hours: float | None = None,
-           leader_hours: float | None = None, run_missing: bool = True, docs: str | Path | None = None) -> Path:
+           leader_hours: float | None = None, run_missing: bool = True, docs: str | Path = DOCS) -> Path:
     """The reproduction report (``llp report``): the paper's twelve experiments, ``jobs`` at a time, in
     ``runs`` (complete, current runs reused; none made unless ``run_missing``), ``hours`` each (default
     the cases' 24 h) and ``leader_hours`` for the eight Fig. 5 runs; writes ``reproduction.md`` with its
@@ -450,8 +450,7 @@ def report(runs: str | Path = Path("runs/report"), jobs: int = 1, hours: float |
     from llpmodel.coupling.studies import report as study
 
     _check("jobs", jobs, whole=True)
-    return study.main(Path(runs), jobs, hours, leader_hours=leader_hours, run=run_missing,
-                      **({"docs": Path(docs)} if docs is not None else {}))
+    return study.main(Path(runs), jobs, hours, leader_hours=leader_hours, run=run_missing, docs=Path(docs))
 
 
 def robustness(runs: str | Path = Path("runs/robustness"), docs: str | Path = DOCS,

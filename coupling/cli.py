@@ -162,7 +162,7 @@ def parser() -> argparse.ArgumentParser:
     report.add_argument("-j", "--jobs", type=_positive_int, default=1, metavar="N", help="runs at a time")
     report.add_argument("--hours", type=_positive_float, metavar="T",
                         help="simulated hours per run (default: each case's 24 h); for trying the report out")
-    report.add_argument("--docs", type=Path, default=None, help="where to write reproduction.md (default: docs/)")
+    report.add_argument("--docs", type=Path, default=DOCS, help="where to write reproduction.md (default: docs/)")
     report.add_argument("--leader-hours", type=_positive_float, metavar="T",
                         help="simulated hours of the 8 Fig. 5 leader runs (a screening fidelity, labelled)")
     report.add_argument("--no-run", action="store_true",
