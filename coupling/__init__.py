@@ -4,7 +4,8 @@ The subpackages, bottom to top; each imports only from those below it (and from
 ``llpmodel.chem`` and ``llpmodel.mech``, which import nothing of this package):
 
 - :mod:`~llpmodel.coupling.files`, :mod:`~llpmodel.coupling.limits`: whole-or-absent files and the
-  largest run accepted; they import nothing of the package.
+  largest run accepted; :mod:`~llpmodel.coupling.stats`: designs, emulators, Sobol' indices and
+  history matching on the unit cube.  They import nothing of the package.
 - :mod:`~llpmodel.coupling.llp`: the primordium itself: layout, meshes, polarity, activation,
   c4 readings, fields between meshes, units.
 - :mod:`~llpmodel.coupling.cases`: case and sweep files, validated on load.
@@ -12,7 +13,7 @@ The subpackages, bottom to top; each imports only from those below it (and from
 - :mod:`~llpmodel.coupling.run`: the co-simulation loop, the chemistry sources, the three run
   types, their trackers, checkpoints and run folders.
 - :mod:`~llpmodel.coupling.studies`: many runs: the reproduction report, sweeps on Dask, the
-  robustness map and the paper's conclusions.
+  robustness map, the paper's conclusions and the calibration (``llp calibrate``).
 - :mod:`~llpmodel.coupling.api`: the Python API; :mod:`~llpmodel.coupling.cli`: the ``llp`` command
   on top of it.
 

@@ -43,8 +43,8 @@ from llpmodel.coupling.cases.mechcase import MechCase, load_mech_case
 from llpmodel.coupling.cases.runcase import CASES_DIR, RunCase, load_run_case
 from llpmodel.coupling.cases.sweepspec import KINDS, Sweep, load_sweep, with_overrides
 
-__all__ = ["CaseError", "Fields", "Result", "Sweep", "case_path", "case_paths", "compare_chem", "configure",
-           "dask_client", "kind_of", "load", "load_sweep", "open_fields", "report", "robustness", "run", "sweep",
+__all__ = ["CaseError", "Fields", "Result", "Sweep", "calibrate", "case_path", "case_paths", "compare_chem",
+           "configure", "dask_client", "kind_of", "load", "load_calibration", "load_sweep", "open_fields", "report", "robustness", "run", "sweep",
            "unwritable"]
 
 AnyCase = Case | MechCase | RunCase
@@ -467,3 +467,39 @@ def robustness(runs: str | Path = Path("runs/robustness"), docs: str | Path = DO
         return study.main(Path(runs), Path(docs), None, full=full, log=log)
     with dask_client(scheduler, workers) as client:
         return study.main(Path(runs), Path(docs), client, full=full, log=log)
+
+
+def load_calibration(spec: str | Path) -> Any:
+    """A calibration file (``llp calibrate SPEC``), validated: a path, or the name of one in
+    ``cases/calibration`` (``"sec32"``)."""
+    from llpmodel.coupling.cases.calibration import CALIBRATION_DIR, load_calibration as load_file
+
+    path = Path(spec)
+    shipped = CALIBRATION_DIR / f"{spec}.toml"
+    if not path.exists() and path.suffix != ".toml" and shipped.is_file():
+        path = shipped
+    return load_file(path)
+
+
+def calibrate(spec: str | Path | Any, out: str | Path = Path("runs/calibration"), waves: int = 2,
+              scheduler: str | None = None, workers: int | None = None, run_missing: bool = True,
+              docs: str | Path | None = DOCS, log: Callable[[str], None] = print) -> Any:
+    """Designed runs, emulators, Sobol' indices and history matching (``llp calibrate``) of a calibration
+    file, over ``waves`` waves, in ``<out>/<calibration>/wave<k>`` (what is missing made on
+    :func:`dask_client` unless not ``run_missing``); writes ``calibration.md`` and its figures into
+    ``docs`` (None: nothing written) and returns the study
+    (:class:`llpmodel.coupling.studies.calibrate.Study`)."""
+    from llpmodel.coupling.studies import calibrate as study
+
+    _check("waves", waves, whole=True)
+    cal = spec if hasattr(spec, "targets") else load_calibration(spec)
+    if run_missing:
+        with dask_client(scheduler, workers) as client:
+            result = study.calibrate(cal, Path(out), waves, client, log)
+    else:
+        result = study.calibrate(cal, Path(out), waves, None, log)
+    if docs is not None:
+        from llpmodel.coupling.studies import calibration_doc
+
+        calibration_doc.write(result, Path(docs), Path(out))
+    return result

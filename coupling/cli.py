@@ -11,6 +11,7 @@ prints one line per run; an API error (:class:`~llpmodel.coupling.cases.case.Cas
     llp report [--runs DIR] [-j N] [--hours T] [--leader-hours T]
     llp sweep SPEC [--out DIR] [--scheduler ADDRESS] [--workers N]
     llp robustness [--runs DIR] [--docs DIR] [--scheduler ADDRESS] [--workers N] [--no-full] [--no-run]
+    llp calibrate SPEC [--waves N] [--out DIR] [--docs DIR] [--scheduler ADDRESS] [--workers N] [--no-run]
 
 CASE is a case file, a folder of case files, or the name of a case in the
 project's ``cases/`` folder (``wt``, ``apc``, ``su5402``, ``dkk1``; for
@@ -178,7 +179,31 @@ def parser() -> argparse.ArgumentParser:
     robust.add_argument("--no-full", action="store_true",
                         help="skip the full-fidelity days that check the screening (about 1 h on 2 cores)")
     robust.add_argument("--no-run", action="store_true", help="write the map from the runs already in DIR")
+    cal = sub.add_parser("calibrate", help="designed runs, emulators, Sobol' indices and history matching of a "
+                                          "calibration file: docs/calibration.md")
+    cal.add_argument("spec", metavar="SPEC", help="calibration file, or the name of one in cases/calibration")
+    cal.add_argument("--waves", type=_positive_int, default=2, metavar="N", help="waves of history matching "
+                     "(default: 2)")
+    cal.add_argument("--out", type=Path, default=Path("runs/calibration"),
+                     help="parent of the calibration's run folders, reused where complete (default: runs/calibration)")
+    cal.add_argument("--docs", type=Path, default=DOCS,
+                     help="where to write calibration.md and its figures (default: docs/)")
+    cal.add_argument("--scheduler", metavar="ADDRESS", help="a running dask.distributed scheduler")
+    cal.add_argument("--workers", type=_positive_int, metavar="N", help="local workers (default: one per core)")
+    cal.add_argument("--no-run", action="store_true",
+                     help="write the page from the runs already in OUT (a wave with missing runs is the last)")
     return top
+
+
+def _calibrate(args: argparse.Namespace) -> int:
+    try:
+        study = llp.calibrate(args.spec, args.out, args.waves, args.scheduler, args.workers,
+                              run_missing=not args.no_run, docs=args.docs)
+    except CaseError as err:
+        return _fail(err)
+    print(f"calibrate: {args.docs / 'calibration.md'} ({len(study.match.waves)} waves, "
+          f"{study.match.waves[-1].fraction:.3%} of the space not ruled out)")
+    return 0
 
 
 def _robustness(args: argparse.Namespace) -> int:
@@ -240,7 +265,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
 #: the commands, by name
 COMMANDS = {"chem": _chem, "mech": _mech, "run": _run, "report": _report, "sweep": _sweep,
-            "robustness": _robustness}
+            "robustness": _robustness, "calibrate": _calibrate}
 
 
 def _interrupt(signum: int, _frame: object) -> None:

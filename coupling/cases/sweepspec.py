@@ -144,6 +144,14 @@ def load_sweep(path: str | Path) -> Sweep:
     path = Path(path)
     doc = read_toml(path)
     check_command(path, doc, "llp sweep")
+    return sweep_from(path, doc)
+
+
+def sweep_from(path: Path, doc: dict[str, Any], name: str | None = None) -> Sweep:
+    """The sweep of a parsed sweep file's tables ``doc``, named ``name`` (default: the file's stem) and
+    its runs after it; relative bases are found beside ``path``, which errors name (a calibration's
+    designs are sweeps of this kind, made in memory: coupling/studies/calibrate.py)."""
+    name = path.stem if name is None else name
     unknown = set(doc) - {"sweep", "grid", "runs", "set"}
     if unknown:
         raise CaseError(f"{path}: unknown table(s) {sorted(unknown)}; a sweep file has [sweep], [grid] or [[runs]], "
@@ -174,7 +182,7 @@ def load_sweep(path: str | Path) -> Sweep:
     width = len(str(len(sets) * len(seeds) - 1))
     for base in bases:
         raw = read_toml(base)
-        prefix = path.stem if len(bases) == 1 else base.stem
+        prefix = name if len(bases) == 1 else base.stem
         for i, (overrides, seed) in enumerate(itertools.product(sets, seeds)):
             name = f"{prefix}-{i:0{width}d}"
             where = f"{path} (run {name}: {overrides}, seed {seed})"
@@ -191,7 +199,7 @@ def load_sweep(path: str | Path) -> Sweep:
         raise _fail(path, "sweep.ledger", ledger, "must be a ledger entry such as \"A5\"")
     if not isinstance(note, str):
         raise _fail(path, "sweep.note", note, "must be text")
-    return Sweep(path.stem, description, path, kind, tuple(bases),
+    return Sweep(name, description, path, kind, tuple(bases),
                  ("base", *swept) if len(bases) > 1 else swept, tuple(runs), dict(fixed), ledger, note)
 
 

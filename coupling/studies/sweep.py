@@ -151,26 +151,41 @@ def local_cluster(workers: int | None = None, processes: bool = True):
 
 def run_sweep(sweep: Sweep, out: Path, client, log: Callable[[str], None] = print) -> list[dict[str, Any]]:
     """Every run of ``sweep`` not already complete in ``out/<sweep>/runs``, on ``client``; the rows."""
+    rows = run_all(sweep.kind, sweep.runs, sweep.runs_folder(out), client, log, sweep.name)
+    ordered = [rows[run.name] for run in sweep.runs]
+    folder = out / sweep.name
+    write_csv(folder / "sweep.csv", [*sweep.swept, *FIELDS], ordered)
+    stats = figures_sweep.spread(ordered, sweep.swept)
+    write_csv(folder / "spread.csv", [*sweep.swept, "seeds", "mean_um", "std_um", "min_um", "max_um"], stats)
+    figures_sweep.distance_png(folder / "distance.png", ordered, sweep.swept,
+                               f"{sweep.name}: {sweep.description}" if sweep.description else sweep.name)
+    return ordered
+
+
+def run_all(kind: str, runs: tuple[SweepRun, ...] | list[SweepRun], parent: Path, client,
+            log: Callable[[str], None] = print, name: str = "sweep") -> dict[str, dict[str, Any]]:
+    """The rows of ``runs`` (each a folder of ``parent``), by run name: the complete ones reused, the
+    others run on ``client`` (each distinct chemistry first, once); ``name`` labels the log and the
+    tasks."""
     from distributed import as_completed
 
-    parent = sweep.runs_folder(out)
     rows: dict[str, dict[str, Any]] = {}
     todo = []
-    for run in sweep.runs:
+    for run in runs:
         done = reused(run, parent)
         if done:
             rows[run.name] = done
         else:
             todo.append(run)
-    log(f"sweep {sweep.name}: {len(sweep.runs)} runs, {len(rows)} complete already, {len(todo)} to run")
+    log(f"sweep {name}: {len(runs)} runs, {len(rows)} complete already, {len(todo)} to run")
     start = time.perf_counter()
-    if todo and sweep.kind == "run":
+    if todo and kind == "run":
         # each distinct chemistry once, before the runs that share it (e.g. every E_ecm of the wild type)
         distinct = distinct_chemistries([r.case for r in todo])
         for future in as_completed(client.map(_prepare_chemistry, distinct, pure=False)):
             future.result()
-        log(f"sweep {sweep.name}: {len(distinct)} chemistries ready after {time.perf_counter() - start:.0f} s")
-    futures = {client.submit(run_one, sweep.kind, run, parent, key=f"{sweep.name}/{run.name}", pure=False): run
+        log(f"sweep {name}: {len(distinct)} chemistries ready after {time.perf_counter() - start:.0f} s")
+    futures = {client.submit(run_one, kind, run, parent, key=f"{name}/{run.name}", pure=False): run
                for run in todo}
     for future in as_completed(futures):
         run = futures[future]
@@ -181,19 +196,12 @@ def run_sweep(sweep: Sweep, out: Path, client, log: Callable[[str], None] = prin
                                  0.0, False)
         r = rows[run.name]
         distance = "" if r["distance_um"] is None else f", {r['distance_um']:.1f} µm"
-        log(f"sweep {sweep.name}: {run.name} {r['status']}{distance}, {r['wall_s']:.0f} s"
+        log(f"sweep {name}: {run.name} {r['status']}{distance}, {r['wall_s']:.0f} s"
             + (f" - {r['error']}" if r["error"] else ""))
     # released before the cluster closes: its shutdown would otherwise rerun the tasks whose
     # results die with their workers (seen: a complete run restarted from nothing)
     client.cancel(list(futures))
-    ordered = [rows[run.name] for run in sweep.runs]
-    folder = out / sweep.name
-    write_csv(folder / "sweep.csv", [*sweep.swept, *FIELDS], ordered)
-    stats = figures_sweep.spread(ordered, sweep.swept)
-    write_csv(folder / "spread.csv", [*sweep.swept, "seeds", "mean_um", "std_um", "min_um", "max_um"], stats)
-    figures_sweep.distance_png(folder / "distance.png", ordered, sweep.swept,
-                               f"{sweep.name}: {sweep.description}" if sweep.description else sweep.name)
-    return ordered
+    return rows
 
 
 def write_csv(path: Path, fields: list[str], rows: list[dict[str, Any]]) -> None:

@@ -1,0 +1,251 @@
+"""``llp calibrate SPEC``: designed runs, emulators, Sobol' indices and history matching (docs/calibration.md).
+
+The calibration file (coupling/cases/calibration.py) names the experiments,
+the inputs with their ranges and the targets with their tolerances.  Each wave
+is a design of points on the inputs' unit cube; at each point every experiment
+is one coupled run at the file's fidelity, made by the sweep machinery
+(``llp sweep``'s tasks on dask.distributed, complete runs reused, unfinished
+ones resumed), into ``OUT/<calibration>/wave<k>/``.  A run's outputs are its
+day estimates (the robustness map's extrapolation of the last simulated hour,
+coupling/studies/robustness.py: :func:`day_estimate`): the distance and the S1
+mean stress, both in log, and the polarity time.
+
+History matching (coupling/stats/history.py) uses the targets of the printed
+model and of the labelled counterfactuals alike except where a target's
+experiment is a counterfactual: the waves are refocused on the region the
+printed model's targets leave, and the counterfactual targets are then
+matched within it as well, so the page gives the answer with and without them.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from llpmodel.coupling.cases.calibration import Calibration, Experiment, Target
+from llpmodel.coupling.cases.sweepspec import SweepRun
+from llpmodel.coupling.run.output import complete_run, source_version, without_sources
+from llpmodel.coupling.stats.design import Space
+from llpmodel.coupling.stats.history import Match, Observation, history_match, implausibility, worst
+from llpmodel.coupling.stats.sensitivity import Indices, sobol_indices
+from llpmodel.coupling.studies.robustness import day_estimate
+
+#: base-2 logarithm of the Sobol' base sample on the emulators (2**m (d + 2) emulator evaluations)
+SOBOL_M = 12
+
+
+def space_of(cal: Calibration) -> Space:
+    return Space(tuple(i.name for i in cal.inputs), tuple(len(i.levels) for i in cal.inputs))
+
+
+def outputs_of(cal: Calibration) -> list[str]:
+    """The emulated outputs: every experiment's distance and stress, and the polarity time of every
+    experiment a target asks it of."""
+    names = [f"{e.name}.{o}" for e in cal.experiments for o in ("distance", "stress")]
+    return names + [f"{t.experiment}.polarity" for t in cal.targets if t.output == "polarity"]
+
+
+def observations(targets: tuple[Target, ...]) -> tuple[Observation, ...]:
+    return tuple(Observation(t.name, f"{t.experiment}.{t.output}", t.z, t.variance) for t in targets)
+
+
+def printed(cal: Calibration) -> tuple[Target, ...]:
+    """The targets of the printed model's experiments (no counterfactual)."""
+    return tuple(t for t in cal.targets if not t.counterfactual)
+
+
+def run_outputs(summary: dict[str, Any] | None) -> dict[str, float]:
+    """A run's outputs on the emulated scale: log day distance (µm), log S1 mean stress (Pa), polarity
+    time (h); NaN for what the run does not give (failed, or never polarised)."""
+    nan = float("nan")
+    if summary is None or summary.get("status") != "complete":
+        return {"distance": nan, "stress": nan, "polarity": nan}
+    day = day_estimate(summary)
+    polarity = summary.get("polarity", {}).get("time_h")
+    return {"distance": float(np.log(day["distance_um"])) if day["distance_um"] > 0 else nan,
+            "stress": float(np.log(day["von_mises_llp"])),
+            "polarity": nan if polarity is None else float(polarity)}
+
+
+def _summary(run: SweepRun, parent: Path) -> tuple[dict[str, Any] | None, bool]:
+    """The run's summary (None if it has none of this configuration and code) and whether it ran
+    (complete, or failed with this configuration and code)."""
+    folder = parent / run.name
+    if complete_run(run.case, parent):
+        return json.loads((folder / "summary.json").read_text()), True
+    try:
+        summary = json.loads((folder / "summary.json").read_text())
+        config = json.loads((folder / "config.json").read_text())
+        versions = json.loads((folder / "versions.json").read_text())
+    except (OSError, ValueError):
+        return None, False
+    same = (without_sources(config) == without_sources(json.loads(json.dumps(run.case.resolved())))
+            and versions.get("physics_code") == source_version())
+    return (summary, True) if same and summary.get("status") == "failed" else (None, False)
+
+
+class Runs:
+    """The simulator of the history match: a wave's design run as coupled runs (on ``client``; None:
+    only what is on disk is read)."""
+
+    def __init__(self, cal: Calibration, out: Path, client, log: Callable[[str], None]) -> None:
+        self.cal, self.out, self.client, self.log = cal, out, client, log
+        self.replicate_u: np.ndarray | None = None
+        self.failed: dict[int, list[str]] = {}
+        self.cost_s: list[float] = []
+
+    def folder(self, wave: int) -> Path:
+        return self.out / self.cal.name / f"wave{wave}"
+
+    def _runs(self, label: str, u: np.ndarray, seeds: tuple[int, ...] = (0,)) -> dict[Experiment, list[SweepRun]]:
+        return {e: list(self.cal.sweep(label, e, u, seeds).runs) for e in self.cal.experiments}
+
+    def _make(self, wave: int, runs: list[SweepRun]) -> None:
+        from llpmodel.coupling.studies.sweep import run_all
+
+        if self.client is not None:
+            rows = run_all("run", runs, self.folder(wave), self.client, self.log, f"wave{wave}")
+            self.cost_s += [float(r["wall_s"]) for r in rows.values() if not r["reused"] and r["wall_s"]]
+
+    def __call__(self, wave: int, u: np.ndarray) -> tuple[dict[str, np.ndarray], bool]:
+        by_experiment = self._runs(f"wave{wave}", u)
+        everything = [r for runs in by_experiment.values() for r in runs]
+        if wave == 1 and self.cal.replicates:
+            self.replicate_u = u[:self.cal.replicates]
+            everything += [r for runs in self._replicates().values() for r in runs]
+        self._make(wave, everything)
+        out: dict[str, np.ndarray] = {}
+        complete, failed = True, []
+        for e, runs in by_experiment.items():
+            values = []
+            for run in runs:
+                summary, ran = _summary(run, self.folder(wave))
+                complete &= ran
+                if ran and (summary is None or summary.get("status") != "complete"):
+                    failed.append(f"{run.name}: {(summary or {}).get('error', 'failed')}")
+                values.append(run_outputs(summary))
+            for o in ("distance", "stress", "polarity"):
+                out[f"{e.name}.{o}"] = np.array([v[o] for v in values])
+        self.failed[wave] = failed
+        return {k: out[k] for k in outputs_of(self.cal)}, complete
+
+    def _replicates(self) -> dict[Experiment, list[SweepRun]]:
+        return self._runs("replicates", self.replicate_u, self.cal.replicate_seeds)
+
+    def noise(self) -> dict[str, float]:
+        """The simulator's variance per output: the mean over the replicated points of the variance
+        over their seeds (the design's seed-0 run and the replicates)."""
+        if self.replicate_u is None:
+            return {}
+        design = self._runs("wave1", self.replicate_u)
+        out = {}
+        for e, runs in self._replicates().items():
+            seeds = len(self.cal.replicate_seeds)
+            for o in ("distance", "stress", "polarity"):
+                per_point = []
+                for i, base in enumerate(design[e]):
+                    values = [run_outputs(_summary(base, self.folder(1))[0])[o]]
+                    values += [run_outputs(_summary(r, self.folder(1))[0])[o] for r in runs[i * seeds:(i + 1) * seeds]]
+                    values = [v for v in values if np.isfinite(v)]
+                    if len(values) >= 2:
+                        per_point.append(np.var(values, ddof=1))
+                if per_point:
+                    out[f"{e.name}.{o}"] = float(np.mean(per_point))
+        return out
+
+
+@dataclass
+class Study:
+    cal: Calibration
+    match: Match
+    runs: Runs
+    #: per wave, the share of the cube not ruled out with every target (counterfactual ones too)
+    with_counterfactual: list[float]
+    sobol: dict[str, Indices]
+    #: per target, the share of the cube it alone leaves (final emulators), and per pair
+    alone: dict[str, float]
+    #: per target, its least implausibility alone over the sample
+    alone_min: dict[str, float]
+    pairs: dict[tuple[str, str], float]
+    #: per pair, the least max(I_a, I_b) over the sample: how far apart two targets are
+    pair_min: dict[tuple[str, str], float]
+    best: dict[str, Any]
+    wall_s: float
+
+
+def conclusion_ratios(cal: Calibration, means: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Each conclusion's deciding number (coupling/studies/conclusions.py) from emulated outputs, where
+    the calibration has the experiments it needs."""
+    d = {k[:-len(".distance")]: np.exp(v) for k, v in means.items() if k.endswith(".distance")}
+    s = {k[:-len(".stress")]: np.exp(v) for k, v in means.items() if k.endswith(".stress")}
+    out = {}
+    if {"wt", "dkk1", "apc", "su5402"} <= set(d):
+        out["C1: min(wt, dkk1) / max(apc, SU5402) distance"] = (
+            np.minimum(d["wt"], d["dkk1"]) / np.maximum(d["apc"], d["su5402"]))
+        out["C2: min(apc, SU5402) / max(wt, dkk1) stress"] = (
+            np.minimum(s["apc"], s["su5402"]) / np.maximum(s["wt"], s["dkk1"]))
+    if {"wt", "leaders_r18", "leaders_front"} <= set(d):
+        out["C3: r18 / wt distance"] = d["leaders_r18"] / d["wt"]
+        out["C3: r14-r18 / wt distance"] = d["leaders_front"] / d["wt"]
+    if {"leaders_front", "reversed_r1_r5"} <= set(d):
+        out["C4: reversed r1-r5 / r14-r18 distance"] = d["reversed_r1_r5"] / d["leaders_front"]
+    if "wt.polarity" in means:
+        out["C5: wt polarity (h)"] = means["wt.polarity"]
+    return out
+
+
+def analyse(cal: Calibration, match: Match, runs: Runs, wall_s: float) -> Study:
+    """Sobol' indices, the targets' shares alone and in pairs, and the least implausible point, on the
+    final wave's emulators."""
+    final = match.waves[-1]
+    every = observations(cal.targets)
+    score = np.zeros(len(match.sample))
+    shares = []
+    for wave in match.waves:
+        score = np.maximum(score, worst(implausibility(wave.emulators, every, match.noise, match.sample)))
+        shares.append(float((score < match.cutoff).mean()))
+
+    def f(x: np.ndarray) -> dict[str, np.ndarray]:
+        means = {name: em.predict(x)[0] for name, em in final.emulators.items()}
+        return {**means, **conclusion_ratios(cal, means)}
+
+    sobol = sobol_indices(f, match.space.names, SOBOL_M, cal.seed)
+    last = implausibility(final.emulators, every, match.noise, match.sample)
+    names = [o.name for o in every]
+    alone = {n: float((last[:, j] < match.cutoff).mean()) if np.isfinite(last[:, j]).all() else float("nan")
+             for j, n in enumerate(names)}
+    alone_min = {n: float(np.nanmin(last[:, j])) if np.isfinite(last[:, j]).any() else float("nan")
+                 for j, n in enumerate(names)}
+    pairs, pair_min = {}, {}
+    for a in range(len(names)):
+        for b in range(a + 1, len(names)):
+            both = np.maximum(last[:, a], last[:, b])
+            pairs[names[a], names[b]] = float((both < match.cutoff).mean())
+            pair_min[names[a], names[b]] = float(both.min())
+    keys = [j for j, t in enumerate(cal.targets) if not t.counterfactual]
+    best = {}
+    for label, cols in (("printed", keys), ("every", list(range(len(names))))):
+        most = worst(last[:, cols])
+        i = int(np.argmin(most))
+        u = match.sample[i]
+        means = {name: float(em.predict(u[None])[0][0]) for name, em in final.emulators.items()}
+        best[label] = {"u": u, "max_implausibility": float(most[i]),
+                       "implausibility": dict(zip(names, map(float, last[i]))),
+                       "inputs": {inp.name: inp.value(float(x)) for inp, x in zip(cal.inputs, u)},
+                       "means": means}
+    return Study(cal, match, runs, shares, sobol, alone, alone_min, pairs, pair_min, best, wall_s)
+
+
+def calibrate(cal: Calibration, out: Path, waves: int, client=None, log: Callable[[str], None] = print) -> Study:
+    """Run (``client``; None: read what exists) and analyse ``waves`` waves of ``cal``."""
+    start = time.perf_counter()
+    runs = Runs(cal, out, client, log)
+    match = history_match(runs, space_of(cal), observations(printed(cal)), cal.points_of, waves, cal.cutoff,
+                          cal.seed, cal.holdout, noise=runs.noise, log=log)
+    return analyse(cal, match, runs, time.perf_counter() - start)
