@@ -35,6 +35,10 @@ def sobol_indices(f: Callable[[np.ndarray], dict[str, np.ndarray]], names: tuple
     x = sobol_sample.sample(problem, 2 ** m, calc_second_order=False, seed=seed)
     out = {}
     for name, y in f(x).items():
+        if np.ptp(y) == 0:          # a constant output: no variance to apportion
+            nan = np.full(len(names), np.nan)
+            out[name] = Indices(tuple(names), nan, nan, nan, nan)
+            continue
         si = sobol_analyze.analyze(problem, np.asarray(y, dtype=float), calc_second_order=False,
                                    num_resamples=resamples, conf_level=0.95, seed=seed)
         out[name] = Indices(tuple(names), np.asarray(si["S1"]), np.asarray(si["S1_conf"]),

@@ -22,13 +22,14 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from llpmodel.coupling.cases.calibration import Calibration, Experiment, Target
+from llpmodel.coupling.cases.case import CaseError
 from llpmodel.coupling.cases.sweepspec import SweepRun
 from llpmodel.coupling.run.output import complete_run, source_version, without_sources
 from llpmodel.coupling.stats.design import Space
@@ -36,8 +37,12 @@ from llpmodel.coupling.stats.history import Match, Observation, history_match, i
 from llpmodel.coupling.stats.sensitivity import Indices, sobol_indices
 from llpmodel.coupling.studies.robustness import day_estimate
 
+#: the factors of the targets' discrepancy sds whose effect the page reports (ledger K1)
+DISCREPANCY_FACTORS = (0.5, 1.0, 2.0, 4.0)
 #: base-2 logarithm of the Sobol' base sample on the emulators (2**m (d + 2) emulator evaluations)
 SOBOL_M = 12
+#: base-2 logarithm of the cube sample on which the shares not ruled out are measured
+SAMPLE_M = 14
 
 
 def space_of(cal: Calibration) -> Space:
@@ -98,6 +103,8 @@ class Runs:
         self.cal, self.out, self.client, self.log = cal, out, client, log
         self.replicate_u: np.ndarray | None = None
         self.failed: dict[int, list[str]] = {}
+        #: per wave, the runs that exist (complete or failed) of those it needs, replicates included
+        self.made: dict[int, tuple[int, int]] = {}
         self.cost_s: list[float] = []
 
     def folder(self, wave: int) -> Path:
@@ -133,6 +140,7 @@ class Runs:
             for o in ("distance", "stress", "polarity"):
                 out[f"{e.name}.{o}"] = np.array([v[o] for v in values])
         self.failed[wave] = failed
+        self.made[wave] = (sum(_summary(r, self.folder(wave))[1] for r in everything), len(everything))
         return {k: out[k] for k in outputs_of(self.cal)}, complete
 
     def _replicates(self) -> dict[Experiment, list[SweepRun]]:
@@ -176,6 +184,8 @@ class Study:
     #: per pair, the least max(I_a, I_b) over the sample: how far apart two targets are
     pair_min: dict[tuple[str, str], float]
     best: dict[str, Any]
+    #: per factor of the discrepancy sds, the share the printed targets leave (final emulators)
+    discrepancy_scaled: dict[float, float]
     wall_s: float
 
 
@@ -228,6 +238,13 @@ def analyse(cal: Calibration, match: Match, runs: Runs, wall_s: float) -> Study:
             both = np.maximum(last[:, a], last[:, b])
             pairs[names[a], names[b]] = float((both < match.cutoff).mean())
             pair_min[names[a], names[b]] = float(both.min())
+    # what the tolerances (ledger K1) change: the printed targets' region with their discrepancy
+    # sds scaled, on the final emulators
+    scaled = {}
+    for factor in DISCREPANCY_FACTORS:
+        obs = observations(tuple(replace(t, discrepancy=t.discrepancy * factor) for t in printed(cal)))
+        scaled[factor] = float((worst(implausibility(final.emulators, obs, match.noise, match.sample))
+                                < match.cutoff).mean())
     keys = [j for j, t in enumerate(cal.targets) if not t.counterfactual]
     best = {}
     for label, cols in (("printed", keys), ("every", list(range(len(names))))):
@@ -239,7 +256,7 @@ def analyse(cal: Calibration, match: Match, runs: Runs, wall_s: float) -> Study:
                        "implausibility": dict(zip(names, map(float, last[i]))),
                        "inputs": {inp.name: inp.value(float(x)) for inp, x in zip(cal.inputs, u)},
                        "means": means}
-    return Study(cal, match, runs, shares, sobol, alone, alone_min, pairs, pair_min, best, wall_s)
+    return Study(cal, match, runs, shares, sobol, alone, alone_min, pairs, pair_min, best, scaled, wall_s)
 
 
 def calibrate(cal: Calibration, out: Path, waves: int, client=None, log: Callable[[str], None] = print) -> Study:
@@ -247,5 +264,8 @@ def calibrate(cal: Calibration, out: Path, waves: int, client=None, log: Callabl
     start = time.perf_counter()
     runs = Runs(cal, out, client, log)
     match = history_match(runs, space_of(cal), observations(printed(cal)), cal.points_of, waves, cal.cutoff,
-                          cal.seed, cal.holdout, noise=runs.noise, log=log)
+                          cal.seed, cal.holdout, SAMPLE_M, noise=runs.noise, log=log)
+    if not match.waves[0].emulators:
+        raise CaseError(f"--out {out}: holds no complete run of {cal.source}'s wave 1 "
+                        f"({runs.folder(1)}); nothing written (run llp calibrate without --no-run)")
     return analyse(cal, match, runs, time.perf_counter() - start)

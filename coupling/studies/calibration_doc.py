@@ -12,6 +12,7 @@ import numpy as np
 from llpmodel.coupling.cases.calibration import LOG_OUTPUTS, OUTPUTS, Calibration
 from llpmodel.coupling.figures import calibration as figures
 from llpmodel.coupling.run.output import replaced_together, source_version, versions
+from llpmodel.coupling.studies import calibrate
 from llpmodel.coupling.studies.calibrate import Study
 
 #: an input "decides" an output when its total index is at least this
@@ -77,6 +78,10 @@ def answer(study: Study) -> list[str]:
     cal, match = study.cal, study.match
     final = match.waves[-1]
     lines = []
+    if not final.complete:
+        made, needed = study.runs.made[final.number]
+        lines.append(f"- **Provisional**: wave {final.number} has {made} of its {needed} runs so far; what follows "
+                     "is from the runs that exist, and changes as the rest are made (`llp calibrate` resumes).")
     printed = [t for t in cal.targets if not t.counterfactual]
     if final.fraction > 0:
         lines.append(f"- **The printed model's targets can hold together**: after wave {final.number}, "
@@ -104,6 +109,9 @@ def answer(study: Study) -> list[str]:
                      "apart they are): " + "; ".join(f"{a} with {b} ({m:.1f})" for m, a, b in conflicts) + ".")
     elif not never:
         lines.append("- Every target is met somewhere, and every pair of targets together.")
+    lines.append("- **What the tolerances change** (ledger K1): with every discrepancy sd scaled, the share of the "
+                 "space the printed targets leave, on the final wave's emulators alone: "
+                 + ", ".join(f"x{k:g}: {v:.3%}" for k, v in study.discrepancy_scaled.items()) + ".")
     lines.append("- **Which inputs decide them** (total Sobol' index at least "
                  f"{DECIDES:g}, on the final emulators):")
     seen = set()
@@ -188,7 +196,8 @@ def markdown(study: Study, out: Path, figs: dict[str, str]) -> str:
               "with the counterfactual targets |", "|---|---|---|---|---|---|"]
     for wave, share in zip(match.waves, study.with_counterfactual):
         failed = study.runs.failed.get(wave.number, [])
-        state = "" if wave.complete else " (runs missing: the page is from those that exist)"
+        made, needed = study.runs.made.get(wave.number, (0, 0))
+        state = "" if wave.complete else f" ({made} of {needed} runs made so far)"
         lines.append(f"| {wave.number} | {len(wave.design)}{state} | {wave.focus} | {len(failed)} | "
                      f"{wave.fraction:.3%} | {share:.3%} |")
     lines.append("")
@@ -218,7 +227,7 @@ def markdown(study: Study, out: Path, figs: dict[str, str]) -> str:
     lines += ["## Which inputs the results depend on: Sobol' indices", "",
               "First-order (S1: the input alone) and total (ST: with all its interactions) indices of every "
               "emulated output and of each conclusion's deciding number (coupling/studies/conclusions.py), "
-              f"on the final wave's emulator means over the whole input space (Saltelli's design, 2^{12} base "
+              f"on the final wave's emulator means over the whole input space (Saltelli's design, 2^{calibrate.SOBOL_M} base "
               "points; SALib), with 95 % bootstrap intervals. Distances and stresses are in log.", "",
               f"![Sobol' indices]({figs['sobol']})", "",
               "| output | leading inputs: ST ± 95 % (S1 ± 95 %) |", "|---|---|"]

@@ -1,0 +1,179 @@
+"""``llp calibrate`` from run folders (coupling/studies/calibrate.py, calibration_doc.py), without running
+the model: each run folder of a small calibration is written by hand, with the configuration the
+case resolves to and a summary whose day distance is a known function of the inputs.  So the
+study's reading of the runs, the waves that wait for missing runs, the seed spread, the answer and
+the page can be checked against numbers known beforehand."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from llpmodel.coupling import api
+from llpmodel.coupling.cases.calibration import load_calibration
+from llpmodel.coupling.run.output import source_version
+from llpmodel.coupling.cases.case import CaseError
+from llpmodel.coupling.stats.design import latin_hypercube
+from llpmodel.coupling.studies import calibrate
+from llpmodel.coupling.studies.calibrate import run_outputs, space_of
+
+CALIBRATION = """
+[calibration]
+seed = 3
+points = [10, 8]
+holdout = 5
+replicates = 2
+replicate_seeds = [1]
+[fidelity]
+"run.snapshots" = 1
+[experiments.wt]
+case = "wt"
+hours = 1
+[experiments.apc]
+case = "apc"
+hours = 1
+[inputs.alpha_c]
+keys = ["mech.activation.alpha_c"]
+range = [1, 5]
+unit = "um"
+[inputs.c4_reading]
+keys = ["coupling.c4_reading"]
+levels = ["per_cell", "none"]
+[targets.wt_distance]
+experiment = "wt"
+output = "distance"
+value = 1800
+observation = "5 %"
+discrepancy = "5 %"
+[targets.apc_distance]
+experiment = "apc"
+output = "distance"
+value = {apc}
+observation = "5 %"
+discrepancy = "5 %"
+"""
+
+
+def day_um(case) -> float:
+    """The synthetic model: the day's distance of a run, from its case (seed 1 moves 2 % further)."""
+    alpha_c = case.mech.activation.strain_c * 10.0
+    gain = 1.5 if case.coupling.c4_reading == "none" else 1.0
+    base = 400.0 * alpha_c if case.name.split("-")[1] == "wt" else 50.0 * alpha_c
+    return base * gain * (1.02 if case.mech.seed == 1 else 1.0)
+
+
+def fake_run(run, parent: Path) -> None:
+    """A complete run folder of ``run`` as the coupled run writes one, its numbers from :func:`day_um`
+    (a folder already there is left as it is)."""
+    folder = parent / run.name
+    if folder.exists():
+        return
+    folder.mkdir(parents=True)
+    cycles, day = 60, day_um(run.case)
+    per_cycle = [day / 1440.0] * cycles
+    stress = [500.0] * cycles
+    (folder / "config.json").write_text(json.dumps(run.case.resolved(), default=str))
+    (folder / "versions.json").write_text(json.dumps({"physics_code": source_version()}))
+    (folder / "summary.json").write_text(json.dumps({
+        "status": "complete", "case": run.name, "per_cycle_bow_um": per_cycle, "dt_s": 6.0, "steps": 600,
+        "cycles": cycles, "bow_displacement_um": sum(per_cycle), "wall_s": 2.0, "polarity": {"time_h": 0.5},
+        "per_cycle": {n: stress for n in ("von_mises_llp", "von_mises_cells", "von_mises_ecm", "pressure_llp")}}))
+
+
+def fake_wave(cal, out: Path, wave: int, design: np.ndarray) -> None:
+    parent = out / cal.name / f"wave{wave}"
+    for e in cal.experiments:
+        for run in cal.sweep(f"wave{wave}", e, design).runs:
+            fake_run(run, parent)
+        if wave == 1:
+            for run in cal.sweep("replicates", e, design[:cal.replicates], cal.replicate_seeds).runs:
+                fake_run(run, parent)
+
+
+@pytest.fixture
+def calibration(tmp_path, monkeypatch):
+    # smaller samples than the page's (2**14 points for the shares, 2**12 for the indices): the
+    # answers here are coarse enough for them
+    monkeypatch.setattr(calibrate, "SAMPLE_M", 11)
+    monkeypatch.setattr(calibrate, "SOBOL_M", 9)
+
+    def make(apc: float):
+        path = tmp_path / f"small_{int(apc)}.toml"
+        path.write_text(CALIBRATION.format(apc=apc))
+        return load_calibration(path)
+    return make
+
+
+def test_run_outputs_read_the_day_estimate():
+    summary = {"status": "complete", "per_cycle_bow_um": [2.0] * 60, "dt_s": 6.0, "steps": 600, "cycles": 60,
+               "bow_displacement_um": 120.0, "polarity": {"time_h": None},
+               "per_cycle": {n: [300.0] * 60 for n in ("von_mises_llp", "von_mises_cells", "von_mises_ecm",
+                                                        "pressure_llp")}}
+    out = run_outputs(summary)
+    assert out["distance"] == pytest.approx(math.log(2.0 * 1440)) and out["stress"] == pytest.approx(math.log(300.0))
+    assert math.isnan(out["polarity"])
+    assert all(math.isnan(v) for v in run_outputs({**summary, "status": "failed"}).values())
+
+
+def test_waves_wait_for_their_runs_then_match(calibration, tmp_path):
+    # apc's target (225 um) and wt's (1800 um) hold together at alpha_c = 4.5 um under per_cell
+    cal = calibration(225.0)
+    out, docs = tmp_path / "runs", tmp_path / "docs"
+    with pytest.raises(CaseError, match="holds no complete run of .* nothing written"):
+        api.calibrate(cal, out, waves=2, run_missing=False, docs=docs, log=lambda _: None)
+    assert not docs.exists()
+    fake_wave(cal, out, 1, latin_hypercube(space_of(cal), cal.points_of(1), cal.seed))
+    # half of wave 2's runs: the page is written, provisional
+    study = api.calibrate(cal, out, waves=2, run_missing=False, docs=None, log=lambda _: None)
+    half = study.match.waves[1].design[:4]
+    fake_wave(cal, out, 2, half)
+    study = api.calibrate(cal, out, waves=2, run_missing=False, docs=docs, log=lambda _: None)
+    assert study.runs.made[2] == (8, 16) and not study.match.waves[1].complete
+    assert "**Provisional**: wave 2 has 8 of its 16 runs so far" in (docs / "calibration.md").read_text()
+
+    study = api.calibrate(cal, out, waves=2, run_missing=False, docs=None, log=lambda _: None)
+    assert [w.complete for w in study.match.waves] == [True, False]             # wave 2 designed, not run
+    fake_wave(cal, out, 2, study.match.waves[1].design)
+    study = api.calibrate(cal, out, waves=2, run_missing=False, docs=docs, log=lambda _: None)
+    assert [w.complete for w in study.match.waves] == [True, True]
+    assert "Provisional" not in (docs / "calibration.md").read_text()
+    # the seed spread: seed 1 moves 2 % further, so the variance of log distance over two seeds
+    assert study.match.noise["wt.distance"] == pytest.approx(math.log(1.02) ** 2 / 2, rel=1e-6)
+    # the region, known: alpha_c near 4.5 um under per_cell (1800 / 400), near 3 um under none
+    sample = study.match.sample
+    alpha = 1 + 4 * sample[:, 0]
+    gain = np.where(sample[:, 1] >= 0.5, 1.5, 1.0)
+    sd = math.sqrt(2 * math.log(1.05) ** 2 + math.log(1.02) ** 2 / 2)
+    truth = np.abs(np.log(400 * alpha * gain / 1800)) / sd < 3
+    assert study.match.waves[-1].fraction == pytest.approx(truth.mean(), abs=0.02)
+    best = study.best["printed"]["inputs"]
+    assert best["alpha_c"] == pytest.approx({"per_cell": 4.5, "none": 3.0}[best["c4_reading"]], abs=0.2)
+    # alpha_c decides both distances; c4_reading too
+    ix = study.sobol["wt.distance"]
+    assert ix.total[0] > 0.5 and ix.total[1] > 0.05
+    page = (docs / "calibration.md").read_text()
+    assert "**The printed model's targets can hold together**" in page
+    assert f"{study.match.waves[-1].fraction:.3%}" in page
+    for name in ("calibration_wave1.png", "calibration_wave2.png", "calibration_sobol.png", "calibration_validation.png"):
+        assert (docs / name).stat().st_size > 1000
+
+
+def test_conflicting_targets_are_named(calibration, tmp_path):
+    """apc at 400 um needs alpha_c = 8 (per_cell) or 5.3 um (none), wt at 1800 needs 4.5 or 3: no
+    alpha_c meets both, though each alone is met; the page says so."""
+    cal = calibration(400.0)
+    out, docs = tmp_path / "runs", tmp_path / "docs"
+    fake_wave(cal, out, 1, latin_hypercube(space_of(cal), cal.points_of(1), cal.seed))
+    study = api.calibrate(cal, out, waves=2, run_missing=False, docs=None, log=lambda _: None)
+    fake_wave(cal, out, 2, study.match.waves[1].design)
+    study = api.calibrate(cal, out, waves=2, run_missing=False, docs=docs, log=lambda _: None)
+    assert study.match.waves[-1].fraction == 0
+    assert study.alone["wt_distance"] > 0 and study.alone["apc_distance"] > 0
+    assert study.pairs["wt_distance", "apc_distance"] == 0
+    page = (docs / "calibration.md").read_text()
+    assert "**No setting of the inputs within their ranges meets the printed model's targets together**" in page
+    assert "wt_distance with apc_distance" in page
