@@ -28,6 +28,7 @@ points = [10, 8]
 holdout = 5
 replicates = 2
 replicate_seeds = [1]
+checks = {checks}
 [fidelity]
 "run.snapshots" = 1
 [experiments.wt]
@@ -58,12 +59,15 @@ discrepancy = "5 %"
 """
 
 
-def day_um(case) -> float:
-    """The synthetic model: the day's distance of a run, from its case (seed 1 moves 2 % further)."""
+def day_um(run) -> float:
+    """The synthetic model: the day's distance of a run, from its case (seed 1 moves 2 % further; a
+    run of the whole day at the case's fidelity 10 % less far than the screening)."""
+    case = run.case
     alpha_c = case.mech.activation.strain_c * 10.0
     gain = 1.5 if case.coupling.c4_reading == "none" else 1.0
-    base = 400.0 * alpha_c if case.name.split("-")[1] == "wt" else 50.0 * alpha_c
-    return base * gain * (1.02 if case.mech.seed == 1 else 1.0)
+    base = 400.0 * alpha_c if run.base == "wt" else 50.0 * alpha_c
+    full = 0.9 if case.duration == 24 * 3600.0 else 1.0
+    return base * gain * full * (1.02 if case.mech.seed == 1 else 1.0)
 
 
 def fake_run(run, parent: Path) -> None:
@@ -73,7 +77,7 @@ def fake_run(run, parent: Path) -> None:
     if folder.exists():
         return
     folder.mkdir(parents=True)
-    cycles, day = 60, day_um(run.case)
+    cycles, day = 60, day_um(run)
     per_cycle = [day / 1440.0] * cycles
     stress = [500.0] * cycles
     (folder / "config.json").write_text(json.dumps(run.case.resolved(), default=str))
@@ -101,9 +105,9 @@ def calibration(tmp_path, monkeypatch):
     monkeypatch.setattr(calibrate, "SAMPLE_M", 11)
     monkeypatch.setattr(calibrate, "SOBOL_M", 9)
 
-    def make(apc: float):
+    def make(apc: float, checks: int = 0):
         path = tmp_path / f"small_{int(apc)}.toml"
-        path.write_text(CALIBRATION.format(apc=apc))
+        path.write_text(CALIBRATION.format(apc=apc, checks=checks))
         return load_calibration(path)
     return make
 
@@ -177,3 +181,31 @@ def test_conflicting_targets_are_named(calibration, tmp_path):
     page = (docs / "calibration.md").read_text()
     assert "**No setting of the inputs within their ranges meets the printed model's targets together**" in page
     assert "wt_distance with apc_distance" in page
+
+
+def test_screening_checked_at_full_fidelity_in_the_region(calibration, tmp_path):
+    cal = calibration(225.0, checks=2)
+    out, docs = tmp_path / "runs", tmp_path / "docs"
+    fake_wave(cal, out, 1, latin_hypercube(space_of(cal), cal.points_of(1), cal.seed))
+    study = api.calibrate(cal, out, waves=2, run_missing=False, docs=None, log=lambda _: None)
+    assert study.checks == []                       # wave 2 not made: no checks yet
+    fake_wave(cal, out, 2, study.match.waves[1].design)
+    study = api.calibrate(cal, out, waves=2, run_missing=False, docs=docs, log=lambda _: None)
+    assert len(study.checks) == 2 and study.checks[0]["wt"] == {"screening": None, "full": None}
+    assert "| 1 | wt | n/a | n/a |" in (docs / "calibration.md").read_text()
+    points = calibrate.check_points(study.match, 2)
+    # the least implausible point first, both inside the region
+    final = study.match.waves[-1]
+    assert np.array_equal(points[0], study.match.space.snapped(study.match.sample[[np.argmin(final.score)]])[0])
+    assert all(final.kept[np.flatnonzero(np.all(np.isclose(study.match.space.snapped(study.match.sample), p),
+                                                axis=1))].any() for p in points)
+    for e in cal.experiments:
+        for full in (False, True):
+            for run in cal.sweep("check-full" if full else "check-screen", e, points, full=full).runs:
+                fake_run(run, out / cal.name / "check")
+    study = api.calibrate(cal, out, waves=2, run_missing=False, docs=docs, log=lambda _: None)
+    for row in study.checks:
+        for e in ("wt", "apc"):
+            screening, full = row[e]["screening"], row[e]["full"]
+            assert full[0] / screening[0] == pytest.approx(0.9) and full[1] == screening[1] == pytest.approx(500.0)
+    assert "| 0.900 |" in (docs / "calibration.md").read_text()

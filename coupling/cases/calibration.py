@@ -8,6 +8,8 @@
     cutoff = 3.0                # implausibility cut-off (Pukelsheim's three-sigma rule)
     replicates = 2              # wave 1's first 2 points are rerun at replicate_seeds: the seed spread
     replicate_seeds = [1, 2]
+    checks = 2                  # points of the final region where every experiment is also run at full
+                                # fidelity over its whole day: the screening's error there
     [fidelity]                  # overrides of every run (dotted keys, as a sweep file's [set])
     "mech.geometry.mesh_size" = "1.5 um"
     [experiments.wt]            # one table per experiment: its coupled case and simulated hours
@@ -53,7 +55,7 @@ OUTPUTS = {"distance": "µm", "stress": "Pa", "polarity": "h"}
 #: outputs emulated in log: positive and compared by ratio; their tolerances are relative
 LOG_OUTPUTS = ("distance", "stress")
 _TABLES = {"calibration", "fidelity", "experiments", "inputs", "targets"}
-_HEAD = {"description", "seed", "points", "holdout", "cutoff", "replicates", "replicate_seeds"}
+_HEAD = {"description", "seed", "points", "holdout", "cutoff", "replicates", "replicate_seeds", "checks"}
 _EXPERIMENT = {"case", "hours", "counterfactual"}
 _INPUT = {"keys", "range", "unit", "scale", "ledger", "levels", "note"}
 _TARGET = {"experiment", "output", "value", "observation", "discrepancy", "note"}
@@ -154,6 +156,7 @@ class Calibration:
     cutoff: float
     replicates: int
     replicate_seeds: tuple[int, ...]
+    checks: int
     fidelity: dict[str, Any]
     experiments: tuple[Experiment, ...]
     inputs: tuple[Input, ...]
@@ -170,13 +173,18 @@ class Calibration:
             out.update(inp.override(float(x)))
         return out
 
-    def sweep(self, label: str, experiment: Experiment, design: np.ndarray, seeds: tuple[int, ...] = (0,)
-              ) -> Sweep:
+    def sweep(self, label: str, experiment: Experiment, design: np.ndarray, seeds: tuple[int, ...] = (0,),
+              full: bool = False) -> Sweep:
         """The runs of ``experiment`` at the design's points, as a sweep named ``<label>-<experiment>``
-        (built and validated by the sweep loader, run by the sweep machinery)."""
-        doc = {"sweep": {"description": f"{self.name} {label}: {experiment.name}", "base": experiment.case,
-                         "kind": "run", "hours": experiment.hours, "seeds": list(seeds)},
-               "set": dict(self.fidelity), "runs": [self.overrides(u) for u in design]}
+        (built and validated by the sweep loader, run by the sweep machinery); at the file's fidelity
+        over the experiment's hours, or ``full``: at the case's own fidelity over its whole duration
+        (one snapshot)."""
+        head = {"description": f"{self.name} {label}: {experiment.name}", "base": experiment.case,
+                "kind": "run", "seeds": list(seeds)}
+        if not full:
+            head["hours"] = experiment.hours
+        doc = {"sweep": head, "set": {"run.snapshots": 1} if full else dict(self.fidelity),
+               "runs": [self.overrides(u) for u in design]}
         return sweep_from(self.source, doc, name=f"{label}-{experiment.name}")
 
 
@@ -326,7 +334,7 @@ def load_calibration(path: str | Path) -> Calibration:
     cal = Calibration(path.stem, path, _text(path, "calibration.description", head.get("description", "")),
                       _count(path, "calibration.seed", head.get("seed", 0), low=0), points, holdout,
                       _number(path, "calibration.cutoff", head.get("cutoff", 3.0)), replicates, tuple(seeds),
-                      dict(fidelity), tuple(experiments.values()), inputs, targets)
+                      _count(path, "calibration.checks", head.get("checks", 0), low=0), dict(fidelity), tuple(experiments.values()), inputs, targets)
     _check_corners(cal)
     return cal
 

@@ -105,20 +105,19 @@ class Runs:
         self.failed: dict[int, list[str]] = {}
         #: per wave, the runs that exist (complete or failed) of those it needs, replicates included
         self.made: dict[int, tuple[int, int]] = {}
-        self.cost_s: list[float] = []
 
-    def folder(self, wave: int) -> Path:
-        return self.out / self.cal.name / f"wave{wave}"
+    def folder(self, wave: int | str) -> Path:
+        """The parent of a wave's run folders (or of the folders of ``label``, such as "check")."""
+        return self.out / self.cal.name / (f"wave{wave}" if isinstance(wave, int) else wave)
 
     def _runs(self, label: str, u: np.ndarray, seeds: tuple[int, ...] = (0,)) -> dict[Experiment, list[SweepRun]]:
         return {e: list(self.cal.sweep(label, e, u, seeds).runs) for e in self.cal.experiments}
 
-    def _make(self, wave: int, runs: list[SweepRun]) -> None:
+    def _make(self, wave: int | str, runs: list[SweepRun]) -> None:
         from llpmodel.coupling.studies.sweep import run_all
 
         if self.client is not None:
-            rows = run_all("run", runs, self.folder(wave), self.client, self.log, f"wave{wave}")
-            self.cost_s += [float(r["wall_s"]) for r in rows.values() if not r["reused"] and r["wall_s"]]
+            run_all("run", runs, self.folder(wave), self.client, self.log, self.folder(wave).name)
 
     def __call__(self, wave: int, u: np.ndarray) -> tuple[dict[str, np.ndarray], bool]:
         by_experiment = self._runs(f"wave{wave}", u)
@@ -168,6 +167,41 @@ class Runs:
         return out
 
 
+    def check(self, points: np.ndarray) -> list[dict[str, Any]]:
+        """Every experiment at ``points`` at the file's fidelity and at full fidelity over its whole
+        day (ledger K5): per point its inputs and, per experiment, the two days' distance (µm) and
+        mean stress (Pa), None where a run is missing or failed."""
+        label = "check"
+        screen = {e: list(self.cal.sweep(f"{label}-screen", e, points).runs) for e in self.cal.experiments}
+        full = {e: list(self.cal.sweep(f"{label}-full", e, points, full=True).runs) for e in self.cal.experiments}
+        self._make(label, [r for runs in (*screen.values(), *full.values()) for r in runs])
+        out = []
+        for i, u in enumerate(points):
+            row: dict[str, Any] = {"u": u, "inputs": {inp.name: inp.value(float(x)) for inp, x in zip(self.cal.inputs, u)}}
+            for e in self.cal.experiments:
+                pair = []
+                for run in (screen[e][i], full[e][i]):
+                    o = run_outputs(_summary(run, self.folder(label))[0])
+                    pair.append(None if not np.isfinite(o["distance"]) else
+                                (float(np.exp(o["distance"])), float(np.exp(o["stress"]))))
+                row[e.name] = {"screening": pair[0], "full": pair[1]}
+            out.append(row)
+        return out
+
+
+def check_points(match: Match, n: int) -> np.ndarray:
+    """``n`` points of the final region, spread out, the least implausible first (where nothing is left:
+    of the least implausible sample points)."""
+    from llpmodel.coupling.stats.design import maximin
+    from llpmodel.coupling.stats.history import POOL
+
+    score = match.waves[-1].score
+    kept = np.flatnonzero(score < match.cutoff)
+    pool = kept if len(kept) >= POOL * n else np.argsort(score, kind="stable")[:POOL * n]
+    first = int(np.argmin(score[pool]))
+    return match.space.snapped(match.sample[pool[maximin(match.sample[pool], n, first=first)]])
+
+
 @dataclass
 class Study:
     cal: Calibration
@@ -187,6 +221,8 @@ class Study:
     #: per factor of the discrepancy sds, the share the printed targets leave (final emulators)
     discrepancy_scaled: dict[float, float]
     wall_s: float
+    #: the screening against full-fidelity days at points of the final region (:meth:`Runs.check`)
+    checks: list[dict[str, Any]]
 
 
 def conclusion_ratios(cal: Calibration, means: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -210,7 +246,7 @@ def conclusion_ratios(cal: Calibration, means: Mapping[str, np.ndarray]) -> dict
     return out
 
 
-def analyse(cal: Calibration, match: Match, runs: Runs, wall_s: float) -> Study:
+def analyse(cal: Calibration, match: Match, runs: Runs, wall_s: float, checks: list[dict[str, Any]]) -> Study:
     """Sobol' indices, the targets' shares alone and in pairs, and the least implausible point, on the
     final wave's emulators."""
     final = match.waves[-1]
@@ -256,7 +292,7 @@ def analyse(cal: Calibration, match: Match, runs: Runs, wall_s: float) -> Study:
                        "implausibility": dict(zip(names, map(float, last[i]))),
                        "inputs": {inp.name: inp.value(float(x)) for inp, x in zip(cal.inputs, u)},
                        "means": means}
-    return Study(cal, match, runs, shares, sobol, alone, alone_min, pairs, pair_min, best, scaled, wall_s)
+    return Study(cal, match, runs, shares, sobol, alone, alone_min, pairs, pair_min, best, scaled, wall_s, checks)
 
 
 def calibrate(cal: Calibration, out: Path, waves: int, client=None, log: Callable[[str], None] = print) -> Study:
@@ -268,4 +304,6 @@ def calibrate(cal: Calibration, out: Path, waves: int, client=None, log: Callabl
     if not match.waves[0].emulators:
         raise CaseError(f"--out {out}: holds no complete run of {cal.source}'s wave 1 "
                         f"({runs.folder(1)}); nothing written (run llp calibrate without --no-run)")
-    return analyse(cal, match, runs, time.perf_counter() - start)
+    done = len(match.waves) == waves and match.waves[-1].complete
+    checks = runs.check(check_points(match, cal.checks)) if done and cal.checks else []
+    return analyse(cal, match, runs, time.perf_counter() - start, checks)

@@ -135,6 +135,33 @@ def _best_table(study: Study, label: str) -> list[str]:
     return rows
 
 
+def _checks(study: Study) -> list[str]:
+    """The screening against full-fidelity days at points of the final region (ledger K5)."""
+    cal = study.cal
+    head = ["**The screening inside the region** (ledger K5): "]
+    if not study.checks:
+        return [head[0] + (f"measured once the last wave is complete, at {cal.checks} of its points "
+                           "(every experiment at full fidelity over its whole day beside its screening run); "
+                           "not measured yet." if cal.checks else "not measured (the file's `checks` is 0)."), ""]
+    lines = [head[0] + f"every experiment at {len(study.checks)} points of the final region (the least implausible "
+             "first), at the file's screening fidelity and at the case's own over the whole day (one snapshot):", "",
+             "| point | experiment | distance, screening (µm) | full (µm) | full / screening | stress, screening (Pa) "
+             "| full (Pa) | full / screening |", "|---|---|---|---|---|---|---|---|"]
+    for k, row in enumerate(study.checks, 1):
+        for e in cal.experiments:
+            s, f = row[e.name]["screening"], row[e.name]["full"]
+            if s is None or f is None:
+                lines.append(f"| {k} | {e.name} | {'n/a' if s is None else f'{s[0]:.0f}'} | "
+                             f"{'n/a' if f is None else f'{f[0]:.0f}'} | n/a | | | |")
+                continue
+            lines.append(f"| {k} | {e.name} | {s[0]:.0f} | {f[0]:.0f} | {f[0] / s[0]:.3f} | {s[1]:.0f} | {f[1]:.0f} | "
+                         f"{f[1] / s[1]:.3f} |")
+    lines.append("")
+    for k, row in enumerate(study.checks, 1):
+        lines.append(f"Point {k}: " + ", ".join(f"{i.name} = {i.label(row['inputs'][i.name])}" for i in cal.inputs) + ".")
+    return lines + [""]
+
+
 def markdown(study: Study, out: Path, figs: dict[str, str]) -> str:
     cal, match = study.cal, study.match
     v = versions()
@@ -191,6 +218,7 @@ def markdown(study: Study, out: Path, figs: dict[str, str]) -> str:
                   "the standard deviation over seeds, per output: "
                   + ", ".join(f"{k} {np.sqrt(val):.1%}" if k.split('.')[-1] in LOG_OUTPUTS else f"{k} {np.sqrt(val):.2f} h"
                               for k, val in sorted(match.noise.items())) + ".", ""]
+    lines += _checks(study)
     lines += ["## The waves", "",
               "| wave | design points | designed in | runs failed | not ruled out (printed targets) | "
               "with the counterfactual targets |", "|---|---|---|---|---|---|"]
