@@ -10,6 +10,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.colors import TwoSlopeNorm  # noqa: E402
 
 
 def sobol_png(path: Path, outputs: Sequence[str], inputs: Sequence[str], first: np.ndarray, total: np.ndarray,
@@ -36,53 +37,59 @@ def _bins(u: np.ndarray, levels: int, n: int) -> tuple[np.ndarray, int]:
     return np.minimum((u * k).astype(int), k - 1), k
 
 
+def _least(score: np.ndarray, cells: np.ndarray, n: int) -> np.ndarray:
+    grid = np.full(n, np.inf)
+    np.minimum.at(grid, cells, score)
+    return np.where(np.isfinite(grid), grid, np.nan)
+
+
 def projections_png(path: Path, sample: np.ndarray, score: np.ndarray, names: Sequence[str],
                     levels: Sequence[int], ticks: Sequence[Sequence[str]], cutoff: float, title: str,
                     bins: int = 16) -> None:
     """The minimum-implausibility projections of history matching: for each pair of inputs (below the
-    diagonal) the least implausibility over all other inputs in each cell of the pair's grid, and
-    above the diagonal the share of each cell not ruled out (the optical depth); on the diagonal the
-    least implausibility along one input.  ``ticks``: the two end labels of each input's axis (its
-    levels for a categorical one)."""
+    diagonal) the least implausibility over all other inputs in each cell of the pair's grid, green
+    below the cut-off and red above; above the diagonal the share of each cell not ruled out (the
+    optical depth); on the diagonal the least implausibility along one input, with the cut-off.
+    ``ticks``: the two end labels of each input's axis (its levels for a categorical one)."""
     d = len(names)
+    cells = [_bins(sample[:, i], levels[i], bins) for i in range(d)]
+    pairs = {(i, j): _least(score, cells[i][0] * cells[j][1] + cells[j][0], cells[i][1] * cells[j][1])
+             for i in range(d) for j in range(i)}
+    top = max([cutoff * 1.5] + [float(np.nanmax(g)) for g in pairs.values() if np.isfinite(g).any()])
+    norm = TwoSlopeNorm(vmin=0.0, vcenter=cutoff, vmax=top)
+    cmap = plt.get_cmap("RdYlGn_r")
     fig, axes = plt.subplots(d, d, figsize=(1.7 * d, 1.7 * d))
-    cmap = plt.get_cmap("RdYlGn_r").copy()
-    low = min(float(np.min(score)), cutoff)
-    vmax = max(2 * cutoff, low + 1)
     for i in range(d):
-        bi, ki = _bins(sample[:, i], levels[i], bins)
+        bi, ki = cells[i]
         for j in range(d):
             ax = axes[i, j]
             ax.set_xticks([])
             ax.set_yticks([])
             if i == j:
-                least = np.full(ki, np.nan)
-                for b in range(ki):
-                    if np.any(bi == b):
-                        least[b] = score[bi == b].min()
+                least = _least(score, bi, ki)
                 ax.plot((np.arange(ki) + 0.5) / ki, least, "k.-", ms=3, lw=0.8)
                 ax.axhline(cutoff, color="C3", lw=0.8, ls="--")
                 ax.set_xlim(0, 1)
-                ax.set_ylim(0, vmax)
+                ax.set_ylim(0, 1.1 * max(float(np.nanmax(least)), cutoff))
+                ax.set_yticks([0, cutoff])
+                ax.tick_params(labelsize=6)
                 continue
-            bj, kj = _bins(sample[:, j], levels[j], bins)
-            cell = bi * kj + bj
-            grid = np.full(ki * kj, np.nan)
+            bj, kj = cells[j]
             if i > j:
-                np.fmin.at(grid, cell, score)
-                ax.imshow(grid.reshape(ki, kj), origin="lower", cmap=cmap, vmin=0, vmax=vmax,
+                ax.imshow(pairs[i, j].reshape(ki, kj), origin="lower", cmap=cmap, norm=norm,
                           extent=(0, 1, 0, 1), aspect="auto")
             else:
+                cell = bi * kj + bj
                 kept = np.bincount(cell, weights=(score < cutoff).astype(float), minlength=ki * kj)
                 count = np.bincount(cell, minlength=ki * kj)
-                grid = np.where(count > 0, kept / np.maximum(count, 1), np.nan)
-                ax.imshow(grid.reshape(ki, kj), origin="lower", cmap="Blues", vmin=0,
-                          vmax=max(float(np.nanmax(grid)) if np.isfinite(grid).any() else 1.0, 1e-9),
+                share = np.where(count > 0, kept / np.maximum(count, 1), np.nan)
+                ax.imshow(share.reshape(ki, kj), origin="lower", cmap="Blues", vmin=0,
+                          vmax=max(float(np.nanmax(share)) if np.isfinite(share).any() else 1.0, 1e-9),
                           extent=(0, 1, 0, 1), aspect="auto")
         axes[i, 0].set_ylabel(names[i], fontsize=8)
-        axes[-1, i].set_xlabel(f"{names[i]}\n{ticks[i][0]} .. {ticks[i][-1]}", fontsize=7)
-    sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0, vmax))
-    fig.colorbar(sm, ax=axes, shrink=0.5, label=f"least implausibility (cut-off {cutoff:g})")
+        axes[-1, i].set_xlabel(f"{names[i]}\n{ticks[i][0]}\n.. {ticks[i][-1]}", fontsize=6)
+    fig.colorbar(plt.cm.ScalarMappable(cmap=cmap, norm=norm), ax=axes, shrink=0.5,
+                 label=f"least implausibility (cut-off {cutoff:g}); above the diagonal: share not ruled out")
     fig.suptitle(title, fontsize=10)
     fig.savefig(path, dpi=90, bbox_inches="tight")
     plt.close(fig)
