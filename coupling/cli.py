@@ -153,10 +153,7 @@ def parser() -> argparse.ArgumentParser:
     sweep.add_argument("spec", type=Path, metavar="SPEC", help="sweep file (see cases/sweeps/)")
     sweep.add_argument("--out", type=Path, default=Path("runs/sweeps"),
                        help="parent of the sweep's folder (default: runs/sweeps)")
-    sweep.add_argument("--scheduler", metavar="ADDRESS",
-                       help="an existing dask scheduler (default: a LocalCluster on this machine)")
-    sweep.add_argument("--workers", type=_positive_int, metavar="N",
-                       help="LocalCluster workers (default: one per core)")
+    _cluster_flags(sweep)
     report = sub.add_parser("report", help="run the paper's 12 experiments and write docs/reproduction.md")
     report.add_argument("--runs", type=Path, default=Path("runs/report"),
                         help="folder of the runs, reused where complete and current (default: runs/report)")
@@ -174,8 +171,7 @@ def parser() -> argparse.ArgumentParser:
                         help="parent of the sweeps' folders, reused where complete (default: runs/robustness)")
     robust.add_argument("--docs", type=Path, default=DOCS,
                         help="where to write robustness.md and robustness.png (default: docs/)")
-    robust.add_argument("--scheduler", metavar="ADDRESS", help="a running dask.distributed scheduler")
-    robust.add_argument("--workers", type=_positive_int, metavar="N", help="local workers (default: one per core)")
+    _cluster_flags(robust)
     robust.add_argument("--no-full", action="store_true",
                         help="skip the full-fidelity days that check the screening (about 1 h on 2 cores)")
     robust.add_argument("--no-run", action="store_true", help="write the map from the runs already in DIR")
@@ -188,11 +184,18 @@ def parser() -> argparse.ArgumentParser:
                      help="parent of the calibration's run folders, reused where complete (default: runs/calibration)")
     cal.add_argument("--docs", type=Path, default=DOCS,
                      help="where to write calibration.md and its figures (default: docs/)")
-    cal.add_argument("--scheduler", metavar="ADDRESS", help="a running dask.distributed scheduler")
-    cal.add_argument("--workers", type=_positive_int, metavar="N", help="local workers (default: one per core)")
+    _cluster_flags(cal)
     cal.add_argument("--no-run", action="store_true",
                      help="write the page from the runs already in OUT (a wave with missing runs is the last)")
     return top
+
+
+def _cluster_flags(parser: argparse.ArgumentParser) -> None:
+    """Where a study's runs go: a running dask scheduler, or a LocalCluster of N workers."""
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="an existing dask scheduler (default: a LocalCluster on this machine)")
+    parser.add_argument("--workers", type=_positive_int, metavar="N",
+                        help="LocalCluster workers (default: one per core)")
 
 
 def _calibrate(args: argparse.Namespace) -> int:

@@ -271,10 +271,23 @@ def markdown(study: Study, out: Path, figs: dict[str, str]) -> str:
         lines += ["The least implausible point with the counterfactual targets too:", "",
                   *_best_table(study, "every"), ""]
     lines += ["## Cost", "",
-              f"{len(walls)} runs on disk; " + (
+              f"{len(walls)} runs of the waves on disk; " + (
                   f"mean wall time a run {np.mean(walls):.0f} s, longest {np.max(walls):.0f} s, "
-                  f"{sum(walls) / 3600:.2f} core-hours in all (each run on one thread)." if walls else "none yet.")
+                  f"{sum(walls) / 3600:.2f} core-hours in all (each run on one thread, two workers sharing "
+                  "this machine's 2 cores, so these are upper bounds)." if walls else "none yet.")
               + f" This call took {study.wall_s / 60:.1f} min.", ""]
+    if walls:
+        per_wave = [len(w.design) * len(cal.experiments) for w in match.waves]
+        lines += ["A wave's runs are independent, so on N workers it takes about max(runs x mean / N, longest); "
+                  "wave 1 adds its seed replicates "
+                  f"({cal.replicates * len(cal.replicate_seeds) * len(cal.experiments)} runs):", "",
+                  "| workers | " + " | ".join(f"wave {w.number} ({n} runs), h" for w, n in zip(match.waves, per_wave)) + " |",
+                  "|---|" + "---|" * len(per_wave)]
+        for n in (2, 8, 32, 128):
+            extra = [cal.replicates * len(cal.replicate_seeds) * len(cal.experiments)] + [0] * (len(per_wave) - 1)
+            hours = [max((r + x) * np.mean(walls) / n, np.max(walls)) / 3600 for r, x in zip(per_wave, extra)]
+            lines.append(f"| {n} | " + " | ".join(f"{h:.2f}" for h in hours) + " |")
+        lines.append("")
     return "\n".join(lines) + "\n"
 
 
