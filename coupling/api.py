@@ -493,11 +493,13 @@ def calibrate(spec: str | Path | Any, out: str | Path = Path("runs/calibration")
 
     _check("waves", waves, whole=True)
     cal = spec if hasattr(spec, "targets") else load_calibration(spec)
+    # the calibrated variant beside the pages: the checkout's cases/variants, or ./cases/variants
+    variants = None if docs is None else Path(docs).resolve().parent / "cases" / "variants"
     if run_missing:
         with dask_client(scheduler, workers) as client:
-            result = study.calibrate(cal, Path(out), waves, client, log)
+            result = study.calibrate(cal, Path(out), waves, client, log, variants)
     else:
-        result = study.calibrate(cal, Path(out), waves, None, log)
+        result = study.calibrate(cal, Path(out), waves, None, log, variants)
     if docs is not None:
         from llpmodel.coupling.studies import calibration_doc
 

@@ -17,6 +17,9 @@ from llpmodel.coupling import api
 from llpmodel.coupling.cases.calibration import load_calibration
 from llpmodel.coupling.run.output import source_version
 from llpmodel.coupling.cases.case import CaseError
+from llpmodel.coupling.cases.sweepspec import load_sweep
+from llpmodel.coupling.studies.robustness import EXPERIMENTS
+from llpmodel.coupling.stats import emulator
 from llpmodel.coupling.stats.design import latin_hypercube
 from llpmodel.coupling.studies import calibrate
 from llpmodel.coupling.studies.calibrate import run_outputs, space_of
@@ -104,6 +107,7 @@ def calibration(tmp_path, monkeypatch):
     # answers here are coarse enough for them
     monkeypatch.setattr(calibrate, "SAMPLE_M", 11)
     monkeypatch.setattr(calibrate, "SOBOL_M", 9)
+    monkeypatch.setattr(emulator, "RESTARTS", 1)
 
     def make(apc: float, checks: int = 0):
         path = tmp_path / f"small_{int(apc)}.toml"
@@ -161,6 +165,20 @@ def test_waves_wait_for_their_runs_then_match(calibration, tmp_path):
     assert ix.total[0] > 0.5 and ix.total[1] > 0.05
     page = (docs / "calibration.md").read_text()
     assert "**The printed model's targets can hold together**" in page
+    # the region's best point is a variant: a sweep file of the twelve experiments, beside docs/
+    variant = tmp_path / "cases" / "variants" / f"calibrated_{cal.name}.toml"
+    sweep = load_sweep(variant)
+    assert [b.stem for b in sweep.bases] == list(EXPERIMENTS) and len(sweep.runs) == 12
+    assert sweep.runs[0].case.mech.activation.strain_c * 10 == pytest.approx(best["alpha_c"], rel=1e-5)
+    assert sweep.runs[0].case.duration == 24 * 3600.0 and "## The calibrated variant" in page
+    for run in sweep.runs:
+        fake_run(run, sweep.runs_folder(out / cal.name))
+    study = api.calibrate(cal, out, waves=2, run_missing=False, docs=docs, log=lambda _: None)
+    wt = study.variant["estimates"]["wt"]
+    assert wt.distance == pytest.approx(day_um(sweep.runs[0]), rel=1e-9)
+    assert study.variant["verdicts"]["1. wt, dkk1 far beyond apc, SU5402"].holds is not None
+    page = (docs / "calibration.md").read_text()
+    assert f"| wt | {wt.distance:.0f} | 2480 |" in page and "(prediction) | withheld" in page
     assert f"{study.match.waves[-1].fraction:.3%}" in page
     for name in ("calibration_wave1.png", "calibration_wave2.png", "calibration_sobol.png", "calibration_validation.png"):
         assert (docs / name).stat().st_size > 1000

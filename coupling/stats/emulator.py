@@ -24,6 +24,9 @@ from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 
 from llpmodel.coupling.stats.design import Space
 
+#: restarts of the likelihood's optimiser from random lengths (seeded): its optimum is not unique
+RESTARTS = 4
+
 
 @dataclass
 class Emulator:
@@ -33,7 +36,7 @@ class Emulator:
     n: int
 
     @classmethod
-    def fit(cls, space: Space, u: np.ndarray, y: np.ndarray, seed: int = 0, restarts: int = 4) -> Emulator:
+    def fit(cls, space: Space, u: np.ndarray, y: np.ndarray, seed: int = 0, restarts: int | None = None) -> Emulator:
         """Fit to the runs at ``u`` (unit coordinates) with outputs ``y``; points where y is NaN (failed
         runs) are left out."""
         import warnings
@@ -48,7 +51,8 @@ class Emulator:
         p = space.features(u).shape[1]
         kernel = (ConstantKernel(scale, (1e-4 * scale, 1e2 * scale)) * RBF(np.full(p, 0.5), (0.05, 100.0))
                   + WhiteKernel(1e-2 * scale, (1e-8 * scale, scale)))
-        gp = GaussianProcessRegressor(kernel, n_restarts_optimizer=restarts, random_state=seed,
+        gp = GaussianProcessRegressor(kernel, n_restarts_optimizer=RESTARTS if restarts is None else restarts,
+                                      random_state=seed,
                                       normalize_y=False)
         with warnings.catch_warnings():
             # a length at its bound is an input the output does not depend on: a finding, not a fault

@@ -202,6 +202,67 @@ def check_points(match: Match, n: int) -> np.ndarray:
     return match.space.snapped(match.sample[pool[maximin(match.sample[pool], n, first=first)]])
 
 
+def least_implausible(match: Match, targets: tuple[Target, ...]) -> tuple[int, float]:
+    """The sample point whose largest implausibility of ``targets`` on the final wave's emulators is
+    least, among the points the waves leave if they leave any; and that implausibility."""
+    final = match.waves[-1]
+    most = worst(implausibility(final.emulators, observations(targets), match.noise, match.sample))
+    if final.kept.any():
+        most = np.where(final.kept, most, np.inf)
+    i = int(np.argmin(most))
+    return i, float(most[i])
+
+
+def variant_text(cal: Calibration, u: np.ndarray, max_implausibility: float, wave: int) -> str:
+    """The calibrated variant as a sweep file: the paper's twelve experiments at full fidelity with the
+    overrides of the least implausible point ``u`` (a labelled variant, never the default)."""
+    from llpmodel.coupling.studies.robustness import EXPERIMENTS
+
+    def toml(v: Any) -> str:
+        return json.dumps(v) if isinstance(v, str) else repr(float(v))
+
+    overrides = cal.overrides(u)
+    lines = [f"# Calibrated variant of {cal.source.name} (llp calibrate; docs/calibration.md): NOT the ledger's default.",
+             f"# The least implausible point of the region the printed targets leave after wave {wave} (largest",
+             f"# implausibility {max_implausibility:.2f}), written by llp calibrate; run: llp sweep <this file>.",
+             "[sweep]",
+             f"description = {toml(f'Calibrated variant ({cal.name}): the twelve experiments at the least implausible point')}",
+             'ledger = "K1-K6"',
+             f"note = {toml('A labelled variant: one setting for all experiments, history-matched to Sec. 3.2; the Fig. 5 runs are blind predictions')}",
+             "base = [" + ", ".join(toml(e) for e in EXPERIMENTS) + "]",
+             'kind = "run"', "seeds = 1", "", "[set]", '"run.snapshots" = 1']
+    lines += [f"{toml(k)} = {toml(v)}" for k, v in overrides.items()]
+    return "\n".join(lines + ["", "[[runs]]", ""])
+
+
+def run_variant(cal: Calibration, match: Match, runs: Runs, variants: Path) -> dict[str, Any]:
+    """If the printed targets leave a region: write its least implausible point as a variant in
+    ``variants``, run the twelve experiments under it (or read what exists) and test the conclusions."""
+    from llpmodel.coupling.cases.sweepspec import load_sweep
+    from llpmodel.coupling.studies.robustness import estimates, verdicts
+    from llpmodel.coupling.studies.sweep import run_sweep
+
+    final = match.waves[-1]
+    if not final.fraction:
+        return {}
+    i, most = least_implausible(match, printed(cal))
+    u = match.space.snapped(match.sample[[i]])[0]
+    path = variants / f"calibrated_{cal.name}.toml"
+    text = variant_text(cal, u, most, final.number)
+    if not path.exists() or path.read_text() != text:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.partial")
+        tmp.write_text(text)
+        tmp.replace(path)
+    sweep = load_sweep(path)
+    parent = runs.out / cal.name
+    if runs.client is not None:
+        run_sweep(sweep, parent, runs.client, runs.log)
+    e = estimates(sweep, parent, {})
+    return {"path": path, "u": u, "estimates": e, "verdicts": verdicts(e),
+            "inputs": {inp.name: inp.value(float(x)) for inp, x in zip(cal.inputs, u)}}
+
+
 @dataclass
 class Study:
     cal: Calibration
@@ -223,6 +284,8 @@ class Study:
     wall_s: float
     #: the screening against full-fidelity days at points of the final region (:meth:`Runs.check`)
     checks: list[dict[str, Any]]
+    #: the calibrated variant, if a region survives (:func:`run_variant`); else empty
+    variant: dict[str, Any]
 
 
 def conclusion_ratios(cal: Calibration, means: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -246,7 +309,8 @@ def conclusion_ratios(cal: Calibration, means: Mapping[str, np.ndarray]) -> dict
     return out
 
 
-def analyse(cal: Calibration, match: Match, runs: Runs, wall_s: float, checks: list[dict[str, Any]]) -> Study:
+def analyse(cal: Calibration, match: Match, runs: Runs, wall_s: float, checks: list[dict[str, Any]],
+            variant: dict[str, Any]) -> Study:
     """Sobol' indices, the targets' shares alone and in pairs, and the least implausible point, on the
     final wave's emulators."""
     final = match.waves[-1]
@@ -281,22 +345,24 @@ def analyse(cal: Calibration, match: Match, runs: Runs, wall_s: float, checks: l
         obs = observations(tuple(replace(t, discrepancy=t.discrepancy * factor) for t in printed(cal)))
         scaled[factor] = float((worst(implausibility(final.emulators, obs, match.noise, match.sample))
                                 < match.cutoff).mean())
-    keys = [j for j, t in enumerate(cal.targets) if not t.counterfactual]
     best = {}
-    for label, cols in (("printed", keys), ("every", list(range(len(names))))):
-        most = worst(last[:, cols])
-        i = int(np.argmin(most))
-        u = match.sample[i]
+    for label, targets in (("printed", printed(cal)), ("every", cal.targets)):
+        i, most = least_implausible(match, targets)
+        u = match.space.snapped(match.sample[[i]])[0]
         means = {name: float(em.predict(u[None])[0][0]) for name, em in final.emulators.items()}
-        best[label] = {"u": u, "max_implausibility": float(most[i]),
+        best[label] = {"u": u, "max_implausibility": most,
                        "implausibility": dict(zip(names, map(float, last[i]))),
                        "inputs": {inp.name: inp.value(float(x)) for inp, x in zip(cal.inputs, u)},
                        "means": means}
-    return Study(cal, match, runs, shares, sobol, alone, alone_min, pairs, pair_min, best, scaled, wall_s, checks)
+    return Study(cal, match, runs, shares, sobol, alone, alone_min, pairs, pair_min, best, scaled, wall_s, checks,
+                 variant)
 
 
-def calibrate(cal: Calibration, out: Path, waves: int, client=None, log: Callable[[str], None] = print) -> Study:
-    """Run (``client``; None: read what exists) and analyse ``waves`` waves of ``cal``."""
+def calibrate(cal: Calibration, out: Path, waves: int, client=None, log: Callable[[str], None] = print,
+              variants: Path | None = None) -> Study:
+    """Run (``client``; None: read what exists) and analyse ``waves`` waves of ``cal``; with ``variants``,
+    a surviving region's best point is written there as a variant and the twelve experiments run
+    under it."""
     start = time.perf_counter()
     runs = Runs(cal, out, client, log)
     match = history_match(runs, space_of(cal), observations(printed(cal)), cal.points_of, waves, cal.cutoff,
@@ -306,4 +372,5 @@ def calibrate(cal: Calibration, out: Path, waves: int, client=None, log: Callabl
                         f"({runs.folder(1)}); nothing written (run llp calibrate without --no-run)")
     done = len(match.waves) == waves and match.waves[-1].complete
     checks = runs.check(check_points(match, cal.checks)) if done and cal.checks else []
-    return analyse(cal, match, runs, time.perf_counter() - start, checks)
+    variant = run_variant(cal, match, runs, variants) if done and variants is not None else {}
+    return analyse(cal, match, runs, time.perf_counter() - start, checks, variant)

@@ -162,6 +162,35 @@ def _checks(study: Study) -> list[str]:
     return lines + [""]
 
 
+def _variant(study: Study) -> list[str]:
+    """The twelve experiments under the calibrated variant, beside the paper; the conclusions."""
+    from llpmodel.coupling.studies.report import PAPER
+
+    v = study.variant
+    if not v:
+        final = study.match.waves[-1]
+        why = ("no region survives the printed targets" if final.fraction == 0 else
+               "the waves are not all complete yet")
+        return ["## A calibrated variant", "", f"None: {why}, so no setting is proposed and nothing is run under one.", ""]
+    lines = ["## The calibrated variant: the twelve experiments under it", "",
+             f"`{v['path'].name}` (a sweep file of the twelve experiments at full fidelity, in cases/variants; a "
+             "labelled variant, never the default): " + ", ".join(
+                 f"{i.name} = {i.label(v['inputs'][i.name])}" for i in study.cal.inputs) + ". The Fig. 5 leader "
+             "and reversed runs are **blind predictions**: the paper's leader distances are not in our copy and "
+             "were not sought.", "",
+             "| experiment | day distance (µm) | paper | mean stress (Pa) | paper | polarity (h) |", "|---|---|---|---|---|---|"]
+    for name, e in v["estimates"].items():
+        paper = PAPER.get(name)
+        d = "n/a" if e.distance is None else f"{e.distance:.0f}"
+        st = "n/a" if e.stress is None else f"{e.stress:.0f}"
+        pol = "never" if e.polarity_h is None else f"{e.polarity_h:.2f}"
+        lines.append(f"| {name} | {d} | {paper[0]:.0f} | {st} | {paper[1]:.0f} | {pol} |" if paper else
+                     f"| {name} | {d} (prediction) | withheld | {st} | | {pol} |")
+    lines += ["", "The paper's five conclusions under it, by the robustness map's criteria (coupling/studies/conclusions.py):", ""]
+    lines += [f"- {title}: **{verdict.word}**: {verdict.numbers}" for title, verdict in v["verdicts"].items()]
+    return lines + [""]
+
+
 def markdown(study: Study, out: Path, figs: dict[str, str]) -> str:
     cal, match = study.cal, study.match
     v = versions()
@@ -270,6 +299,7 @@ def markdown(study: Study, out: Path, figs: dict[str, str]) -> str:
     if any(t.counterfactual for t in cal.targets):
         lines += ["The least implausible point with the counterfactual targets too:", "",
                   *_best_table(study, "every"), ""]
+    lines += _variant(study)
     lines += ["## Cost", "",
               f"{len(walls)} runs of the waves on disk; " + (
                   f"mean wall time a run {np.mean(walls):.0f} s, longest {np.max(walls):.0f} s, "
