@@ -130,11 +130,13 @@ class Runs:
         complete, failed = True, []
         for e, runs in by_experiment.items():
             values = []
-            for run in runs:
+            for point, run in zip(u, runs):
                 summary, ran = _summary(run, self.folder(wave))
                 complete &= ran
                 if ran and (summary is None or summary.get("status") != "complete"):
-                    failed.append(f"{run.name}: {(summary or {}).get('error', 'failed')}")
+                    where = ", ".join(f"{i.name} = {i.label(i.value(float(x)))}" for i, x in zip(self.cal.inputs, point))
+                    error = (summary or {}).get("error", "failed").split(" (t = ")[0]
+                    failed.append(f"{run.name} ({where}): {error}")
                 values.append(run_outputs(summary))
             for o in ("distance", "stress", "polarity"):
                 out[f"{e.name}.{o}"] = np.array([v[o] for v in values])
