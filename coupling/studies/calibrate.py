@@ -32,8 +32,8 @@ from llpmodel.coupling.cases.calibration import Calibration, Experiment, Target
 from llpmodel.coupling.cases.case import CaseError
 from llpmodel.coupling.cases.sweepspec import SweepRun
 from llpmodel.coupling.run.output import complete_run, source_version, without_sources
-from llpmodel.coupling.stats.design import Space
-from llpmodel.coupling.stats.history import Match, Observation, history_match, implausibility, worst
+from llpmodel.coupling.stats.design import Space, maximin
+from llpmodel.coupling.stats.history import POOL, Match, Observation, history_match, implausibility, worst
 from llpmodel.coupling.stats.sensitivity import Indices, sobol_indices
 from llpmodel.coupling.studies.robustness import day_estimate
 
@@ -168,7 +168,6 @@ class Runs:
                     out[f"{e.name}.{o}"] = float(np.mean(per_point))
         return out
 
-
     def check(self, points: np.ndarray) -> list[dict[str, Any]]:
         """Every experiment at ``points`` at the file's fidelity and at full fidelity over its whole
         day (ledger K5): per point its inputs and, per experiment, the two days' distance (µm) and
@@ -194,9 +193,6 @@ class Runs:
 def check_points(match: Match, n: int) -> np.ndarray:
     """``n`` points of the final region, spread out, the least implausible first (where nothing is left:
     of the least implausible sample points)."""
-    from llpmodel.coupling.stats.design import maximin
-    from llpmodel.coupling.stats.history import POOL
-
     score = match.waves[-1].score
     kept = np.flatnonzero(score < match.cutoff)
     pool = kept if len(kept) >= POOL * n else np.argsort(score, kind="stable")[:POOL * n]
