@@ -169,6 +169,7 @@ def test_waves_wait_for_their_runs_then_match(calibration, tmp_path):
     variant = tmp_path / "cases" / "variants" / f"calibrated_{cal.name}.toml"
     sweep = load_sweep(variant)
     assert [b.stem for b in sweep.bases] == list(EXPERIMENTS) and len(sweep.runs) == 12
+    assert sweep.name == variant.stem and sweep.runs_folder(out / cal.name) == out / cal.name / variant.stem / "runs"
     assert sweep.runs[0].case.mech.activation.strain_c * 10 == pytest.approx(best["alpha_c"], rel=1e-5)
     assert sweep.runs[0].case.duration == 24 * 3600.0 and "## The calibrated variant" in page
     for run in sweep.runs:

@@ -184,14 +184,14 @@ def sweep_from(path: Path, doc: dict[str, Any], name: str | None = None) -> Swee
         raw = read_toml(base)
         prefix = name if len(bases) == 1 else base.stem
         for i, (overrides, seed) in enumerate(itertools.product(sets, seeds)):
-            name = f"{prefix}-{i:0{width}d}"
-            where = f"{path} (run {name}: {overrides}, seed {seed})"
+            run_name = f"{prefix}-{i:0{width}d}"
+            where = f"{path} (run {run_name}: {overrides}, seed {seed})"
             try:
                 data = with_overrides(raw, {**fixed, **overrides, "case.seed": seed})
-                case = _case(kind, base, data, name, length)
+                case = _case(kind, base, data, run_name, length)
             except CaseError as err:
                 raise CaseError(f"{where}: {err}") from None
-            runs.append(SweepRun(name, base.stem, overrides, seed, case))
+            runs.append(SweepRun(run_name, base.stem, overrides, seed, case))
     description, ledger, note = head.get("description", ""), head.get("ledger", ""), head.get("note", "")
     if not isinstance(description, str):
         raise _fail(path, "sweep.description", description, "must be text")
