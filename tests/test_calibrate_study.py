@@ -228,3 +228,18 @@ def test_screening_checked_at_full_fidelity_in_the_region(calibration, tmp_path)
             screening, full = row[e]["screening"], row[e]["full"]
             assert full[0] / screening[0] == pytest.approx(0.9) and full[1] == screening[1] == pytest.approx(500.0)
     assert "| 0.900 |" in (docs / "calibration.md").read_text()
+
+
+def test_a_failed_run_is_kept_not_made_again(calibration, tmp_path):
+    cal = calibration(225.0)
+    u = latin_hypercube(space_of(cal), 3, 0)
+    runs = list(cal.sweep("wave1", cal.experiments[0], u).runs)
+    parent = tmp_path / "runs"
+    fake_run(runs[0], parent)                                    # complete: handed on, to be reused
+    fake_run(runs[1], parent)                                    # failed with this configuration: kept
+    summary = json.loads((parent / runs[1].name / "summary.json").read_text())
+    (parent / runs[1].name / "summary.json").write_text(json.dumps({**summary, "status": "failed", "error": "x"}))
+    assert calibrate.to_make(runs, parent) == [runs[0], runs[2]]
+    # a failed run of another physics code is made again
+    (parent / runs[1].name / "versions.json").write_text(json.dumps({"physics_code": "0" * 16}))
+    assert calibrate.to_make(runs, parent) == runs

@@ -95,6 +95,12 @@ def _summary(run: SweepRun, parent: Path) -> tuple[dict[str, Any] | None, bool]:
     return (summary, True) if same and summary.get("status") == "failed" else (None, False)
 
 
+def to_make(runs: list[SweepRun], parent: Path) -> list[SweepRun]:
+    """The runs to hand to the sweep machinery: all but those that failed with this configuration and
+    code, which would fail again (runs are bit-for-bit reproducible) and are kept as they are."""
+    return [r for r in runs if complete_run(r.case, parent) or not _summary(r, parent)[1]]
+
+
 class Runs:
     """The simulator of the history match: a wave's design run as coupled runs (on ``client``; None:
     only what is on disk is read)."""
@@ -117,7 +123,7 @@ class Runs:
         from llpmodel.coupling.studies.sweep import run_all
 
         if self.client is not None:
-            run_all("run", runs, self.folder(wave), self.client, self.log, self.folder(wave).name)
+            run_all("run", to_make(runs, self.folder(wave)), self.folder(wave), self.client, self.log, self.folder(wave).name)
 
     def __call__(self, wave: int, u: np.ndarray) -> tuple[dict[str, np.ndarray], bool]:
         by_experiment = self._runs(f"wave{wave}", u)
