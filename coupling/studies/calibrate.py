@@ -133,12 +133,13 @@ class Runs:
             everything += [r for runs in self._replicates().values() for r in runs]
         self._make(wave, everything)
         out: dict[str, np.ndarray] = {}
-        complete, failed = True, []
+        complete, failed, made = True, [], 0
         for e, runs in by_experiment.items():
             values = []
             for point, run in zip(u, runs):
                 summary, ran = _summary(run, self.folder(wave))
                 complete &= ran
+                made += ran
                 if ran and (summary is None or summary.get("status") != "complete"):
                     where = ", ".join(f"{i.name} = {i.label(i.value(float(x)))}" for i, x in zip(self.cal.inputs, point))
                     error = (summary or {}).get("error", "failed").split(" (t = ")[0]
@@ -147,7 +148,9 @@ class Runs:
             for o in ("distance", "stress", "polarity"):
                 out[f"{e.name}.{o}"] = np.array([v[o] for v in values])
         self.failed[wave] = failed
-        self.made[wave] = (sum(_summary(r, self.folder(wave))[1] for r in everything), len(everything))
+        replicates = everything[len(u) * len(by_experiment):]
+        made += sum(_summary(r, self.folder(wave))[1] for r in replicates)
+        self.made[wave] = (made, len(everything))
         return {k: out[k] for k in outputs_of(self.cal)}, complete
 
     def _replicates(self) -> dict[Experiment, list[SweepRun]]:
