@@ -12,6 +12,7 @@
     duration = "24 h"           # a whole number of activation periods
     snapshots = 8               # field snapshots (XDMF, figures, movie frames: 4 per snapshot)
     checkpoint_every = 60       # optional: checkpoint every 60 cycles (default: every 5 min of wall time)
+    [sdf1]                      # optional: the fifth species, SDF-1 (coupling/cases/sdf1case.py; ledger D1-D6)
     [mech.activation]           # overrides of the mechanics base, section by section
     coordinated_rows = [18]
 
@@ -38,6 +39,7 @@ from llpmodel.coupling.llp.c4reading import C4_READINGS
 from llpmodel.coupling.cases.case import Case, CaseError, Reader, check_command, load_case, read_integer, read_toml
 from llpmodel.coupling.limits import excess
 from llpmodel.coupling.cases.mechcase import MechCase, load_mech_case
+from llpmodel.coupling.cases.sdf1case import KEYS as SDF1_KEYS, SDF1Config, read_sdf1
 
 CASES_DIR = Path(os.environ.get("LLP_CASES_DIR", ROOT / "cases"))
 
@@ -45,6 +47,7 @@ _SECTIONS = {
     "case": {"description", "chemistry", "mechanics", "seed"},
     "coupling": {"c4_reading", "sync_interval", "polarity_time"},
     "run": {"duration", "snapshots", "checkpoint_every"},
+    "sdf1": SDF1_KEYS,
 }
 #: tables of overrides of the two bases, checked by the bases' own loaders
 _OVERRIDES = ("chem", "mech")
@@ -75,6 +78,8 @@ class RunCase:
     snapshots: int
     #: cycles between checkpoints (None: every few minutes of wall time; coupling/run/checkpoint.py)
     checkpoint_every: int | None = None
+    #: the fifth species and its reading (None: the paper's four species alone)
+    sdf1: SDF1Config | None = None
 
     @property
     def cycles(self) -> int:
@@ -114,7 +119,14 @@ class RunCase:
                 "checkpoint_every": self.checkpoint_every,
                 "coupling": asdict(self.coupling), "counterfactual_polarity": self.counterfactual,
                 "chemistry": self.chem.resolved(), "mechanics": self.mech.resolved(),
-                "mechanics_keys_not_used": list(UNUSED_MECH_KEYS)}
+                "mechanics_keys_not_used": list(UNUSED_MECH_KEYS),
+                # absent, not None, without SDF-1: a four-species run's configuration is as it was
+                **({} if self.sdf1 is None else {"sdf1": self.sdf1.resolved()})}
+
+
+def stripe_cells(geometry, margin: float, h: float) -> int:
+    """The cells of the stripe's grid around ``geometry``'s ellipse (coupling/llp/stripe.py)."""
+    return math.ceil(2.0 * (geometry.L + margin) / h) * math.ceil(2.0 * (geometry.l + margin) / h)
 
 
 def _whole_periods(duration: float, period: float, sync: float, where: str) -> float:
@@ -158,7 +170,7 @@ def load_run_case(path: str | Path, cases_dir: Path | None = None, data: dict[st
     raw = copy.deepcopy(read_toml(path) if data is None else data)
     check_command(where or path, raw, "llp run")
     overrides = {k: raw.pop(k) for k in _OVERRIDES if k in raw}
-    r = Reader(where or path, raw, _SECTIONS, {"coupling"})
+    r = Reader(where or path, raw, _SECTIONS, {"coupling", "sdf1"})
     chem_base = _base(r, path, "chemistry", folder)
     mech_base = _base(r, path, "mechanics", folder / "mech")
     chem_data = _merged(r, "chem", chem_base, overrides.get("chem", {}))
@@ -200,9 +212,15 @@ def load_run_case(path: str | Path, cases_dir: Path | None = None, data: dict[st
     snapshots = read_integer(r, "run", "snapshots")
     if why := excess(snapshots, "snapshots", "LLP_MAX_SNAPSHOTS"):
         raise r.fail("run.snapshots", snapshots, why)
+    sdf1 = read_sdf1(r) if "sdf1" in raw else None
+    if sdf1 is not None:
+        grid = stripe_cells(chem.geometry, sdf1.margin, sdf1.mesh_size)
+        if why := excess(grid, "cells of the stripe's grid", "LLP_MAX_TRIANGLES"):
+            raise r.fail("sdf1.mesh_size", r.get("sdf1", "mesh_size", None), why)
     case = RunCase(name=path.stem, description=description, source=str(path), chem=chem, mech=mech,
                    coupling=CouplingConfig(reading, sync, polarity_time), duration=duration,
-                   snapshots=snapshots, checkpoint_every=read_integer(r, "run", "checkpoint_every", default=None))
+                   snapshots=snapshots, checkpoint_every=read_integer(r, "run", "checkpoint_every", default=None),
+                   sdf1=sdf1)
     if why := case.too_long():
         raise r.fail("run.duration", r.get("run", "duration"), why)
     return case

@@ -25,6 +25,7 @@ Our reading (docs/interpretation.md, A1-A4):
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -74,6 +75,7 @@ class ActiveStrain:
         self.alpha_uc = rng.uniform(0.0, config.strain_uc_max, n)
         self.period_uc = rng.uniform(*config.period_uc, n)
         rows = layout.rows
+        self.rows = rows
         lead = 1 if config.reversed else layout.n_rows
         #: rows behind the leading row, 0 for the leading row
         self.rank = np.abs(rows - lead)
@@ -82,6 +84,14 @@ class ActiveStrain:
         if unknown:
             raise ValueError(f"coordinated rows {sorted(unknown)} do not exist (1..{layout.n_rows})")
         self.coordinated = np.isin(rows, sorted(chosen))
+
+    def led_by(self, passes: np.ndarray, lead: int) -> ActiveStrain:
+        """The same cells, with only those that ``passes`` of the coordinated ones coordinated and the wave
+        starting at row ``lead`` (SDF-1's reading "leaders", ledger D5); the uncoordinated law unchanged."""
+        other = copy.copy(self)
+        other.coordinated = self.coordinated & np.asarray(passes, bool)
+        other.rank = np.abs(self.rows - lead)
+        return other
 
     def strain(self, t: float, c4: np.ndarray, t0: float | None) -> np.ndarray:
         """ea per cell at time t (s); ``t0`` is when polarity was reached (None: never)."""

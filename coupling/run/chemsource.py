@@ -43,6 +43,9 @@ _CODE = ("chem/*.py", "coupling/llp/polarity.py", "coupling/llp/transfer.py", "c
 
 
 class ChemistrySource(Protocol):
+    #: the rows of :meth:`fields`
+    field_names: tuple[str, ...]
+
     def advance_to(self, t: float) -> np.ndarray:
         """Per-cell means (species x cells, in SPECIES order) at time ``t`` (s), a synchronisation time."""
 
@@ -118,6 +121,8 @@ class LiveChemistry:
     steps land on each (they are never shortened to the mechanics' step).
     Records what :class:`Recording` holds as it goes.
     """
+
+    field_names = SPECIES
 
     def __init__(self, case: Case, mesh: LLPMesh, n_cells: int, sync_times: np.ndarray,
                  snapshot_times: np.ndarray) -> None:
@@ -199,6 +204,8 @@ class FixedChemistry:
     this source is the mechanics under Eq. 31 with constant c4.
     """
 
+    field_names = SPECIES
+
     def __init__(self, c4: np.ndarray, polarity_time: float | None) -> None:
         self.cells = np.zeros((len(SPECIES), len(c4)))
         self.cells[SPECIES.index("c4")] = c4
@@ -225,6 +232,8 @@ class FixedChemistry:
 
 class Replay:
     """A :class:`Recording` played back: the same numbers as the live chemistry that made it."""
+
+    field_names = SPECIES
 
     def __init__(self, recording: Recording, reading: str) -> None:
         self.recording = recording

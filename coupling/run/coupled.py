@@ -16,6 +16,12 @@ at every mechanics step the coupling evaluates:
 3. each cell's active strain, Eq. 31, scaled by the case's c4 reading
    (ledger A5), and its rates at both ends of the step (Eq. 6's grips).
 
+With SDF-1 (a source with the rows of coupling/run/sdf1source.py) the case's
+SDF-1 reading (ledger D5) puts each cell's signal s = c4 S in Eq. 31 in place
+of c4, or, once per window from s at the window's start, lets only the cells
+with s at or past the threshold coordinate, the wave starting at the row of
+highest s when it starts; or both.
+
 A step that no Newton strategy can take is taken again as two half steps
 (the activation evaluated at the middle), and so on down to
 1/2**:data:`MAX_HALVINGS` of it, before the run fails: a run that never
@@ -36,7 +42,9 @@ import numpy as np
 from llpmodel.chem.model import SPECIES
 from llpmodel.coupling.llp.activation import ActiveStrain
 from llpmodel.coupling.llp.c4reading import C4_READINGS
+from llpmodel.coupling.llp.sdf1reading import SDF1_READINGS, lead_row
 from llpmodel.coupling.run.chemsource import ChemistrySource
+from llpmodel.coupling.run.sdf1source import SIGNAL
 from llpmodel.mech.quasistatic import QuasiStatic, StepFailed, StepInfo
 
 C4 = SPECIES.index("c4")
@@ -55,6 +63,10 @@ class Schedule:
     c4_reading: str = "per_cell"
     #: counterfactual polarity time; None: the chemistry's latch
     polarity_time: float | None = None
+    #: how the cells read SDF-1 (coupling/llp/sdf1reading.py); None: no SDF-1
+    sdf1_reading: str | None = None
+    #: the signal s a cell needs to lead (reading "leaders")
+    threshold: float = 0.5
 
 
 #: the relative residual of accepted states that healthy runs stay below, audited once a cycle
@@ -133,6 +145,8 @@ def co_simulate(clock: Schedule, chemistry: ChemistrySource, qs: QuasiStatic, ac
     total = clock.cycles * n
     reading = C4_READINGS[clock.c4_reading]
     fixed = clock.polarity_time
+    sdf1 = None if clock.sdf1_reading is None else SDF1_READINGS[clock.sdf1_reading]
+    row = SIGNAL if sdf1 is not None and sdf1.strain else C4
 
     def c4_at(t: float) -> np.ndarray:
         tau = (t - t_start) / clock.sync_interval
@@ -142,18 +156,24 @@ def co_simulate(clock: Schedule, chemistry: ChemistrySource, qs: QuasiStatic, ac
 
     if start % window:
         raise ValueError(f"a run resumes at a synchronisation time, not at step {start}")
-    c_end = (chemistry.advance_to(0.0) if start == 0 else chemistry.latest())[C4]
+    cells = chemistry.advance_to(0.0) if start == 0 else chemistry.latest()
+    c_end = cells[row]
     t_start = 0.0
+    active = act
     try:
         for k in range(start + 1, total + 1):
             t, t1 = (k - 1) * dt, k * dt
             if (k - 1) % window == 0:
-                t_start, c_start = t, c_end
-                c_end = chemistry.advance_to(t + clock.sync_interval)[C4]
+                t_start, c_start, s_start = t, c_end, cells[SIGNAL] if sdf1 is not None else None
+                cells = chemistry.advance_to(t + clock.sync_interval)
+                c_end = cells[row]
                 t0 = fixed if fixed is not None else chemistry.polarity_time()
+                if sdf1 is not None and sdf1.leaders and t0 is not None:
+                    lead = lead_row(chemistry.signal_at(t0), act.rows, weights.areas)
+                    active = act.led_by(s_start >= clock.threshold, lead)
             c1 = c4_at(t1)
             try:
-                info = _advance(qs, act, c4_at, t0, t, t1, dt, c4_at(t), c1, 0)
+                info = _advance(qs, active, c4_at, t0, t, t1, dt, c4_at(t), c1, 0)
             except StepFailed as err:
                 raise StepFailed(f"step {k}: {err}", t1) from None
             if info.audited is not None and info.audited > SUSPECT_RESIDUAL:
@@ -161,7 +181,7 @@ def co_simulate(clock: Schedule, chemistry: ChemistrySource, qs: QuasiStatic, ac
                 raise StepFailed(f"step {k}: the accepted state is far from equilibrium (relative residual "
                                  f"{info.audited:.3g}; healthy runs stay below {HEALTHY_RESIDUAL:g}, a run fails "
                                  f"above {SUSPECT_RESIDUAL:g})", t1)
-            coordinated = (act.coordinated & act.reached(t1, t0) if t0 is not None
+            coordinated = (active.coordinated & active.reached(t1, t0) if t0 is not None
                            else np.zeros_like(act.coordinated))
             view = StepView(k, t1, qs, info, *qs.invariants, c1, coordinated, t0,
                             k % n == 0, k % window == 0)

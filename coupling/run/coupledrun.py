@@ -26,6 +26,8 @@ from llpmodel.coupling.run.checkpoint import Checkpointing, restore, run_key
 from llpmodel.coupling.run.chemsource import LiveChemistry, Recording, Replay, code_version, recording_path
 from llpmodel.coupling.run.coupled import C4, CellWeights, Schedule, StepTracker, co_simulate
 from llpmodel.coupling.llp.mesh import llp_mesh
+from llpmodel.coupling.run.sdf1gradient import Series as SDF1Series, gradient
+from llpmodel.coupling.run.sdf1source import with_sdf1
 from llpmodel.coupling.run.output import failure_line, open_run, raise_if_failed, source_version, write_json
 from llpmodel.coupling.cases.runcase import RunCase
 from llpmodel.coupling.run.steptrackers import MovieFrames, Progress, Series, Snapshots, StressReadings
@@ -70,8 +72,10 @@ def prepare_chemistry(case: RunCase) -> Path:
 
 def schedule(case: RunCase) -> Schedule:
     """The co-simulation clock of ``case``: its cycles, steps, synchronisation and c4 reading."""
+    sdf1 = case.sdf1
     return Schedule(case.mech.activation.period, case.mech.run.steps_per_cycle, case.cycles,
-                    case.coupling.sync_interval, case.coupling.c4_reading, case.coupling.polarity_time)
+                    case.coupling.sync_interval, case.coupling.c4_reading, case.coupling.polarity_time,
+                    None if sdf1 is None else sdf1.reading, 0.5 if sdf1 is None else sdf1.threshold)
 
 
 def run_coupled(case: RunCase, out_root: Path | None, progress: bool = True, use_cache: bool = True,
@@ -106,14 +110,19 @@ def _simulate(case: RunCase, folder: Path | None, progress: bool, use_cache: boo
     sync_times, snap_times, snap_steps = output_times(case)
     cached = recording_path(case.chem, chem_mesh, sync_times, snap_times)
     # a resumed run keeps the chemistry source it started with (both give the same numbers)
-    replayed = (saved["parts"]["chemistry"]["kind"] == "replay" if saved is not None
-                else use_cache and cached.exists())
-    if replayed:
-        chemistry = Replay(Recording.load(cached), case.chem.polarity.reading)
+    if saved is not None:
+        kept = saved["parts"]["chemistry"]
+        replayed = (kept["inner"] if kept["kind"] == "sdf1" else kept)["kind"] == "replay"
     else:
-        chemistry = LiveChemistry(case.chem, chem_mesh, layout.n_cells, sync_times, snap_times)
+        replayed = use_cache and cached.exists()
+    if replayed:
+        species = Replay(Recording.load(cached), case.chem.polarity.reading)
+    else:
+        species = LiveChemistry(case.chem, chem_mesh, layout.n_cells, sync_times, snap_times)
     qs = QuasiStatic(mech_mesh.points, mech_mesh.triangles, mech_mesh.cell_id, mech_mesh.cap,
                      case.mech.params, **case.mech.newton())
+    chemistry = species if case.sdf1 is None else with_sdf1(case, species, chem_mesh, layout.n_cells,
+                                                             lambda: qs.centroid, snap_times)
     act = ActiveStrain(layout, case.mech.activation)
     areas = mech_mesh.areas
     cell_areas = np.bincount(mech_mesh.cell_id[mech_mesh.cell_id >= 0],
@@ -143,15 +152,24 @@ def _simulate(case: RunCase, folder: Path | None, progress: bool, use_cache: boo
         except StepFailed as err:
             failure = failure_line(err)
     if not replayed:
-        recording = chemistry.recording()
+        recording = species.recording()
         if use_cache and failure is None:
             recording.save(cached)
     else:
-        recording = chemistry.recording
+        recording = species.recording
     # the c4 of the first step's start, as co_simulate reads it: the reading of the means at t = 0
     snapshots.write(C4_READINGS[case.coupling.c4_reading](recording.cell_means[0][C4], weights.areas,
                                                           weights.front), failure)
     summary = _summary(case, series, stress, qs, recording, replayed, mech_mesh, chem_mesh)
+    if case.sdf1 is not None:
+        gradient_series = SDF1Series.of(chemistry)
+        st = chemistry.stepper.stats
+        summary["sdf1"] = gradient(gradient_series, layout, weights.areas, case.sdf1.threshold) | {
+            "steps": {"accepted": st.accepted, "rejected": st.rejected, "dt_min_s": float(st.dt_smallest),
+                      "dt_max_s": float(st.dt_largest), "max_local_error": float(st.max_error),
+                      "bound_rejections": st.bound_rejections, "max_clipped_excursion": st.max_excursion}}
+        if folder is not None:
+            gradient_series.save(folder / "sdf1.npz")
     summary |= {"status": "complete"} if failure is None else {"status": "failed", "error": failure}
     if folder is not None:
         title = f"{case.name}: {case.description}" if case.description else case.name

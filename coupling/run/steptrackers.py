@@ -12,7 +12,6 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from llpmodel.chem.model import SPECIES
 from llpmodel.coupling.run.checkpoint import Attributes
 from llpmodel.coupling.run.chemsource import ChemistrySource
 from llpmodel.coupling.run.coupled import StepView
@@ -173,7 +172,7 @@ class Snapshots(Attributes):
         if self.chemistry is None:
             return {}
         species = self.chemistry.fields(t)
-        return {name: self.transfer(species[i]) for i, name in enumerate(SPECIES)}
+        return {name: self.transfer(species[i]) for i, name in enumerate(self.chemistry.field_names)}
 
     def _record(self, t: float, u: np.ndarray, s: np.ndarray, von_mises: np.ndarray, c4: np.ndarray,
                 on_mech: dict[str, np.ndarray]) -> tuple[float, dict[str, np.ndarray], dict[str, list[np.ndarray]]]:
