@@ -7,16 +7,17 @@ at the LLP's velocity v, so
 
     dS/dt = D_S ΔS + v · ∇S + supply (1 - S) - k7 c7 S - k4 c4 S        (D1)
 
-with S the chemokine relative to the stripe's free level (S = 1 where no
-receptor takes it up), and c4, c7 the receptor levels of the cells (zero
-outside them).  The far boundary of the domain is held at S = 1.
+with S the chemokine relative to the wild-type stripe's free level (S = 1
+where no receptor takes it up), and c4, c7 the receptor levels of the cells
+(zero outside them).  The far boundary of the domain is held at the stripe's
+free level: 1, or 0 on a stripe that makes none (cxcl12a loss).
 
 Scheme: finite volumes (FiPy), backward Euler.  The transport is written
 conservatively, d S/dt + ∇ · (u S) with u = -v (uniform, so the same as
 v · ∇S), by FiPy's exponential scheme, which gives an M-matrix for any cell
 Péclet number; the losses are implicit and the supply explicit.  So S stays
 in [0, 1] for any step: S >= 0 by the M-matrix, and 1 - S obeys the same
-kind of equation with non-negative sources and 0 on the boundary.
+kind of equation with non-negative sources and 1 - level >= 0 on the boundary.
 
 The class has the step-controller protocol of :class:`llpmodel.chem.solver.ReactionDiffusion`
 (``step``, ``state``, ``set_state``), so :class:`llpmodel.chem.stepping.Stepper` advances it
@@ -67,20 +68,21 @@ class SDF1:
     mesh : the stripe's FiPy mesh.
     coefficients : Eq. D1's.
     initial : S at the start, scalar or per cell, in [0, 1].
-    held : the far boundary held at S = 1 (False: zero flux, a closed domain, whose walls the stripe
+    level : the stripe's free level, at which the far boundary is held.
+    held : the far boundary held at ``level`` (False: zero flux, a closed domain, whose walls the stripe
         does not cross: the transport is 0 on them).
     source : optional extra production rate (1/s) per cell (a manufactured solution's forcing).
     """
 
     def __init__(self, mesh, coefficients: SDF1Coefficients, initial: float | np.ndarray = 1.0,
-                 held: bool = True, linear_tolerance: float = 1e-12,
+                 level: float = 1.0, held: bool = True, linear_tolerance: float = 1e-12,
                  source: np.ndarray | None = None) -> None:
         self.mesh = mesh
         self.coefficients = coefficients
         self.S = CellVariable(mesh=mesh, name="S", value=initial)
         self.held = held
         if held:
-            self.S.constrain(1.0, mesh.exteriorFaces)
+            self.S.constrain(level, mesh.exteriorFaces)
         v = np.asarray(self.S.value)
         if not (np.all(np.isfinite(v)) and v.min() >= 0.0 and v.max() <= 1.0):
             raise ValueError(f"initial S must lie in [0, 1], got range [{v.min():.3g}, {v.max():.3g}]")

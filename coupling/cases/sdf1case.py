@@ -5,6 +5,7 @@
     supply = "2.8e-5 1/s"       # the stripe's production towards its free level (D2, free)
     k7 = "2.8e-4 1/s"           # uptake by Cxcr7b (D2, free)
     k4 = "2.8e-5 1/s"           # uptake by Cxcr4b (D2, free)
+    level = 1.0                 # the stripe's free level on the far boundary (0: a stripe without Cxcl12a; D4)
     initial = 1.0               # S at t = 0, everywhere (D4)
     margin = "100 um"           # the stripe around the LLP's bounding box (D4)
     mesh_size = "2.5 um"        # the stripe grid's squares
@@ -25,16 +26,17 @@ from llpmodel.chem.stepping import StepControl
 from llpmodel.coupling.cases.case import Reader
 from llpmodel.coupling.llp.sdf1reading import SDF1_READINGS
 
-KEYS = {"D", "supply", "k7", "k4", "initial", "margin", "mesh_size", "reading", "threshold", "tolerance"}
+KEYS = {"D", "supply", "k7", "k4", "level", "initial", "margin", "mesh_size", "reading", "threshold", "tolerance"}
 #: the table's defaults, as a case file writes them (ledger D2-D5)
 DEFAULTS: dict[str, Any] = {"D": "1 um^2/s", "supply": "2.8e-5 1/s", "k7": "2.8e-4 1/s", "k4": "2.8e-5 1/s",
-                            "initial": 1.0, "margin": "100 um", "mesh_size": "2.5 um",
+                            "level": 1.0, "initial": 1.0, "margin": "100 um", "mesh_size": "2.5 um",
                             "reading": "strain_and_leaders", "threshold": 0.5, "tolerance": 1e-3}
 
 
 @dataclass(frozen=True)
 class SDF1Config:
     coefficients: SDF1Coefficients
+    level: float
     initial: float
     margin: float
     mesh_size: float
@@ -58,6 +60,7 @@ def read_sdf1(r: Reader) -> SDF1Config:
         raise r.fail("sdf1.D", r.get("sdf1", "D"), "must be positive")
     return SDF1Config(
         coefficients=SDF1Coefficients(**q),
+        level=r.number("sdf1", "level", default=DEFAULTS["level"], high=1.0),
         initial=r.number("sdf1", "initial", default=DEFAULTS["initial"], high=1.0),
         margin=r.quantity("sdf1", "margin", "length", default=DEFAULTS["margin"], positive=True),
         mesh_size=r.quantity("sdf1", "mesh_size", "length", default=DEFAULTS["mesh_size"], positive=True),

@@ -122,7 +122,8 @@ def with_sdf1(case: RunCase, inner: ChemistrySource, chem_mesh: LLPMesh, n_cells
     """``inner`` with the case's SDF-1 (``case.sdf1``) on its stripe, S at its initial value."""
     cfg = case.sdf1
     stripe = stripe_grid(case.mech.geometry.layout(), cfg.margin, cfg.mesh_size)
-    solver = SDF1(stripe.mesh, cfg.coefficients, initial=cfg.initial, linear_tolerance=case.chem.linear_tolerance)
+    solver = SDF1(stripe.mesh, cfg.coefficients, initial=cfg.initial, level=cfg.level,
+                  linear_tolerance=case.chem.linear_tolerance)
     return SDF1Source(inner, solver, stripe, cfg.control(case.coupling.sync_interval), centroid,
                       chem_mesh.centroids, cell_mean_matrix(chem_mesh.cell_id, chem_mesh.areas, n_cells),
                       snapshot_times)

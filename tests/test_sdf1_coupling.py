@@ -1,0 +1,217 @@
+"""SDF-1 in the coupled loop (coupling/run/sdf1source.py, coupling/llp/sdf1reading.py, coupling/run/coupled.py):
+the exchanges both ways, the readings, a resume, and the four-species runs left as they were."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import tomllib
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from llpmodel.chem.model import SPECIES
+from llpmodel.chem.sdf1 import SDF1, SDF1Coefficients
+from llpmodel.chem.stepping import StepControl
+from llpmodel.coupling.cases.runcase import CASES_DIR, load_run_case
+from llpmodel.coupling.llp.activation import ActivationConfig, ActiveStrain
+from llpmodel.coupling.llp.geometry import LLPLayout
+from llpmodel.coupling.llp.sdf1reading import lead_row
+from llpmodel.coupling.llp.stripe import stripe_grid
+from llpmodel.coupling.run.coupled import CellWeights, Schedule, co_simulate
+from llpmodel.coupling.run.sdf1source import CHANNELS, SIGNAL, SDF1Source
+from llpmodel.mech.quasistatic import StepInfo
+
+LAYOUT = LLPLayout(L=90.0, l=30.0, rc=5.0, lf=2.0, lr=2.0, n_front_rows=5)
+C4, C7 = SPECIES.index("c4"), SPECIES.index("c7")
+
+
+class Species:
+    """The four species of every cell: c4 = 1 in the front rows, 0.2 behind; c7 the other way round."""
+
+    def __init__(self) -> None:
+        self.front = np.isin(LAYOUT.rows, list(LAYOUT.front_rows))
+        self.asked: list[float] = []
+
+    def advance_to(self, t):
+        self.asked.append(t)
+        return self.latest()
+
+    def latest(self):
+        out = np.zeros((len(SPECIES), LAYOUT.n_cells))
+        out[C4] = np.where(self.front, 1.0, 0.2)
+        out[C7] = np.where(self.front, 0.0, 1.0)
+        return out
+
+    def polarity_time(self):
+        return None
+
+    def state(self):
+        return {"kind": "fake", "asked": list(self.asked)}
+
+    def restore(self, state):
+        self.asked = list(state["asked"])
+
+
+def _source(positions: list[float]) -> tuple[SDF1Source, list]:
+    """An SDF-1 source on a coarse stripe whose LLP centroid is at x = positions[k] at its k-th call."""
+    stripe = stripe_grid(LAYOUT, 40.0, 5.0)
+    solver = SDF1(stripe.mesh, SDF1Coefficients(D=1.0, supply=2.8e-5, k7=2.8e-4, k4=2.8e-5))
+    exposed = []
+    expose = solver.expose
+    solver.expose = lambda c4, c7, v: (exposed.append((c4.copy(), c7.copy(), v)), expose(c4, c7, v))
+    calls = iter(positions)
+    centroids = LAYOUT.centres.copy()            # the cells' centres stand for the chemistry's triangles
+    mean = np.eye(LAYOUT.n_cells)
+    src = SDF1Source(Species(), solver, stripe, StepControl(dt_initial=60.0, dt_max=600.0, tolerance=1e-3),
+                     lambda: np.array([next(calls), 0.0]), centroids, mean, np.array([0.0, 1200.0]))
+    return src, exposed
+
+
+def test_s_sees_the_velocity_of_the_last_window_the_mechanics_crossed_and_the_receptors_at_the_next_time() -> None:
+    """Calls at 0, 600, 1200 s find the mechanics at 0, 0, 600 s (centroid 0, 0, 6 µm): S crosses
+    [0, 600] at v = 0 and [600, 1200] at 6 µm / 600 s."""
+    src, exposed = _source([0.0, 0.0, 6.0])
+    for t in (0.0, 600.0, 1200.0):
+        src.advance_to(t)
+    assert [e[2] for e in exposed] == [(0.0, 0.0), (0.01, 0.0)]
+    c4_grid, c7_grid = exposed[0][0], exposed[0][1]
+    inside = src.stripe.cell >= 0
+    assert set(np.unique(c4_grid[inside])) == {0.2, 1.0} and np.all(c4_grid[~inside] == 0.0)
+    assert np.all(c7_grid[~inside] == 0.0) and c7_grid.max() == 1.0
+    rows = src.latest()
+    assert rows.shape == (len(CHANNELS), LAYOUT.n_cells)
+    assert rows[SIGNAL] == pytest.approx(rows[C4] * rows[CHANNELS.index("S")])
+    # the rear's Cxcr7b takes more than the front's Cxcr4b: S lower at the rear
+    front = np.isin(LAYOUT.rows, list(LAYOUT.front_rows))
+    S = rows[CHANNELS.index("S")]
+    assert S[front].mean() > S[~front].mean() + 0.05
+    # snapshots at 0 and 1200 s only
+    assert sorted(src._fields) == [0.0, 1200.0]
+
+
+def test_a_resumed_source_gives_the_same_numbers_as_one_that_ran_through() -> None:
+    through, _ = _source([0.0, 0.0, 6.0, 13.0])
+    for t in (0.0, 600.0, 1200.0, 1800.0):
+        through.advance_to(t)
+    first, _ = _source([0.0, 0.0])
+    for t in (0.0, 600.0):
+        first.advance_to(t)
+    saved = first.state()
+    resumed, _ = _source([6.0, 13.0])
+    resumed.restore(saved)
+    for t in (1200.0, 1800.0):
+        resumed.advance_to(t)
+    assert np.array_equal(resumed.latest(), through.latest())
+    assert np.array_equal(resumed.velocity, through.velocity)
+    assert np.array_equal(resumed.signal_at(900.0), through.signal_at(900.0))
+
+
+def test_the_lead_row_is_the_row_of_highest_mean_signal_and_the_bow_most_of_equals() -> None:
+    areas = np.ones(LAYOUT.n_cells)
+    s = np.where(LAYOUT.rows == 7, 0.9, 0.1)
+    assert lead_row(s, LAYOUT.rows, areas) == 7
+    assert lead_row(np.ones(LAYOUT.n_cells), LAYOUT.rows, areas) == LAYOUT.n_rows
+    # an area-weighted mean: a large low cell outweighs a small high one
+    s = np.where(LAYOUT.rows == 3, 0.5, 0.0)
+    s[np.flatnonzero(LAYOUT.rows == 4)[0]] = 1.0
+    weights = np.where(LAYOUT.rows == 4, 0.01, 1.0)
+    assert lead_row(s, LAYOUT.rows, weights) == 3
+
+
+def test_led_by_narrows_the_coordinated_cells_and_moves_the_wave_origin() -> None:
+    act = ActiveStrain(LAYOUT, ActivationConfig(coordinated_rows=tuple(range(10, 19))))
+    passes = LAYOUT.rows >= 15
+    led = act.led_by(passes, 16)
+    assert np.array_equal(led.coordinated, act.coordinated & passes)
+    assert np.array_equal(led.rank, np.abs(LAYOUT.rows - 16))
+    assert np.array_equal(act.rank, np.abs(LAYOUT.rows - LAYOUT.n_rows))     # the original is left alone
+    assert np.array_equal(led.alpha_uc, act.alpha_uc)
+
+
+class Act:
+    """Records the c4 each step is scaled by and which cells are coordinated."""
+
+    def __init__(self, n: int) -> None:
+        self.coordinated = np.ones(n, bool)
+        self.rows = np.arange(1, n + 1)
+        self.rank = np.zeros(n)
+        self.used: list[tuple[list[float], list[bool]]] = []
+
+    def strain(self, t1, c, t0):
+        self.used.append((c.tolist(), self.coordinated.tolist()))
+        return np.zeros(1)
+
+    def rate(self, t, c, t0):
+        return np.zeros(1)
+
+    def anchored(self, t1, t0):
+        return None
+
+    def reached(self, t1, t0):
+        return np.ones(len(self.coordinated), bool)
+
+    def led_by(self, passes, lead):
+        other = Act(len(self.coordinated))
+        other.coordinated = self.coordinated & passes
+        other.used = self.used
+        other.lead = lead
+        return other
+
+
+class Channels:
+    """Two cells: c4 = (1, 1), s = (0.8, 0.3); polarised from t = 0."""
+
+    def advance_to(self, t):
+        return self.latest()
+
+    def latest(self):
+        out = np.zeros((len(CHANNELS), 2))
+        out[C4] = 1.0
+        out[SIGNAL] = [0.8, 0.3]
+        return out
+
+    def polarity_time(self):
+        return 0.0
+
+    def signal_at(self, t0):
+        return self.latest()[SIGNAL]
+
+
+class Mech:
+    invariants = (np.zeros(1), np.zeros(1))
+
+    def step(self, dt, ea, rates, anchored=None):
+        return StepInfo(1, np.zeros(2), 0.0, None)
+
+
+@pytest.mark.parametrize("reading, c4, coordinated", [
+    ("strain", [0.8, 0.3], [True, True]),
+    ("leaders", [1.0, 1.0], [True, False]),
+    ("strain_and_leaders", [0.8, 0.3], [True, False]),
+    (None, [1.0, 1.0], [True, True]),
+])
+def test_the_sdf1_readings_put_s_in_eq31_or_choose_the_leaders(reading, c4, coordinated) -> None:
+    act = Act(2)
+    clock = Schedule(60.0, 2, 2, 60.0, sdf1_reading=reading, threshold=0.5)
+    co_simulate(clock, Channels(), Mech(), act, CellWeights(np.ones(2), np.ones(2, bool)),
+                [SimpleNamespace(handle=lambda v: None, finalize=lambda: None)])
+    assert act.used[-1] == (c4, coordinated)
+
+
+def test_four_species_runs_are_bit_identical_to_the_code_before_sdf1() -> None:
+    """Half an hour of the Fig. 5 front-leader case, polarised at 10 min (the wave runs), at h = 3 µm:
+    the hash of its series as the code made it before SDF-1 existed (commit d7b0f2f)."""
+    from llpmodel.coupling.run.coupledrun import run_coupled
+
+    path = CASES_DIR / "run" / "leaders_front.toml"
+    raw = tomllib.loads(path.read_text())
+    raw.setdefault("coupling", {})["polarity_time"] = "600 s"
+    case = load_run_case(path, data=raw).with_overrides(hours=0.5, mesh_size=3.0)
+    assert case.sdf1 is None and "sdf1" not in case.resolved()
+    s = run_coupled(case, None, progress=False, use_cache=False).summary
+    blob = json.dumps({k: s[k] for k in ("bow_x_um", "centroid_x_um", "per_cycle", "polarity", "newton")},
+                      sort_keys=True, default=float)
+    assert hashlib.sha256(blob.encode()).hexdigest() == \
+        "552adcd64cef44f452934b6ca3ee3a052a7446ef5f62febc44cc373a95495b6a"
