@@ -44,7 +44,7 @@ from llpmodel.coupling.cases.runcase import CASES_DIR, RunCase, load_run_case
 from llpmodel.coupling.cases.sweepspec import KINDS, Sweep, load_sweep, with_overrides
 
 __all__ = ["CaseError", "Fields", "Result", "Sweep", "calibrate", "case_path", "case_paths", "compare_chem",
-           "configure", "dask_client", "kind_of", "load", "load_calibration", "load_sweep", "open_fields", "report", "robustness", "run", "sweep",
+           "configure", "dask_client", "kind_of", "load", "load_calibration", "load_sweep", "open_fields", "report", "robustness", "run", "sdf1_report", "sweep",
            "unwritable"]
 
 AnyCase = Case | MechCase | RunCase
@@ -451,6 +451,18 @@ def report(runs: str | Path = Path("runs/report"), jobs: int = 1, hours: float |
 
     _check("jobs", jobs, whole=True)
     return study.main(Path(runs), jobs, hours, leader_hours=leader_hours, run=run_missing, docs=Path(docs))
+
+
+def sdf1_report(runs: str | Path = Path("runs/report"), jobs: int = 1, hours: float | None = None,
+                run_missing: bool = True, docs: str | Path = DOCS) -> Path:
+    """The SDF-1 page (``llp report --sdf1``): the cases of cases/sdf1, ``jobs`` at a time, into
+    ``runs``/sdf1, beside the same cases without SDF-1 in ``runs`` (the report's own runs, made where
+    missing unless not ``run_missing``), ``hours`` each (default 24 h); writes ``sdf1.md`` with its
+    figures into ``docs`` and returns its path."""
+    from llpmodel.coupling.studies import sdf1_report as study
+
+    _check("jobs", jobs, whole=True)
+    return study.main(Path(runs), jobs, hours, run=run_missing, docs=Path(docs))
 
 
 def robustness(runs: str | Path = Path("runs/robustness"), docs: str | Path = DOCS,

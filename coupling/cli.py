@@ -8,7 +8,7 @@ prints one line per run; an API error (:class:`~llpmodel.coupling.cases.case.Cas
     llp mech [CASE] [--out DIR] [--cycles N] [--mesh-size H] [--no-progress] [--checkpoint-every N] [--resume]
     llp run  [CASE ...] [--out DIR] [--hours T] [--mesh-size H] [--no-progress] [--no-cache]
              [--checkpoint-every N] [--resume]
-    llp report [--runs DIR] [-j N] [--hours T] [--leader-hours T]
+    llp report [--runs DIR] [-j N] [--hours T] [--leader-hours T] [--sdf1]
     llp sweep SPEC [--out DIR] [--scheduler ADDRESS] [--workers N]
     llp robustness [--runs DIR] [--docs DIR] [--scheduler ADDRESS] [--workers N] [--no-full] [--no-run]
     llp calibrate SPEC [--waves N] [--out DIR] [--docs DIR] [--scheduler ADDRESS] [--workers N] [--no-run]
@@ -165,6 +165,9 @@ def parser() -> argparse.ArgumentParser:
                         help="simulated hours of the 8 Fig. 5 leader runs (a screening fidelity, labelled)")
     report.add_argument("--no-run", action="store_true",
                         help="write the report from the runs already in DIR (c4-reading runs may be missing)")
+    report.add_argument("--sdf1", action="store_true",
+                        help="instead: the self-generated SDF-1 gradient (cases/sdf1, beside the same cases "
+                             "without it in DIR) and docs/sdf1.md")
     robust = sub.add_parser("robustness", help="the paper's conclusions under every reading of the ledger: "
                                                "docs/robustness.md")
     robust.add_argument("--runs", type=Path, default=Path("runs/robustness"),
@@ -221,8 +224,13 @@ def _robustness(args: argparse.Namespace) -> int:
 
 def _report(args: argparse.Namespace) -> int:
     try:
-        path = llp.report(args.runs, args.jobs, args.hours, leader_hours=args.leader_hours,
-                          run_missing=not args.no_run, docs=args.docs)
+        if args.sdf1:
+            if args.leader_hours is not None:
+                raise CaseError("--leader-hours: the SDF-1 report has no leader runs; leave it out with --sdf1")
+            path = llp.sdf1_report(args.runs, args.jobs, args.hours, run_missing=not args.no_run, docs=args.docs)
+        else:
+            path = llp.report(args.runs, args.jobs, args.hours, leader_hours=args.leader_hours,
+                              run_missing=not args.no_run, docs=args.docs)
     except CaseError as err:
         return _fail(err)
     print(f"report: {path}")

@@ -5,7 +5,9 @@ Writes ``case.toml``, ``config.json`` (resolved), ``versions.json``,
 stress, the four species, the c4 that scaled each cell; at t = 0 and the
 snapshot times, in s), ``bow.png``,
 ``deformed_c4.png``, ``deformed_stress.png``, ``alignment.png``,
-``region_means.png`` and ``movie.mp4`` (GIF where ffmpeg is missing).
+``region_means.png`` and ``movie.mp4`` (GIF where ffmpeg is missing); with SDF-1 also
+``sdf1.npz`` (coupling/run/sdf1gradient.py: its series) and ``sdf1.png`` (its kymographs), and S
+among the fields.
 """
 
 from __future__ import annotations
@@ -20,13 +22,14 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from llpmodel.coupling.figures import run as figures_run
+from llpmodel.coupling.figures import sdf1 as figures_sdf1
 from llpmodel.coupling.llp.activation import ActiveStrain
 from llpmodel.coupling.llp.c4reading import C4_READINGS
 from llpmodel.coupling.run.checkpoint import Checkpointing, restore, run_key
 from llpmodel.coupling.run.chemsource import LiveChemistry, Recording, Replay, code_version, recording_path
 from llpmodel.coupling.run.coupled import C4, CellWeights, Schedule, StepTracker, co_simulate
 from llpmodel.coupling.llp.mesh import llp_mesh
-from llpmodel.coupling.run.sdf1gradient import Series as SDF1Series, gradient
+from llpmodel.coupling.run.sdf1gradient import Series as SDF1Series, gradient, row_means
 from llpmodel.coupling.run.sdf1source import with_sdf1
 from llpmodel.coupling.run.output import failure_line, open_run, raise_if_failed, source_version, write_json
 from llpmodel.coupling.cases.runcase import RunCase
@@ -170,6 +173,10 @@ def _simulate(case: RunCase, folder: Path | None, progress: bool, use_cache: boo
                       "bound_rejections": st.bound_rejections, "max_clipped_excursion": st.max_excursion}}
         if folder is not None:
             gradient_series.save(folder / "sdf1.npz")
+            figures_sdf1.run_png(folder / "sdf1.png", gradient_series.t_s, gradient_series.x_axis,
+                                 gradient_series.S_axis, layout.row_x,
+                                 row_means(gradient_series.s_cells, layout, weights.areas), layout.L,
+                                 case.name)
     summary |= {"status": "complete"} if failure is None else {"status": "failed", "error": failure}
     if folder is not None:
         title = f"{case.name}: {case.description}" if case.description else case.name

@@ -7,7 +7,8 @@ stays near steady state.  The numbers, from the per-synchronisation series
 of :class:`llpmodel.coupling.run.sdf1source.SDF1Source`:
 
 - front/rear ratio: the area mean over the front cells (Eq. 14) over the one
-  over the rear cells, of S and of the signal s = c4 S;
+  over the rear cells, of S and of the signal s = c4 S (None where the rear
+  has none);
 - linearity: R² of the straight line through the row means of S against the
   rows' x (1: linear);
 - formation time: the first time after which the row means of S stay within
@@ -67,9 +68,10 @@ def gradient(series: Series, layout: LLPLayout, areas: np.ndarray, threshold: fl
     """The numbers of the module docstring, at the run's end (and the formation time over it)."""
     front = np.isin(layout.rows, list(layout.front_rows))
 
-    def ratio(v: np.ndarray) -> float:
-        return float(np.dot(v[front], areas[front]) / areas[front].sum()
-                     / (np.dot(v[~front], areas[~front]) / areas[~front].sum()))
+    def ratio(v: np.ndarray) -> float | None:
+        """None where the rear has none (no SDF-1 at all)."""
+        rear = np.dot(v[~front], areas[~front]) / areas[~front].sum()
+        return float(np.dot(v[front], areas[front]) / areas[front].sum() / rear) if rear > 0 else None
 
     rows_S = row_means(series.S_cells, layout, areas)
     fit = np.polyfit(layout.row_x, rows_S[-1], 1)

@@ -1,0 +1,203 @@
+"""``llp report --sdf1``: the self-generated SDF-1 gradient, two-way coupled (docs/sdf1.md).
+
+Runs (or reuses) the cases of ``cases/sdf1`` into ``RUNS/sdf1`` and, for
+each, the same case without SDF-1 from the report's own runs in ``RUNS``
+(:data:`WITHOUT`; ``llp report`` makes them, this command makes what is
+missing); then writes ``docs/sdf1.md`` and its figures from the runs.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from concurrent.futures import ProcessPoolExecutor
+from datetime import date
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from llpmodel.coupling import DOCS
+from llpmodel.coupling.cases.case import CaseError
+from llpmodel.coupling.cases.runcase import CASES_DIR, RunCase, load_run_case
+from llpmodel.coupling.cases.sdf1case import DEFAULTS
+from llpmodel.coupling.figures import sdf1 as figures_sdf1
+from llpmodel.coupling.run.output import complete_run, replaced_together
+from llpmodel.coupling.run.sdf1gradient import FORMED, Series, row_means
+from llpmodel.coupling.run.threads import environment, single_threaded
+from llpmodel.coupling.studies.report import _chemistry, _run_one, distinct_chemistries
+
+#: the SDF-1 cases, in the page's order
+CASES = ("wt", "cxcr7b", "cxcl12a", "apc", "su5402", "dkk1", "reversed_r1_r5")
+#: each SDF-1 case's counterpart without SDF-1 (cases/run)
+WITHOUT = {"wt": "wt", "cxcr7b": "wt", "cxcl12a": "wt", "apc": "apc", "su5402": "su5402", "dkk1": "dkk1",
+           "reversed_r1_r5": "reversed_r1_r5"}
+#: the counterparts of Fig. 5 read beside the leaders SDF-1 chooses
+FIG5_FRONT = "leaders_front"
+
+
+def plan(runs: Path, hours: float | None = None) -> list[tuple[RunCase, Path]]:
+    """Every (case, parent folder) the page needs."""
+    jobs = [(load_run_case(CASES_DIR / "sdf1" / f"{n}.toml").with_overrides(hours=hours), runs / "sdf1")
+            for n in CASES]
+    for name in sorted(set(WITHOUT.values()) | {FIG5_FRONT}):
+        jobs.append((load_run_case(CASES_DIR / "run" / f"{name}.toml").with_overrides(hours=hours), runs))
+    return jobs
+
+
+def run_all(runs: Path, jobs_at_once: int, hours: float | None = None, log=print) -> dict[str, Any]:
+    jobs = plan(runs, hours)
+    todo = [j for j in jobs if not complete_run(*j)]
+    log(f"report --sdf1: {len(jobs) - len(todo)} of {len(jobs)} runs reusable, {len(todo)} to run")
+    environment()
+    start = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=jobs_at_once, initializer=single_threaded) as pool:
+        list(pool.map(_chemistry, distinct_chemistries([j[0] for j in todo])))
+        todo.sort(key=lambda j: -j[0].duration)
+        for name, parent, wall in pool.map(_run_one, todo):
+            log(f"report --sdf1: {Path(parent).name}/{name} done in {wall:.0f} s")
+    return {"total_s": time.perf_counter() - start, "ran": len(todo)}
+
+
+def _summary(parent: Path, name: str) -> dict[str, Any]:
+    path = parent / name / "summary.json"
+    if not path.is_file():
+        raise CaseError(f"--runs {parent}: no run of {name}; run llp report --sdf1 without --no-run to make it")
+    return json.loads(path.read_text())
+
+
+def _distance(summary: dict[str, Any]) -> float | None:
+    return summary["bow_displacement_um"] if summary.get("status") == "complete" else None
+
+
+def _um(value: float | None) -> str:
+    return "failed" if value is None else f"{value:.0f}"
+
+
+def _ratio(value: float | None) -> str:
+    return "none (no S)" if value is None else f"{value:.2f}"
+
+
+def _rows(rows: list[int]) -> str:
+    if not rows:
+        return "none"
+    spans, start = [], rows[0]
+    for a, b in zip(rows, rows[1:] + [None]):
+        if b != a + 1:
+            spans.append(f"r{start}" if start == a else f"r{start}-r{a}")
+            start = b
+    return ", ".join(spans)
+
+
+def main(runs: Path, jobs_at_once: int, hours: float | None = None, docs: Path = DOCS, run: bool = True) -> Path:
+    """Run what is missing (unless not ``run``) and write docs/sdf1.md from the runs."""
+    timing = run_all(runs, jobs_at_once, hours) if run else {"total_s": 0.0, "ran": 0}
+    layout = load_run_case(CASES_DIR / "sdf1" / "wt.toml").mech.geometry.layout()
+    with_s = {n: _summary(runs / "sdf1", n) for n in CASES}
+    without = {n: _summary(runs, WITHOUT[n]) for n in CASES}
+    front = _summary(runs, FIG5_FRONT)
+    series = {}
+    for n in CASES:
+        s = Series.load(runs / "sdf1" / n / "sdf1.npz")
+        areas = np.ones(layout.n_cells)       # row means of the page: cells alike (the runs' own use areas)
+        series[n] = {"t_s": s.t_s, "x_axis": s.x_axis, "S_axis": s.S_axis,
+                     "s_rows": row_means(s.s_cells, layout, areas), "S_rows": row_means(s.S_cells, layout, areas)}
+    versions = json.loads((runs / "sdf1" / "wt" / "versions.json").read_text())
+    path = docs / "sdf1.md"
+    names = ("sdf1_kymographs.png", "sdf1_profiles.png", "sdf1_distances.png")
+    with replaced_together(path, *(docs / n for n in names)) as (md, kymo, prof, dist):
+        figures_sdf1.kymographs_png(kymo, series, layout.row_x, layout.L)
+        figures_sdf1.profiles_png(prof, series, layout.row_x)
+        figures_sdf1.distances_png(dist, {n: _distance(with_s[n]) for n in CASES},
+                                   {n: _distance(without[n]) for n in CASES})
+        md.write_text(markdown(with_s, without, front, runs, versions, timing, hours, layout.n_rows))
+    return path
+
+
+def markdown(with_s: dict[str, dict[str, Any]], without: dict[str, dict[str, Any]], front: dict[str, Any],
+             runs: Path, versions: dict[str, Any], timing: dict[str, Any], hours: float | None, n_rows: int) -> str:
+    day = hours or 24.0
+    g = {n: s["sdf1"] for n, s in with_s.items()}
+    wt = g["wt"]
+    out = [
+        "# Beyond the paper: the self-generated SDF-1 gradient, two-way coupled", "",
+        f"Made by `llp report --sdf1 --runs {runs}` on {date.today().isoformat()} ({platform.machine()}) from the "
+        f"runs in `{runs}/sdf1` and, without SDF-1, in `{runs}`, at git commit `{versions.get('git_commit')}` "
+        f"(physics code `{versions.get('physics_code')}`). Every run is a full-fidelity coupled day"
+        + ("" if hours is None else f" shortened to {hours:g} h") + ". Nothing here is the paper's model: the fifth "
+        "species is this project's (docs/model.md Sec. 8, ledger D1-D6); the four-species runs are unchanged by it.", "",
+        "## The question", "",
+        "The paper ends (Sec. 3.3, 4) with its own open question: polarity alone cannot say which cells lead, and "
+        "it names SDF-1 (Cxcl12a) as the candidate further signal. Experiments since: the primordium migrates over a "
+        "stripe of cells that make Cxcl12a uniformly and makes its own gradient, Cxcr7b in the trailing cells "
+        "taking the chemokine up and Cxcr4b in the leading cells sensing it (Dona et al. 2013; Venkiteswaran et al. "
+        "2013: a linear signalling gradient across the primordium, initiated at the rear, equilibrating within about "
+        "200 minutes and operating near steady state; without cxcr7b it flattens and migration fails). Here S is "
+        "solved on the stripe around the LLP in its frame, moved past it at the LLP's own velocity from the "
+        "mechanics, taken up by the cells' c7 and c4 from the chemistry, and read back by the cells as "
+        "s = c4 S: in Eq. 31 in place of c4, and to choose the leaders (reading `"
+        f"{DEFAULTS['reading']}`, threshold s >= {DEFAULTS['threshold']}).", "",
+        "## The gradient", "",
+        "At the day's end; front and rear as in Eq. 14 (the front rows r14-r18); linearity: R² of the straight line "
+        f"through the rows' mean S; formed: the first time after which the rows' S stays within {FORMED:.0%} of its "
+        "whole change of its final value.", "",
+        "| case | S front/rear | s front/rear | S in the front | linear (R²) | slope of S (per 100 µm) | formed after (h) "
+        "| LLP velocity at the end (µm/h) |",
+        "|---|---|---|---|---|---|---|---|"]
+    for n, x in g.items():
+        r2 = "n/a" if x["linearity_r2"] is None else f"{x['linearity_r2']:.3f}"
+        out.append(f"| {n} | {_ratio(x['front_rear_S'])} | {_ratio(x['front_rear_s'])} | {x['S_front']:.2f} | {r2} "
+                   f"| {x['slope_per_100um']:+.3f} | {x['formation_h']:.1f} | {x['velocity_um_per_h']:.1f} |")
+    linear = wt["linearity_r2"] is not None and wt["linearity_r2"] >= 0.9
+    out += ["", "![kymographs](sdf1_kymographs.png)", "", "![profiles](sdf1_profiles.png)", "",
+            "Against the experiments' statements, in the wild type with SDF-1: "
+            f"the gradient runs {'from high at the front to low at the rear' if (wt['front_rear_S'] or 0) > 1 else 'not from high at the front to low at the rear'} "
+            f"(S front/rear {_ratio(wt['front_rear_S'])}, signal {_ratio(wt['front_rear_s'])}); it is "
+            f"{'close to linear' if linear else 'not linear'} across the primordium (R² {wt['linearity_r2'] if wt['linearity_r2'] is None else round(wt['linearity_r2'], 3)}); "
+            f"it forms in {wt['formation_h']:.1f} h ({wt['formation_h'] * 60:.0f} min; the experiments: about 200 min). "
+            "The formation time follows mostly from the uptake rate k7, which the ledger (D2) sets from that "
+            "200-minute statement's order of magnitude: it is an input here, not a prediction; the ratio, the "
+            "linearity and the leaders are outputs.", "",
+            f"With cxcr7b lost (k7 = 0) the front/rear ratio of S is {_ratio(g['cxcr7b']['front_rear_S'])} against the "
+            f"wild type's {_ratio(wt['front_rear_S'])}; with cxcl12a lost there is no S at all (signal {g['cxcl12a']['S_front']:.2f} "
+            "in the front).", "",
+            f"## The day's distance, with and without SDF-1 ({day:g} h)", "",
+            "| case | without SDF-1 (µm) | with SDF-1 (µm) | ratio | rows with s at the threshold at the end | run (min) with / without |",
+            "|---|---|---|---|---|---|"]
+    for n in with_s:
+        a, b = _distance(without[n]), _distance(with_s[n])
+        ratio = "n/a" if a in (None, 0) or b is None else f"{b / a:.2f}"
+        out.append(f"| {n} (without: `{WITHOUT[n]}`) | {_um(a)} | {_um(b)} | {ratio} | {_rows(g[n]['rows_at_threshold'])} "
+                   f"| {with_s[n]['wall_s'] / 60:.1f} / {without[n]['wall_s'] / 60:.1f} |")
+    out += ["", "![distances](sdf1_distances.png)", ""]
+    out += _fig5(with_s, without, front, g, n_rows)
+    walls = [(with_s[n]["wall_s"], without[n]["wall_s"]) for n in with_s if WITHOUT[n] == n]
+    out += ["", "## Cost", "",
+            f"This call ran {timing['ran']} runs in {timing['total_s'] / 60:.1f} min. The runs' own wall times "
+            "(each on one thread, with a second run on the other core) put a day with SDF-1 at "
+            f"{np.mean([a / b for a, b in walls]):.2f}x the same day without it (mean over the {len(walls)} cases "
+            "that have their own counterpart); the benchmark on an idle machine is in docs/benchmarks.md.", ""]
+    return "\n".join(out)
+
+
+def _fig5(with_s, without, front, g, n_rows: int) -> list[str]:
+    """What SDF-1 changes of Fig. 5's conclusions (docs/robustness.md, conclusions 3 and 4)."""
+    wt_rows = g["wt"]["rows_at_threshold"]
+    rev_s, rev = _distance(with_s["reversed_r1_r5"]), _distance(without["reversed_r1_r5"])
+    lead_front = _distance(front)
+    out = ["## Which rows lead, and what it changes of Fig. 5", "",
+           f"In the wild type with SDF-1 the rows whose signal reaches the threshold at the end are "
+           f"{_rows(wt_rows)} ({len(wt_rows)} of {n_rows} rows); the wave starts at the row of highest signal. "
+           "The paper had to choose its leaders by hand (Fig. 5: r18, r17-r18, r16-r18, r14-r18); here they follow "
+           "from the gradient.", "",
+           f"- Conclusion 3 (leader rows): the paper's front rows r14-r18 alone go {_um(lead_front)} µm in the day; "
+           f"the wild type whose leaders SDF-1 chooses goes {_um(_distance(with_s['wt']))} µm.",
+           f"- Conclusion 4 (reversed polarity gives the same): with SDF-1 the reversed case's rows r1-r5 coordinate "
+           f"only where their signal reaches the threshold, and the wave starts at the row of highest signal: it "
+           f"goes {_um(rev_s)} µm against {_um(rev)} µm without SDF-1. "
+           + ("A gradient made by the LLP itself leaves no room for a reversed polarity: the stern's rows are "
+              "the ones that take the chemokine up, so they never lead."
+              if not set(range(1, 6)) & set(g["reversed_r1_r5"]["rows_at_threshold"]) else
+              "Some of the stern's rows reach the threshold, so a reversed polarity is not excluded here.")]
+    return out
