@@ -168,7 +168,8 @@ def co_simulate(clock: Schedule, chemistry: ChemistrySource, qs: QuasiStatic, ac
                 cells = chemistry.advance_to(t + clock.sync_interval)
                 c_end = cells[row]
                 t0 = fixed if fixed is not None else chemistry.polarity_time()
-                if sdf1 is not None and sdf1.leaders and t0 is not None:
+                # a counterfactual t0 is known before the chemistry reaches it; the lead row comes from s then
+                if sdf1 is not None and sdf1.leaders and t0 is not None and t0 <= t + clock.sync_interval:
                     lead = lead_row(chemistry.signal_at(t0), act.rows, weights.areas)
                     active = act.led_by(s_start >= clock.threshold, lead)
             c1 = c4_at(t1)
