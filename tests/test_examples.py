@@ -46,7 +46,7 @@ def drawn(path: Path) -> bool:
 def test_every_example_is_listed_in_the_readme() -> None:
     scripts = {p.name for p in EXAMPLES.glob("*.py")}
     readme = (EXAMPLES / "README.md").read_text()
-    assert len(scripts) == 6 and all(f"`{name}`" in readme for name in scripts)
+    assert len(scripts) == 7 and all(f"`{name}`" in readme for name in scripts)
 
 
 def test_wild_type_bow_is_the_runs_own(tmp_path: Path) -> None:
@@ -144,4 +144,16 @@ def test_only_the_wild_type_patterns_front_and_rear(tmp_path: Path) -> None:
     # the c4, c7 of dkk1 barely move: W dies within minutes (ledger C3)
     assert abs(contrast["dkk1"]["c4"]) < 1e-2 and means["dkk1"]["c7_front"] > 0.999
     assert all(t is None for t in r["polarity_h"].values())       # 15 min: long before any polarity
+    assert drawn(r["figure"])
+
+
+def test_the_sdf1_example_draws_the_gradient_it_ran(tmp_path: Path) -> None:
+    r = example("sdf1_gradient").main(hours=HOURS, out=tmp_path, mesh_size=MESH, overrides=SHORT)
+    n = round(HOURS * 3600 / 60) + 1                 # the meetings: t = 0 and one a cycle
+    assert r["t_s"].shape == (n,) and r["S_axis"].shape == (n, r["x_axis"].size)
+    assert np.all((0.0 <= r["S_axis"]) & (r["S_axis"] <= 1.0)) and r["S_axis"][0].min() == 1.0
+    assert r["S_axis"][-1].min() < 1.0                   # the cells have begun to take it up
+    assert r["s_rows"].shape == (n, 18) and np.all(r["s_rows"] <= 1.0 + 1e-12)     # means of values <= 1
+    assert r["gradient"]["steps"]["accepted"] > 0
+    assert r["bow_displacement_um"]["with"] != r["bow_displacement_um"]["without"]
     assert drawn(r["figure"])
