@@ -72,8 +72,8 @@ class SDF1Source:
         cells = self.inner.advance_to(t)
         x = np.asarray(self.centroid(), float)
         if self._last is not None and t > self._last[0]:
-            # the mechanics stands at the start of the window it is about to cross: where the last call
-            # found it plus one window, so (x - that) / window is the last window's mean velocity
+            # the loop asks at the start of each window, the mechanics standing there; the last call found
+            # it one window earlier, so this is the mean velocity over the window just crossed
             self.velocity = (x - self._last[1]) / (t - self._last[0])
         self._last = (float(t), x)
         if t > self.stepper.t:
