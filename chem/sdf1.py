@@ -9,8 +9,9 @@ at the LLP's velocity v, so
 
 with S the chemokine relative to the wild-type stripe's free level (S = 1
 where no receptor takes it up), and c4, c7 the receptor levels of the cells
-(zero outside them).  The far boundary of the domain is held at the stripe's
-free level: 1, or 0 on a stripe that makes none (cxcl12a loss).
+(zero outside them).  The domain is the stripe: its far ends are held at the
+stripe's free level (1, or 0 on a stripe that makes none: cxcl12a loss), its
+long edges have zero flux (the chemokine stays on the stripe).
 
 Scheme: finite volumes (FiPy), backward Euler.  The transport is written
 conservatively, d S/dt + ∇ · (u S) with u = -v (uniform, so the same as
@@ -68,21 +69,23 @@ class SDF1:
     mesh : the stripe's FiPy mesh.
     coefficients : Eq. D1's.
     initial : S at the start, scalar or per cell, in [0, 1].
-    level : the stripe's free level, at which the far boundary is held.
-    held : the far boundary held at ``level`` (False: zero flux, a closed domain, whose walls the stripe
-        does not cross: the transport is 0 on them).
+    level : the stripe's free level, at which the held faces are held.
+    held : the boundary faces held at ``level``: True all, False none (a closed domain), or a mask of
+        the mesh's faces; the others have zero flux, and the stripe does not cross them (the
+        transport is 0 there).
     source : optional extra production rate (1/s) per cell (a manufactured solution's forcing).
     """
 
     def __init__(self, mesh, coefficients: SDF1Coefficients, initial: float | np.ndarray = 1.0,
-                 level: float = 1.0, held: bool = True, linear_tolerance: float = 1e-12,
+                 level: float = 1.0, held: bool | np.ndarray = True, linear_tolerance: float = 1e-12,
                  source: np.ndarray | None = None) -> None:
         self.mesh = mesh
         self.coefficients = coefficients
         self.S = CellVariable(mesh=mesh, name="S", value=initial)
-        self.held = held
-        if held:
-            self.S.constrain(level, mesh.exteriorFaces)
+        exterior = np.asarray(mesh.exteriorFaces, bool)
+        self.held = exterior & (held if not isinstance(held, bool) else np.full(exterior.shape, held))
+        if self.held.any():
+            self.S.constrain(level, np.asarray(self.held))
         v = np.asarray(self.S.value)
         if not (np.all(np.isfinite(v)) and v.min() >= 0.0 and v.max() <= 1.0):
             raise ValueError(f"initial S must lie in [0, 1], got range [{v.min():.3g}, {v.max():.3g}]")
@@ -101,8 +104,7 @@ class SDF1:
         self._loss.setValue(c.supply + c.k7 * np.asarray(c7, float) + c.k4 * np.asarray(c4, float))
         # the stripe moves at -v in the LLP's frame
         u = -np.asarray(v, float)[:, None] * np.ones(self.mesh.numberOfFaces)
-        if not self.held:
-            u[:, np.asarray(self.mesh.exteriorFaces)] = 0.0
+        u[:, np.asarray(self.mesh.exteriorFaces, bool) & ~self.held] = 0.0
         self._u.setValue(u)
         self._terms()
 

@@ -102,16 +102,18 @@ def test_the_gradient_runs_downstream_of_the_llp_in_its_frame() -> None:
     assert S[300] > S[100] + 0.05
 
 
-def _random_problem(held: bool, seed: int = 3) -> tuple[SDF1, Grid2D]:
+def _random_problem(held, seed: int = 3) -> tuple[SDF1, Grid2D]:
     rng = np.random.default_rng(seed)
     mesh = Grid2D(dx=3.0, dy=3.0, nx=30, ny=12)
+    if held == "ends":              # a stripe: its ends held, its long edges closed
+        held = np.asarray(mesh.facesLeft | mesh.facesRight, bool)
     s = SDF1(mesh, COEFFS, initial=rng.uniform(0.0, 1.0, mesh.numberOfCells), held=held)
     s.expose(rng.uniform(0, 1, mesh.numberOfCells), rng.uniform(0, 1, mesh.numberOfCells), (0.04, -0.01))
     return s, mesh
 
 
-@pytest.mark.parametrize("held", [False, True])
-def test_mass_balance_closes_to_solver_tolerance(held: bool) -> None:
+@pytest.mark.parametrize("held", [False, True, "ends"])
+def test_mass_balance_closes_to_solver_tolerance(held) -> None:
     """d/dt of the integral of S = supply - uptake + boundary inflow, each at the new S (backward Euler);
     closed (zero flux) the inflow is 0 and the transport conserves S exactly."""
     s, _ = _random_problem(held)
@@ -123,7 +125,7 @@ def test_mass_balance_closes_to_solver_tolerance(held: bool) -> None:
         change = (s.mass() - before) / dt
         scale = max(abs(r["supply"]), abs(r["uptake"]), abs(r["inflow"]))
         assert change == pytest.approx(r["supply"] - r["uptake"] + r["inflow"], abs=1e-10 * scale)
-        if not held:
+        if held is False:
             assert abs(r["inflow"]) < 1e-12 * scale
         else:
             assert r["inflow"] > 0.01 * scale

@@ -31,6 +31,7 @@ BAD = {
     "level above 1": (_with("level", "1.5"), "sdf1.level = 1.5"),
     "initial negative": (_with("initial", "-0.1"), "sdf1.initial = -0.1"),
     "margin zero": (_with("margin", '"0 um"'), "sdf1.margin = '0 um': must be positive"),
+    "stripe narrower than the LLP": (_with("width", '"50 um"'), "sdf1.width = '50 um': must be at least the LLP's width"),
     "mesh size zero": (_with("mesh_size", '"0 um"'), "sdf1.mesh_size = '0 um'"),
     "grid past the limit": (_with("mesh_size", '"0.05 um"'), "cells of the stripe's grid, past the limit"),
     "unknown reading": (_with("reading", '"gradient"'), "sdf1.reading = 'gradient': must be one of strain"),

@@ -56,13 +56,14 @@ class Species:
 
 def _source(positions: list[float]) -> tuple[SDF1Source, list]:
     """An SDF-1 source on a coarse stripe whose LLP centroid is at x = positions[k] at its k-th call."""
-    stripe = stripe_grid(LAYOUT, 40.0, 5.0)
+    stripe = stripe_grid(LAYOUT, 40.0, 5.0, 60.0)
     solver = SDF1(stripe.mesh, SDF1Coefficients(D=1.0, supply=2.8e-5, k7=2.8e-4, k4=2.8e-5))
     exposed = []
     expose = solver.expose
     solver.expose = lambda c4, c7, v: (exposed.append((c4.copy(), c7.copy(), v)), expose(c4, c7, v))
     calls = iter(positions)
-    centroids = LAYOUT.centres.copy()            # the cells' centres stand for the chemistry's triangles
+    # the cells' centres, moved inside the ellipse's width, stand for the chemistry's triangles
+    centroids = LAYOUT.centres * [1.0, 29.0 / 35.0]
     mean = np.eye(LAYOUT.n_cells)
     src = SDF1Source(Species(), solver, stripe, StepControl(dt_initial=60.0, dt_max=600.0, tolerance=1e-3),
                      lambda: np.array([next(calls), 0.0]), centroids, mean, np.array([0.0, 1200.0]))
@@ -86,7 +87,7 @@ def test_s_sees_the_velocity_of_the_last_window_the_mechanics_crossed_and_the_re
     # the rear's Cxcr7b takes more than the front's Cxcr4b: S lower at the rear
     front = np.isin(LAYOUT.rows, list(LAYOUT.front_rows))
     S = rows[CHANNELS.index("S")]
-    assert S[front].mean() > S[~front].mean() + 0.05
+    assert S[front].mean() > S[~front].mean() + 0.02
     # snapshots at 0 and 1200 s only
     assert sorted(src._fields) == [0.0, 1200.0]
 

@@ -1,17 +1,21 @@
 """The stripe around the LLP on which SDF-1 lives, and its maps to the LLP's cells (ledger D4).
 
 The fifth species (chem/sdf1.py) needs a domain larger than the primordium:
-the LLP's ellipse and a margin of the stripe around it, in the LLP's frame
-(the reference configuration, like the four species, ledger X1).  It is a
-uniform FiPy grid of squares, so the two-point flux of its finite volumes is
-exact in direction and the scheme second order in space.
+the stripe under the LLP and a margin of it ahead and behind, in the LLP's
+frame (the reference configuration, like the four species, ledger X1).  The
+stripe runs along x, ``width`` wide (at least the LLP's 2 l, so that it
+covers every cell); its ends are held at the stripe's free level and its long
+edges have zero flux.  It is a uniform FiPy grid of squares, so the two-point
+flux of its finite volumes is exact in direction and the scheme second order
+in space.
 
 - receptors on the grid: each grid cell takes the per-cell c4 and c7 of the
   LLP cell its centre lies in (Eqs 8, 9: a disc clipped by the ellipse), and
   0 outside the cells (the ECM between them and the stripe carry none);
 - S on the LLP: S at the centroids of the chemistry's triangles, linear
-  between the grid's cell centres (scipy's RegularGridInterpolator), whose
-  area means per cell give each cell's S.
+  between the grid's cell centres (scipy's RegularGridInterpolator; extended
+  over the half square between the outer centres and the stripe's edges),
+  whose area means per cell give each cell's S.
 """
 
 from __future__ import annotations
@@ -37,6 +41,11 @@ class Stripe:
     ny: int
 
     @property
+    def ends(self) -> np.ndarray:
+        """The faces of the stripe's two ends (held at its free level)."""
+        return np.asarray(self.mesh.facesLeft | self.mesh.facesRight, bool)
+
+    @property
     def centres(self) -> np.ndarray:
         return np.asarray(self.mesh.cellCenters).T
 
@@ -57,13 +66,20 @@ class Stripe:
         points = np.asarray(points, float)[:, ::-1]
 
         def sample(S: np.ndarray) -> np.ndarray:
-            return RegularGridInterpolator((ys, xs), np.asarray(S).reshape(self.ny, self.nx))(points)
+            # within half a square of the stripe's edges (the ellipse's tips) the line is extended; the
+            # clip keeps what that extension adds to S (at most half a square's change) inside [0, 1]
+            grid = RegularGridInterpolator((ys, xs), np.asarray(S).reshape(self.ny, self.nx), bounds_error=False,
+                                           fill_value=None)
+            return np.clip(grid(points), 0.0, 1.0)
         return sample
 
 
-def stripe_grid(layout: LLPLayout, margin: float, h: float) -> Stripe:
-    """The ellipse's bounding box grown by ``margin`` on every side, in squares of about ``h`` (µm)."""
-    width, height = 2.0 * (layout.L + margin), 2.0 * (layout.l + margin)
+def stripe_grid(layout: LLPLayout, margin: float, h: float, width: float) -> Stripe:
+    """The stripe ``width`` wide (>= 2 l) from ``margin`` behind the LLP's stern to ``margin`` ahead of its
+    bow, in squares of about ``h`` (all µm)."""
+    if width < 2.0 * layout.l:
+        raise ValueError(f"the stripe ({width:g} um) must be at least as wide as the LLP ({2.0 * layout.l:g} um)")
+    width, height = 2.0 * (layout.L + margin), width
     nx, ny = math.ceil(width / h), math.ceil(height / h)
     dx, dy = width / nx, height / ny
     mesh = Grid2D(dx=dx, dy=dy, nx=nx, ny=ny) + ((-width / 2.0,), (-height / 2.0,))

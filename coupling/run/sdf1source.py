@@ -5,9 +5,9 @@ stay one-way, ledger X1) and advances S (chem/sdf1.py) on the stripe's grid
 (coupling/llp/stripe.py) at every synchronisation time, by the resumable step
 controller.  It is the loop's one exchange that runs both ways:
 
-- mechanics -> S: the LLP's velocity v, the centroid's displacement over the
-  last synchronisation window (ledger D3), moves the stripe past the LLP in
-  its frame; over [t_k, t_k+1] S sees the v of [t_k-1, t_k], the last one the
+- mechanics -> S: the LLP's velocity v along the stripe, the centroid's
+  displacement over the last synchronisation window (ledger D3), moves the
+  stripe past the LLP in its frame; over [t_k, t_k+1] S sees the v of [t_k-1, t_k], the last one the
   mechanics has made (0 over the first window);
 - chemistry -> S: the cells' c4 and c7 at t_k+1 take S up (Eq. D1);
 - S -> mechanics: each cell's signal s = c4 S (its c4 times its area mean of
@@ -64,7 +64,7 @@ class SDF1Source:
         #: per synchronisation time, the per-cell arrays (rows: :data:`CHANNELS`)
         self.cells: list[np.ndarray] = []
         self._fields: dict[float, np.ndarray] = {}
-        #: per synchronisation time: t (s), v (µm/s) and S along the LLP's axis (:meth:`Stripe.axis`)
+        #: per synchronisation time: t (s), v (µm/s, along the stripe) and S along the LLP's axis (:meth:`Stripe.axis`)
         self.history: list[tuple[float, np.ndarray, np.ndarray]] = []
         self._axis = stripe.axis()
 
@@ -75,6 +75,8 @@ class SDF1Source:
             # the loop asks at the start of each window, the mechanics standing there; the last call found
             # it one window earlier, so this is the mean velocity over the window just crossed
             self.velocity = (x - self._last[1]) / (t - self._last[0])
+            # the stripe slides along its own axis: the LLP's drift across it moves no chemokine
+            self.velocity[1] = 0.0
         self._last = (float(t), x)
         if t > self.stepper.t:
             self.solver.expose(self.stripe.on_grid(cells[C4]), self.stripe.on_grid(cells[C7]), tuple(self.velocity))
@@ -121,8 +123,8 @@ def with_sdf1(case: RunCase, inner: ChemistrySource, chem_mesh: LLPMesh, n_cells
               centroid: Callable[[], np.ndarray], snapshot_times: np.ndarray) -> SDF1Source:
     """``inner`` with the case's SDF-1 (``case.sdf1``) on its stripe, S at its initial value."""
     cfg = case.sdf1
-    stripe = stripe_grid(case.mech.geometry.layout(), cfg.margin, cfg.mesh_size)
-    solver = SDF1(stripe.mesh, cfg.coefficients, initial=cfg.initial, level=cfg.level,
+    stripe = stripe_grid(case.mech.geometry.layout(), cfg.margin, cfg.mesh_size, cfg.width)
+    solver = SDF1(stripe.mesh, cfg.coefficients, initial=cfg.initial, level=cfg.level, held=stripe.ends,
                   linear_tolerance=case.chem.linear_tolerance)
     return SDF1Source(inner, solver, stripe, cfg.control(case.coupling.sync_interval), centroid,
                       chem_mesh.centroids, cell_mean_matrix(chem_mesh.cell_id, chem_mesh.areas, n_cells),
