@@ -1,4 +1,4 @@
-"""The fifth species S: SDF-1 (Cxcl12a) over the stripe around the LLP, a self-generated gradient.
+"""The fifth species S: SDF-1 (Cxcl12a) over the stripe under the LLP, a self-generated gradient.
 
 Not in the paper (its Sec. 4 names SDF-1 as the signal it lacks); the form
 and its sources are in docs/model.md (Sec. 8) and the ledger (D1-D6).  In the

@@ -1,4 +1,4 @@
-"""The stripe around the LLP on which SDF-1 lives, and its maps to the LLP's cells (ledger D4).
+"""The stripe under the LLP on which SDF-1 lives, and its maps to the LLP's cells (ledger D4).
 
 The fifth species (chem/sdf1.py) needs a domain larger than the primordium:
 the stripe under the LLP and a margin of it ahead and behind, in the LLP's

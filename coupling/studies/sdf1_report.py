@@ -134,7 +134,7 @@ def markdown(with_s: dict[str, dict[str, Any]], without: dict[str, dict[str, Any
         "taking the chemokine up and Cxcr4b in the leading cells sensing it (Dona et al. 2013; Venkiteswaran et al. "
         "2013: a linear signalling gradient across the primordium, initiated at the rear, equilibrating within about "
         "200 minutes and operating near steady state; without cxcr7b it flattens and migration fails). Here S is "
-        "solved on the stripe around the LLP in its frame, moved past it at the LLP's own velocity from the "
+        "solved on the stripe under the LLP in its frame, moved past it at the LLP's own velocity from the "
         "mechanics, taken up by the cells' c7 and c4 from the chemistry, and read back by the cells as "
         "s = c4 S: in Eq. 31 in place of c4, and to choose the leaders (reading `"
         f"{DEFAULTS['reading']}`, threshold s >= {DEFAULTS['threshold']}).", "",
