@@ -36,7 +36,9 @@ TESTS = {
     "mech/body.py": ["test_mech_closed_form.py", "test_mech_properties.py", "test_mech_body.py",
                      "test_mech_quasistatic.py"],
     "mech/fem.py": ["test_mech_fem.py", "test_mech_adhesion.py", "test_mech_quasistatic.py"],
-    "coupling/llp/activation.py": ["test_activation.py"],
+    "coupling/llp/activation.py": ["test_activation.py",
+                                   "test_sdf1_coupling.py::test_led_by_narrows_the_coordinated_cells_and_moves_the_wave_"
+                                   "origin"],
     "coupling/llp/polarity.py": ["test_polarity.py"],
     "coupling/llp/geometry.py": ["test_geometry.py", "test_mech_adhesion.py", "test_mesh.py"],
     # what decides the numbers a user reads and the runs reused (issue 23)
@@ -49,7 +51,20 @@ TESTS = {
         "a_target_triangle_outside_the_source_takes_its_nearest_source_triangle",
         "constants_are_kept_and_integrals_up_to_the_boundary_mismatch",
         "cell_means_are_area_means_and_agree_across_meshes", "transfer_error_falls_at_first_order_in_the_source_size")],
-    "coupling/run/coupled.py": ["test_coupled_pins.py", "test_coupled_loop.py"],
+    "coupling/run/coupled.py": ["test_coupled_pins.py", "test_coupled_loop.py",
+                                "test_sdf1_coupling.py::test_the_sdf1_readings_put_s_in_eq31_or_choose_the_leaders"],
+    # SDF-1, the fifth species (issue 26)
+    "chem/sdf1.py": ["test_sdf1.py"],
+    "coupling/llp/stripe.py": ["test_sdf1_coupling.py::test_s_sees_the_velocity_of_the_last_window_the_mechanics_"
+                               "crossed_and_the_receptors_at_the_next_time", "test_sdf1_coupling.py::test_a_resumed_"
+                               "source_gives_the_same_numbers_as_one_that_ran_through"],
+    "coupling/llp/sdf1reading.py": ["test_sdf1_coupling.py::test_the_lead_row_is_the_row_of_highest_mean_signal_and_"
+                                    "the_bow_most_of_equals",
+                                    "test_sdf1_coupling.py::test_the_sdf1_readings_put_s_in_eq31_or_choose_the_leaders"],
+    "coupling/run/sdf1source.py": ["test_sdf1_coupling.py::test_s_sees_the_velocity_of_the_last_window_the_mechanics_"
+                                   "crossed_and_the_receptors_at_the_next_time", "test_sdf1_coupling.py::test_a_resumed_"
+                                   "source_gives_the_same_numbers_as_one_that_ran_through"],
+    "coupling/cases/sdf1case.py": ["test_sdf1_case.py"],
     "coupling/studies/conclusions.py": ["test_conclusions_pins.py", *(f"test_robustness.py::test_{name}" for name in (
         "the_papers_own_numbers_pass_every_conclusion", "each_conclusion_fails_when_its_own_numbers_break",
         "a_verdict_inside_the_seed_spread_says_so", "a_verdict_that_turns_with_the_screenings_own_error_is_marked"))],
