@@ -9,8 +9,8 @@ of :class:`llpmodel.coupling.run.sdf1source.SDF1Source`:
 - front/rear ratio: the area mean over the front cells (Eq. 14) over the one
   over the rear cells, of S and of the signal s = c4 S (None where the rear
   has none);
-- linearity: R² of the straight line through the row means of S against the
-  rows' x (1: linear);
+- linearity: R² of the straight line through the row means of S (and of s)
+  against the rows' x (1: linear; None where the rows are all alike);
 - formation time: the first time after which the row means of S stay within
   10 % of their whole change (from t = 0 to the run's end) of their final
   values: 90 % formed.
@@ -75,8 +75,6 @@ def gradient(series: Series, layout: LLPLayout, areas: np.ndarray, threshold: fl
 
     rows_S = row_means(series.S_cells, layout, areas)
     fit = np.polyfit(layout.row_x, rows_S[-1], 1)
-    residual = rows_S[-1] - np.polyval(fit, layout.row_x)
-    spread = rows_S[-1] - rows_S[-1].mean()
     change = np.abs(rows_S - rows_S[-1]).max(axis=1)
     formed = change <= FORMED * max(change[0], 1e-12)
     # the first time after which it stays formed
@@ -84,9 +82,19 @@ def gradient(series: Series, layout: LLPLayout, areas: np.ndarray, threshold: fl
     first = 0 if after.size == 0 else min(after[-1] + 1, len(formed) - 1)
     leading = series.s_cells[-1] >= threshold
     return {"front_rear_S": ratio(series.S_cells[-1]), "front_rear_s": ratio(series.s_cells[-1]),
-            "linearity_r2": float(1.0 - (residual @ residual) / (spread @ spread)) if spread @ spread > 0 else None,
+            "linearity_r2": _r2(layout.row_x, rows_S[-1]),
+            "linearity_r2_s": _r2(layout.row_x, row_means(series.s_cells[-1:], layout, areas)[0]),
             "slope_per_100um": float(fit[0] * 100.0),
             "formation_h": float(series.t_s[first] / 3600.0),
             "S_front": float(rows_S[-1][list(layout.front_rows)[0] - 1:].mean()),
             "rows_at_threshold": sorted({int(r) for r in layout.rows[leading]}),
             "velocity_um_per_h": float(series.velocity[-1][0] * 3600.0)}
+
+
+def _r2(x: np.ndarray, y: np.ndarray) -> float | None:
+    """R² of the least-squares line through (x, y); None where y does not vary."""
+    spread = y - y.mean()
+    if spread @ spread <= 1e-24:
+        return None
+    residual = y - np.polyval(np.polyfit(x, y, 1), x)
+    return float(1.0 - (residual @ residual) / (spread @ spread))

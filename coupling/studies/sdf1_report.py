@@ -140,14 +140,14 @@ def markdown(with_s: dict[str, dict[str, Any]], without: dict[str, dict[str, Any
         f"{DEFAULTS['reading']}`, threshold s >= {DEFAULTS['threshold']}).", "",
         "## The gradient", "",
         "At the day's end; front and rear as in Eq. 14 (the front rows r14-r18); linearity: R² of the straight line "
-        f"through the rows' mean S; formed: the first time after which the rows' S stays within {FORMED:.0%} of its "
+        f"through the rows' mean S, and through their mean signal s; formed: the first time after which the rows' S stays within {FORMED:.0%} of its "
         "whole change of its final value.", "",
-        "| case | S front/rear | s front/rear | S in the front | linear (R²) | slope of S (per 100 µm) | formed after (h) "
-        "| LLP velocity at the end (µm/h) |",
-        "|---|---|---|---|---|---|---|---|"]
+        "| case | S front/rear | s front/rear | S in the front | S linear (R²) | s linear (R²) | slope of S (per 100 µm) "
+        "| formed after (h) | LLP velocity at the end (µm/h) |",
+        "|---|---|---|---|---|---|---|---|---|"]
     for n, x in g.items():
-        r2 = "n/a" if x["linearity_r2"] is None else f"{x['linearity_r2']:.3f}"
-        out.append(f"| {n} | {_ratio(x['front_rear_S'])} | {_ratio(x['front_rear_s'])} | {x['S_front']:.2f} | {r2} "
+        r2, r2_s = ("n/a" if v is None else f"{v:.3f}" for v in (x["linearity_r2"], x["linearity_r2_s"]))
+        out.append(f"| {n} | {_ratio(x['front_rear_S'])} | {_ratio(x['front_rear_s'])} | {x['S_front']:.2f} | {r2} | {r2_s} "
                    f"| {x['slope_per_100um']:+.3f} | {x['formation_h']:.1f} | {x['velocity_um_per_h']:.1f} |")
     linear = wt["linearity_r2"] is not None and wt["linearity_r2"] >= 0.9
     out += ["", "![kymographs](sdf1_kymographs.png)", "", "![profiles](sdf1_profiles.png)", "",
