@@ -13,26 +13,28 @@ import numpy as np  # noqa: E402
 
 
 def _kymographs(ax_S, ax_s, t_h: np.ndarray, x_axis: np.ndarray, S_axis: np.ndarray, row_x: np.ndarray,
-                s_rows: np.ndarray, half_length: float, title: str) -> None:
-    """S along the LLP's axis and the rows' mean signal s against time; the LLP's ends as dashed lines."""
-    m = ax_S.pcolormesh(x_axis, t_h, S_axis, vmin=0.0, vmax=1.0, cmap="viridis", shading="nearest")
+                s_rows: np.ndarray, half_length: float, title: str) -> tuple:
+    """S along the LLP's axis and the rows' mean signal s against time; the LLP's ends as dashed lines.
+    Both on [0, 1], so one colour bar per quantity serves every case: the two images are returned for it."""
+    m_S = ax_S.pcolormesh(x_axis, t_h, S_axis, vmin=0.0, vmax=1.0, cmap="viridis", shading="nearest")
     for x in (-half_length, half_length):
         ax_S.axvline(x, color="w", ls="--", lw=0.7)
     ax_S.set_title(f"{title}: S on the axis", fontsize=8)
     ax_S.set_xlabel("x (µm; bow at right)")
     ax_S.set_ylabel("time (h)")
-    plt.colorbar(m, ax=ax_S, fraction=0.05)
-    m = ax_s.pcolormesh(row_x, t_h, s_rows, vmin=0.0, vmax=1.0, cmap="magma", shading="nearest")
+    m_s = ax_s.pcolormesh(row_x, t_h, s_rows, vmin=0.0, vmax=1.0, cmap="magma", shading="nearest")
     ax_s.set_title("s = c4 S, row means", fontsize=8)
     ax_s.set_xlabel("row centre x (µm)")
-    plt.colorbar(m, ax=ax_s, fraction=0.05)
+    return m_S, m_s
 
 
 def run_png(path: Path, t_s: np.ndarray, x_axis: np.ndarray, S_axis: np.ndarray, row_x: np.ndarray,
             s_rows: np.ndarray, half_length: float, title: str) -> None:
     """One run's kymographs."""
     fig, (a, b) = plt.subplots(1, 2, figsize=(9, 4), constrained_layout=True)
-    _kymographs(a, b, np.asarray(t_s) / 3600.0, x_axis, S_axis, row_x, s_rows, half_length, title)
+    for m, ax, label in zip(_kymographs(a, b, np.asarray(t_s) / 3600.0, x_axis, S_axis, row_x, s_rows, half_length,
+                                        title), (a, b), ("S", "s")):
+        fig.colorbar(m, ax=ax, fraction=0.05, label=label)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -42,8 +44,10 @@ def kymographs_png(path: Path, runs: Mapping[str, dict[str, np.ndarray]], row_x:
     """Every case's kymographs, one row each (``runs``: name -> t_s, x_axis, S_axis, s_rows)."""
     fig, axes = plt.subplots(len(runs), 2, figsize=(9, 2.6 * len(runs)), constrained_layout=True, squeeze=False)
     for (a, b), (name, r) in zip(axes, runs.items()):
-        _kymographs(a, b, np.asarray(r["t_s"]) / 3600.0, r["x_axis"], r["S_axis"], row_x, r["s_rows"],
-                    half_length, name)
+        images = _kymographs(a, b, np.asarray(r["t_s"]) / 3600.0, r["x_axis"], r["S_axis"], row_x, r["s_rows"],
+                             half_length, name)
+    for column, m, label in zip(axes.T, images, ("S", "s = c4 S")):
+        fig.colorbar(m, ax=list(column), fraction=0.03, label=label)
     fig.savefig(path, dpi=100)
     plt.close(fig)
 

@@ -1,0 +1,81 @@
+"""docs/sdf1.md from synthetic runs (coupling/studies/sdf1_report.py): its tables follow the runs' numbers,
+its plain sentences follow its verdicts, and nothing is written when a run is missing."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from llpmodel.coupling.cases.case import CaseError
+from llpmodel.coupling.cases.runcase import CASES_DIR, load_run_case
+from llpmodel.coupling.run.sdf1gradient import Series, gradient
+from llpmodel.coupling.studies import sdf1_report
+
+LAYOUT = load_run_case(CASES_DIR / "sdf1" / "wt.toml").mech.geometry.layout()
+
+
+def _series(S_rows: np.ndarray, c4: np.ndarray) -> Series:
+    n = len(S_rows)
+    S_cells = S_rows[:, LAYOUT.rows - 1]
+    x = np.linspace(-200.0, 200.0, 9)
+    return Series(np.arange(n) * 600.0, np.tile([0.01, 0.0], (n, 1)), x, np.ones((n, len(x))), S_cells,
+                  c4 * S_cells)
+
+
+def _write(folder: Path, distance: float, series: Series | None = None) -> None:
+    folder.mkdir(parents=True)
+    summary = {"status": "complete", "bow_displacement_um": distance, "wall_s": 600.0}
+    if series is not None:
+        summary["sdf1"] = gradient(series, LAYOUT, np.ones(LAYOUT.n_cells), 0.5)
+        series.save(folder / "sdf1.npz")
+    (folder / "summary.json").write_text(json.dumps(summary))
+    (folder / "versions.json").write_text(json.dumps({"git_commit": "abc", "physics_code": "def"}))
+
+
+def _runs(tmp_path: Path, rear_rows_lead: bool) -> Path:
+    """Every run the page reads: S rising linearly to the bow (the rear's rows at the threshold or not)."""
+    runs = tmp_path / "runs"
+    x = LAYOUT.row_x
+    S = 0.2 + 0.8 * (x - x.min()) / (x.max() - x.min())
+    c4 = np.ones(LAYOUT.n_cells)
+    for k, name in enumerate(sdf1_report.CASES):
+        rows = np.full_like(S, 0.9) if rear_rows_lead and name == "reversed_r1_r5" else S
+        _write(runs / "sdf1" / name, 100.0 * (k + 1), _series(np.stack([np.ones_like(S), rows, rows]), c4))
+    for name in {*sdf1_report.WITHOUT.values(), sdf1_report.FIG5_FRONT}:
+        _write(runs / name, 1000.0)
+    return runs
+
+
+def test_the_page_reports_the_runs_numbers_and_the_fig5_verdict_they_give(tmp_path) -> None:
+    docs = tmp_path / "docs"
+    docs.mkdir()
+    md = sdf1_report.main(_runs(tmp_path, rear_rows_lead=False), 1, docs=docs, run=False).read_text()
+    wt = next(line for line in md.splitlines() if line.startswith("| wt |"))
+    # a linear profile: R² 1; S from 0.2 at the stern to 1 at the bow
+    assert "| 1.000 | 1.000 |" in wt and "| 0.0 |" not in wt
+    assert "close to linear" in md and "from high at the front to low at the rear" in md
+    assert "| wt (without: `wt`) | 1000 | 100 | 0.10 |" in md
+    assert "| apc (without: `apc`) | 1000 | 400 | 0.40 |" in md
+    assert "leaves no room for a reversed polarity" in md
+    assert {p.name for p in docs.iterdir()} == {"sdf1.md", "sdf1_kymographs.png", "sdf1_profiles.png",
+                                                 "sdf1_distances.png"}
+
+
+def test_a_stern_that_reaches_the_threshold_keeps_the_reversed_polarity_open(tmp_path) -> None:
+    docs = tmp_path / "docs"
+    docs.mkdir()
+    md = sdf1_report.main(_runs(tmp_path, rear_rows_lead=True), 1, docs=docs, run=False).read_text()
+    assert "a reversed polarity is not excluded here" in md
+
+
+def test_a_missing_run_is_one_line_and_no_page(tmp_path) -> None:
+    runs = _runs(tmp_path, rear_rows_lead=False)
+    (runs / "sdf1" / "dkk1" / "summary.json").unlink()
+    docs = tmp_path / "docs"
+    docs.mkdir()
+    with pytest.raises(CaseError, match="no run of dkk1"):
+        sdf1_report.main(runs, 1, docs=docs, run=False)
+    assert list(docs.iterdir()) == []
