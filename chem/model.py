@@ -39,11 +39,16 @@ class Coefficients:
     Rd: float
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if not (isinstance(value, (int, float)) and value >= 0 and value == value
-                    and value != float("inf")):
-                raise ValueError(f"coefficient {f.name} must be a finite number >= 0, got {value!r}")
+        require_nonnegative(self, "coefficient")
+
+
+def require_nonnegative(coefficients, label: str) -> None:
+    """Raise ValueError naming the first field of the dataclass ``coefficients`` that is not a finite
+    number >= 0 (``label`` begins the message)."""
+    for f in fields(coefficients):
+        value = getattr(coefficients, f.name)
+        if not (isinstance(value, (int, float)) and value >= 0 and value == value and value != float("inf")):
+            raise ValueError(f"{label} {f.name} must be a finite number >= 0, got {value!r}")
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,7 @@ with its error control; :meth:`expose` sets what S sees over the next steps.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 from fipy import CellVariable, DiffusionTerm, ExponentialConvectionTerm, FaceVariable, ImplicitSourceTerm, \
@@ -36,6 +36,7 @@ from fipy import CellVariable, DiffusionTerm, ExponentialConvectionTerm, FaceVar
 from fipy.solvers.convergence import Divergence
 from fipy.solvers.scipy import LinearLUSolver
 
+from llpmodel.chem.model import require_nonnegative
 from llpmodel.chem.solver import LinearSolveFailed
 
 
@@ -49,10 +50,7 @@ class SDF1Coefficients:
     k4: float
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
-                raise ValueError(f"SDF-1 coefficient {f.name} must be a finite number >= 0, got {value!r}")
+        require_nonnegative(self, "SDF-1 coefficient")
         if self.D == 0:
             raise ValueError("SDF-1 coefficient D must be > 0")
 

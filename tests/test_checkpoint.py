@@ -84,19 +84,24 @@ def coupled_case(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_a_coupled_run_stopped_after_a_checkpoint_resumes_bit_identical(coupled_case: Path,
                                                                         tmp_path: Path) -> None:
     case = load_run_case(coupled_case).with_overrides(hours=0.1, mesh_size=2.0)
-    run_coupled(case, tmp_path / "whole", progress=False, use_cache=False)
-    stopped = tmp_path / "stopped"
-    n = case.mech.run.steps_per_cycle
-    with pytest.raises(Killed):
-        # checkpoints after cycles 2 and 4; stopped in cycle 5
-        run_coupled(case, stopped, progress=False, use_cache=False, checkpoint_every=2, trackers=[KillAt(5 * n)])
-    saved = checkpoint_path(stopped, "wt")
+    stopped, saved, payload = run_whole_and_stopped(case, tmp_path)
     assert not (stopped / "wt").exists() and [p.name for p in stopped.iterdir()] == [saved.name]
-    payload = load(saved, describe(saved)["key"])
-    assert payload["step"] == 4 * n and payload["parts"]["chemistry"]["kind"] == "live"
+    assert payload["step"] == 4 * case.mech.run.steps_per_cycle and payload["parts"]["chemistry"]["kind"] == "live"
     run_coupled(case, stopped, progress=False, use_cache=False, checkpoint_every=2, resume=True)
     assert not saved.exists()                    # removed once the run folder is in place
     assert_same(tmp_path / "whole" / "wt", stopped / "wt")
+
+
+def run_whole_and_stopped(case, tmp_path: Path) -> tuple[Path, Path, dict]:
+    """``case`` (named wt) run through into tmp_path/whole, and into tmp_path/stopped killed in its
+    cycle 5 with checkpoints after cycles 2 and 4: the stopped parent, its checkpoint and the payload."""
+    run_coupled(case, tmp_path / "whole", progress=False, use_cache=False)
+    stopped = tmp_path / "stopped"
+    with pytest.raises(Killed):
+        run_coupled(case, stopped, progress=False, use_cache=False, checkpoint_every=2,
+                    trackers=[KillAt(5 * case.mech.run.steps_per_cycle)])
+    saved = checkpoint_path(stopped, "wt")
+    return stopped, saved, load(saved, describe(saved)["key"])
 
 
 def test_a_mechanics_run_resumes_bit_identical(tmp_path: Path) -> None:

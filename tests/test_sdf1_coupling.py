@@ -222,24 +222,17 @@ def test_an_sdf1_run_stopped_after_a_checkpoint_resumes_bit_identical(tmp_path) 
     """Six cycles meeting every cycle, polarised at 90 s, on a coarse stripe: stopped in cycle 5 after the
     checkpoint of cycle 4 and resumed, the run's summary (S's numbers with it) and fields equal the
     uninterrupted run's."""
-    from llpmodel.coupling.run.checkpoint import checkpoint_path, describe, load
     from llpmodel.coupling.run.coupledrun import run_coupled
 
-    from .test_checkpoint import Killed, KillAt, assert_same
+    from .test_checkpoint import assert_same, run_whole_and_stopped
 
     path = CASES_DIR / "sdf1" / "wt.toml"
     raw = tomllib.loads(path.read_text())
     raw["coupling"] |= {"sync_interval": "60 s", "polarity_time": "90 s"}
     raw["sdf1"] |= {"margin": "30 um", "mesh_size": "5 um"}
     case = load_run_case(path, data=raw).with_overrides(hours=0.1, mesh_size=2.0)
-    run_coupled(case, tmp_path / "whole", progress=False, use_cache=False)
-    stopped = tmp_path / "stopped"
-    n = case.mech.run.steps_per_cycle
-    with pytest.raises(Killed):
-        run_coupled(case, stopped, progress=False, use_cache=False, checkpoint_every=2, trackers=[KillAt(5 * n)])
-    saved = checkpoint_path(stopped, "wt")
-    payload = load(saved, describe(saved)["key"])
-    assert payload["step"] == 4 * n and payload["parts"]["chemistry"]["kind"] == "sdf1"
+    stopped, _, payload = run_whole_and_stopped(case, tmp_path)
+    assert payload["step"] == 4 * case.mech.run.steps_per_cycle and payload["parts"]["chemistry"]["kind"] == "sdf1"
     run_coupled(case, stopped, progress=False, use_cache=False, checkpoint_every=2, resume=True)
     assert_same(tmp_path / "whole" / "wt", stopped / "wt")
     whole = np.load(tmp_path / "whole" / "wt" / "sdf1.npz")
