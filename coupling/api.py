@@ -455,18 +455,21 @@ def report(runs: str | Path = Path("runs/report"), jobs: int = 1, hours: float |
 
 def robustness(runs: str | Path = Path("runs/robustness"), docs: str | Path = DOCS,
                scheduler: str | None = None, workers: int | None = None, full: bool = True,
-               run_missing: bool = True, log: Callable[[str], None] = print) -> Path:
+               run_missing: bool = True, log: Callable[[str], None] = print,
+               report_runs: str | Path | None = Path("runs/report")) -> Path:
     """The robustness map (``llp robustness``): the paper's conclusions under every reading of the
     ledger, from the sweeps in ``runs`` (what is missing made on :func:`dask_client` unless not
-    ``run_missing``; ``full``: with the full-fidelity days that check the screening); writes
+    ``run_missing``; ``full``: with the full-fidelity days that check the screening, read from the
+    report's runs in ``report_runs`` where those have the same numbers, None: never); writes
     ``robustness.md`` and its figure into ``docs`` and returns the page's path."""
     from llpmodel.coupling.studies import robustness as study
 
     study.load_sheets()          # every sheet validated before a cluster starts
+    report = None if report_runs is None else Path(report_runs)
     if not run_missing:
-        return study.main(Path(runs), Path(docs), None, full=full, log=log)
+        return study.main(Path(runs), Path(docs), None, full=full, log=log, report=report)
     with dask_client(scheduler, workers) as client:
-        return study.main(Path(runs), Path(docs), client, full=full, log=log)
+        return study.main(Path(runs), Path(docs), client, full=full, log=log, report=report)
 
 
 def load_calibration(spec: str | Path) -> Any:

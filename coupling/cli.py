@@ -11,6 +11,7 @@ prints one line per run; an API error (:class:`~llpmodel.coupling.cases.case.Cas
     llp report [--runs DIR] [-j N] [--hours T] [--leader-hours T]
     llp sweep SPEC [--out DIR] [--scheduler ADDRESS] [--workers N]
     llp robustness [--runs DIR] [--docs DIR] [--scheduler ADDRESS] [--workers N] [--no-full] [--no-run]
+                   [--report-runs DIR]
     llp calibrate SPEC [--waves N] [--out DIR] [--docs DIR] [--scheduler ADDRESS] [--workers N] [--no-run]
 
 CASE is a case file, a folder of case files, or the name of a case in the
@@ -175,6 +176,9 @@ def parser() -> argparse.ArgumentParser:
     robust.add_argument("--no-full", action="store_true",
                         help="skip the full-fidelity days that check the screening (about 1 h on 2 cores)")
     robust.add_argument("--no-run", action="store_true", help="write the map from the runs already in DIR")
+    robust.add_argument("--report-runs", type=Path, default=Path("runs/report"), metavar="DIR",
+                        help="the reproduction report's runs (llp report --runs): its days with the same numbers "
+                             "as the full-fidelity sheet's are read from there, not made again (default: runs/report)")
     cal = sub.add_parser("calibrate", help="designed runs, emulators, Sobol' indices and history matching of a "
                                           "calibration file: docs/calibration.md")
     cal.add_argument("spec", metavar="SPEC", help="calibration file, or the name of one in cases/calibration")
@@ -212,7 +216,7 @@ def _calibrate(args: argparse.Namespace) -> int:
 def _robustness(args: argparse.Namespace) -> int:
     try:
         path = llp.robustness(args.runs, args.docs, args.scheduler, args.workers, full=not args.no_full,
-                              run_missing=not args.no_run)
+                              run_missing=not args.no_run, report_runs=args.report_runs)
     except CaseError as err:
         return _fail(err)
     print(f"robustness: {path}")

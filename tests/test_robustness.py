@@ -146,3 +146,32 @@ def test_a_verdict_that_turns_with_the_screenings_own_error_is_marked() -> None:
     marks = fragile([(None, reading, v)], screen, PAPER)[0]
     assert marks == {t: t == "3. leader rows" for t in CONCLUSIONS}
     assert fragile([(None, reading, v)], screen, None)[0] == dict.fromkeys(CONCLUSIONS, False)
+
+
+def test_the_full_days_the_report_holds_are_read_from_it_and_the_others_made(tmp_path: Path) -> None:
+    """A report folder with a run of wt whose configuration is the sheet's but for its name and
+    snapshots (and one of apc made by other physics code): wt is read from the report, apc and the
+    rest come from the map's own folder; a day complete there is never taken from the report."""
+    from llpmodel.coupling.run.output import source_version
+    from llpmodel.coupling.studies.robustness import FULL, full_folders
+    from llpmodel.coupling.cases.sweepspec import load_sweep
+
+    sheet = load_sweep(FULL)
+    report = tmp_path / "report"
+
+    def made(folder: Path, run, physics: str, **changed) -> None:
+        folder.mkdir(parents=True)
+        (folder / "config.json").write_text(json.dumps(run.case.resolved() | changed))
+        (folder / "versions.json").write_text(json.dumps({"physics_code": physics}))
+        (folder / "summary.json").write_text(json.dumps({"status": "complete"}))
+
+    runs = {r.base: r for r in sheet.runs}
+    made(report / "wt", runs["wt"], source_version(), name="wt", snapshots=8)
+    made(report / "apc", runs["apc"], "0" * 16, name="apc", snapshots=8)
+    folders = full_folders(sheet, tmp_path / "map", report)
+    own = sheet.runs_folder(tmp_path / "map")
+    assert folders[runs["wt"].name] == report / "wt"
+    assert all(folders[r.name] == own / r.name for r in sheet.runs if r.base != "wt")
+    assert full_folders(sheet, tmp_path / "map", None)[runs["wt"].name] == own / runs["wt"].name
+    made(own / runs["wt"].name, runs["wt"], source_version())
+    assert full_folders(sheet, tmp_path / "map", report)[runs["wt"].name] == own / runs["wt"].name

@@ -216,18 +216,33 @@ def failure_line(error: Any) -> str:
     return f"{error} (t = {error.t:.0f} s = {error.t / 3600:.2f} h)"
 
 
+#: the keys of a run's resolved configuration that decide none of its numbers: its name and description,
+#: which synchronisation times also write fields, how often it checkpoints (tests/test_output_only.py)
+OUTPUT_ONLY = ("name", "description", "snapshots", "checkpoint_every")
+
+
 def complete_run(case: Any, parent: Path) -> bool:
     """Whether ``parent/<case name>`` holds a complete run of ``case`` (same resolved
     configuration, same physics code): the run need not be made again."""
-    folder = parent / case.name
+    return same_numbers(case, parent / case.name, ignore=())
+
+
+def same_numbers(case: Any, folder: Path, ignore: tuple[str, ...] = OUTPUT_ONLY) -> bool:
+    """Whether ``folder`` holds a complete run, with the same physics code, of ``case``'s resolved
+    configuration but for its top-level keys ``ignore``: a run whose numbers are ``case``'s, bit for
+    bit (with :data:`OUTPUT_ONLY`, one made under another name or with other output)."""
     try:
         config = json.loads((folder / "config.json").read_text())
         versions = json.loads((folder / "versions.json").read_text())
         summary = json.loads((folder / "summary.json").read_text())
     except (OSError, ValueError):
         return False
-    return (summary.get("status", "complete") == "complete"
-            and without_sources(config) == without_sources(json.loads(json.dumps(case.resolved())))
+    mine = without_sources(json.loads(json.dumps(case.resolved())))
+    theirs = without_sources(config)
+    for key in ignore:
+        mine.pop(key, None)
+        theirs.pop(key, None)
+    return (summary.get("status", "complete") == "complete" and theirs == mine
             and versions.get("physics_code") == source_version())
 
 

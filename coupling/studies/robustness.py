@@ -32,7 +32,7 @@ from llpmodel.coupling.cases.case import CaseError
 from llpmodel.coupling.figures import robustness as figures_robustness
 from llpmodel.coupling.studies import robustness_doc
 from llpmodel.coupling.studies.conclusions import CONCLUSIONS, Estimate, Verdict, stress_order
-from llpmodel.coupling.run.output import replaced_together
+from llpmodel.coupling.run.output import complete_run, replaced_together, same_numbers
 from llpmodel.coupling.cases.runcase import CASES_DIR
 from llpmodel.coupling.cases.sweepspec import Sweep, load_sweep
 
@@ -106,14 +106,16 @@ def load_sheets(folder: Path | None = None) -> tuple[dict[str, Sweep], list[Read
     return sheets, sorted(readings, key=lambda r: order[r.ledger])
 
 
-def estimates(sheet: Sweep, runs: Path, overrides: dict[str, Any]) -> dict[str, Estimate]:
-    """Per experiment of ``sheet`` under ``overrides``: the seeds' estimates."""
+def estimates(sheet: Sweep, runs: Path, overrides: dict[str, Any],
+              folders: dict[str, Path] | None = None) -> dict[str, Estimate]:
+    """Per experiment of ``sheet`` under ``overrides``: the seeds' estimates (each run read from its
+    folder in ``folders`` where named there, else from the sheet's)."""
     out = {}
     for base in sheet.bases:
         chosen = [r for r in sheet.runs if r.base == base.stem and r.overrides == overrides]
         days, polarity, failed, ran = [], None, "", 0
         for run in chosen:
-            path = sheet.runs_folder(runs) / run.name / "summary.json"
+            path = (folders or {}).get(run.name, sheet.runs_folder(runs) / run.name) / "summary.json"
             if not path.exists():
                 failed = failed or f"{run.name}: not run"
                 continue
@@ -184,14 +186,39 @@ def run_sheets(sheets: list[Sweep], runs: Path, client, log: Callable[[str], Non
         run_sweep(sheet, runs, client, log)
 
 
-def main(runs: Path, docs: Path, client=None, full: bool = True, log: Callable[[str], None] = print) -> Path:
-    """Run what is missing on ``client`` (None: nothing is run) and write ``docs/robustness.md``."""
+def full_folders(sheet: Sweep, runs: Path, report: Path | None) -> dict[str, Path]:
+    """Where each full-fidelity day of ``sheet`` lies: in the map's own folder where complete there;
+    else the reproduction report's run of its experiment (``report/<experiment>``, made by
+    ``llp report``) where that run's numbers are the day's (the same configuration but for its name
+    and output, the same physics code: :func:`~llpmodel.coupling.run.output.same_numbers`); else the
+    map's own folder, where it is to be made."""
+    own = sheet.runs_folder(runs)
+    out = {}
+    for run in sheet.runs:
+        theirs = None if report is None else report / run.base
+        reuse = not complete_run(run.case, own) and theirs is not None and same_numbers(run.case, theirs)
+        out[run.name] = theirs if reuse else own / run.name
+    return out
+
+
+def main(runs: Path, docs: Path, client=None, full: bool = True, log: Callable[[str], None] = print,
+         report: Path | None = None) -> Path:
+    """Run what is missing on ``client`` (None: nothing is run) and write ``docs/robustness.md``; the
+    full-fidelity days the report's runs in ``report`` already hold are read from there
+    (:func:`full_folders`), not made again."""
+    from llpmodel.coupling.studies.sweep import run_all
+
     start = time.perf_counter()
     sheets, readings = load_sheets()
     full_sheet = load_sweep(FULL)
+    folders = full_folders(full_sheet, runs, report)
     if client is not None:
-        run_sheets([sheets[DEFAULT], *(s for n, s in sheets.items() if n != DEFAULT),
-                    *([full_sheet] if full else [])], runs, client, log)
+        run_sheets([sheets[DEFAULT], *(s for n, s in sheets.items() if n != DEFAULT)], runs, client, log)
+        if full:
+            own = [r for r in full_sheet.runs if folders[r.name].parent == full_sheet.runs_folder(runs)]
+            log(f"sweep {full_sheet.name}: {len(full_sheet.runs) - len(own)} of {len(full_sheet.runs)} days are "
+                f"the report's runs in {report}, with the same numbers")
+            run_all(full_sheet.kind, own, full_sheet.runs_folder(runs), client, log, full_sheet.name)
     default = estimates(sheets[DEFAULT], runs, {})
     if not any(e.ran for e in default.values()):
         # a map of n/a cells would replace the page made from runs
@@ -205,11 +232,12 @@ def main(runs: Path, docs: Path, client=None, full: bool = True, log: Callable[[
     stress_rows = [(name, stress_order(default, {n: e.stresses.get(name) for n, e in default.items()}))
                    for name in STRESS_READINGS]
     # the full-fidelity days wherever they exist, run in this call or an earlier one
-    full_e = estimates(full_sheet, runs, {})
+    full_e = estimates(full_sheet, runs, {}, folders)
     full_e = full_e if any(x.distance is not None for x in full_e.values()) else None
     path = docs / "robustness.md"
     with replaced_together(path, docs / "robustness.png") as (md, png):
         figures_robustness.distance_png(png, table, EXPERIMENTS)
         md.write_text(robustness_doc.markdown(table, stress_rows, full_e, sheets, full_sheet, runs,
-                                                  time.perf_counter() - start, fragile(table, default, full_e)))
+                                                  time.perf_counter() - start, fragile(table, default, full_e),
+                                                  folders))
     return path

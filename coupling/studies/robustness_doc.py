@@ -28,11 +28,11 @@ def _cell(v: Verdict) -> str:
     return f"**{v.word}**: {v.numbers}"
 
 
-def _walls(runs: Path, sheets) -> list[float]:
+def _walls(runs: Path, sheets, folders: dict[str, Path] | None = None) -> list[float]:
     out = []
     for sheet in sheets:
         for run in sheet.runs:
-            path = sheet.runs_folder(runs) / run.name / "summary.json"
+            path = (folders or {}).get(run.name, sheet.runs_folder(runs) / run.name) / "summary.json"
             if path.exists():
                 out.append(float(json.loads(path.read_text()).get("wall_s", 0.0)))
     return out
@@ -70,7 +70,8 @@ def summary_lines(table: list[Row], stress_rows: list[tuple[str, Verdict]]) -> l
 
 def markdown(table: list[Row], stress_rows: list[tuple[str, Verdict]], full: dict[str, Estimate] | None,
              sheets: dict[str, Any], full_sheet, runs: Path, wall_s: float,
-             turns: list[dict[str, bool]] | None = None) -> str:
+             turns: list[dict[str, bool]] | None = None, folders: dict[str, Path] | None = None) -> str:
+    """The page; ``folders``: where each full-fidelity day was read from (robustness.full_folders)."""
     default_sheet = sheets["default"]
     versions = _versions(runs, default_sheet)
     hours = default_sheet.hours
@@ -146,12 +147,19 @@ def markdown(table: list[Row], stress_rows: list[tuple[str, Verdict]], full: dic
     if notes:
         out += ["", "## Notes on the readings", "", *notes]
     out += ["", "## The screening fidelity against full-fidelity days (default reading)", ""]
-    out += _fidelity_section(table[0][1], full, full_sheet)
-    out += ["", "## Cost", "", *cost_lines(runs, sheets, full_sheet, wall_s), ""]
+    out += _fidelity_section(table[0][1], full, full_sheet, _borrowed(full_sheet, runs, folders))
+    out += ["", "## Cost", "", *cost_lines(runs, sheets, full_sheet, wall_s, folders), ""]
     return "\n".join(out) + "\n"
 
 
-def cost_lines(runs: Path, sheets: dict[str, Any], full_sheet, wall_s: float) -> list[str]:
+def _borrowed(full_sheet, runs: Path, folders: dict[str, Path] | None) -> list[Path]:
+    """The full-fidelity days read from outside the map's own folder (the report's runs)."""
+    own = full_sheet.runs_folder(runs)
+    return [f for f in (folders or {}).values() if f.parent != own]
+
+
+def cost_lines(runs: Path, sheets: dict[str, Any], full_sheet, wall_s: float,
+               folders: dict[str, Path] | None = None) -> list[str]:
     """The runs' measured wall times and the map's projected wall time on N workers.
 
     Each run is one single-threaded task; the sheets run one after another, so on N workers a sheet
@@ -159,7 +167,7 @@ def cost_lines(runs: Path, sheets: dict[str, Any], full_sheet, wall_s: float) ->
     distinct chemistry before a sheet's runs, are left out)."""
     groups = [(name, _walls(runs, [sheet])) for name, sheet in sheets.items()]
     if full_sheet is not None:
-        groups.append((full_sheet.name, _walls(runs, [full_sheet])))
+        groups.append((full_sheet.name, _walls(runs, [full_sheet], folders)))
     walls = [w for _, ws in groups for w in ws]
     if not walls:
         return ["No run of the map has been made yet."]
@@ -201,11 +209,20 @@ def _distance(e: Estimate) -> str:
     return f"{e.distance:.0f}" + (f" [{lo:.0f}-{hi:.0f}]" if e.seeds > 1 and hi > lo else "")
 
 
-def _fidelity_section(screen: dict[str, Estimate], full: dict[str, Estimate] | None, full_sheet) -> list[str]:
+def _fidelity_section(screen: dict[str, Estimate], full: dict[str, Estimate] | None, full_sheet,
+                      borrowed: tuple[Path, ...] | list[Path] = ()) -> list[str]:
     if full is None:
         return ["No full-fidelity day has been run yet (`llp robustness` without `--no-full` runs them, "
                 "about an hour of both cores): the screening's error is not measured here."]
-    out = ["| experiment | full day (µm) | screening (µm) | difference | S1 stress, full (Pa) | screening (Pa) "
+    out = []
+    if borrowed:
+        parents = sorted({str(f.parent) for f in borrowed})
+        out += [f"{len(borrowed)} of the {len(full_sheet.runs)} full-fidelity days are the reproduction report's own "
+                f"runs (`llp report`, in {', '.join(f'`{p}`' for p in parents)}: "
+                f"{', '.join(f.name for f in borrowed)}), read from there rather than made again: each has the "
+                f"configuration of `{full_sheet.source.name}`'s run but for its name and output (snapshots), and "
+                "the same physics code, so the same numbers bit for bit (tests/test_output_only.py).", ""]
+    out += ["| experiment | full day (µm) | screening (µm) | difference | S1 stress, full (Pa) | screening (Pa) "
            "| difference |", "|---|---|---|---|---|---|---|"]
     errors = []
     for x, f in full.items():
