@@ -210,8 +210,10 @@ def test_screening_checked_at_full_fidelity_in_the_region(calibration, tmp_path)
     assert study.checks == []                       # wave 2 not made: no checks yet
     fake_wave(cal, out, 2, study.match.waves[1].design)
     study = api.calibrate(cal, out, waves=2, run_missing=False, docs=docs, log=lambda _: None)
-    assert len(study.checks) == 2 and study.checks[0]["wt"] == {"screening": None, "full": None}
-    assert "| 1 | wt | n/a | n/a |" in (docs / "calibration.md").read_text()
+    assert len(study.checks) == 2 and study.checks[0]["wt"] == {"screening": None, "full": None,
+                                                                 "made": (False, False)}
+    page = (docs / "calibration.md").read_text()
+    assert "| 1 | wt | not made yet | not made yet |" in page and "(0 of their 8 runs made so far" in page
     points = calibrate.check_points(study.match, 2)
     # the least implausible point first, both inside the region
     final = study.match.waves[-1]
@@ -222,9 +224,15 @@ def test_screening_checked_at_full_fidelity_in_the_region(calibration, tmp_path)
         for full in (False, True):
             for run in cal.sweep("check-full" if full else "check-screen", e, points, full=full).runs:
                 fake_run(run, out / cal.name / "check")
+    second = list(cal.sweep("check-full", cal.experiments[0], points, full=True).runs)[1]
+    failed = out / cal.name / "check" / second.name / "summary.json"
+    failed.write_text(json.dumps({**json.loads(failed.read_text()), "status": "failed", "error": "x"}))
     study = api.calibrate(cal, out, waves=2, run_missing=False, docs=docs, log=lambda _: None)
+    page = (docs / "calibration.md").read_text()
+    assert f"| 2 | {cal.experiments[0].name} | " in page and " | failed | n/a |" in page and "made so far" not in page
+    assert study.checks[1][cal.experiments[0].name]["full"] is None
     for row in study.checks:
-        for e in ("wt", "apc"):
+        for e in [x.name for x in cal.experiments if row[x.name]["full"] is not None]:
             screening, full = row[e]["screening"], row[e]["full"]
             assert full[0] / screening[0] == pytest.approx(0.9) and full[1] == screening[1] == pytest.approx(500.0)
     assert "| 0.900 |" in (docs / "calibration.md").read_text()

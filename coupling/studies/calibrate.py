@@ -180,7 +180,8 @@ class Runs:
     def check(self, points: np.ndarray) -> list[dict[str, Any]]:
         """Every experiment at ``points`` at the file's fidelity and at full fidelity over its whole
         day (ledger K5): per point its inputs and, per experiment, the two days' distance (µm) and
-        mean stress (Pa), None where a run is missing or failed."""
+        mean stress (Pa), None where a run is missing or failed, and whether each was made ("made":
+        screening, full; a run made and None failed)."""
         label = "check"
         screen = {e: list(self.cal.sweep(f"{label}-screen", e, points).runs) for e in self.cal.experiments}
         full = {e: list(self.cal.sweep(f"{label}-full", e, points, full=True).runs) for e in self.cal.experiments}
@@ -189,12 +190,14 @@ class Runs:
         for i, u in enumerate(points):
             row: dict[str, Any] = {"u": u, "inputs": {inp.name: inp.value(float(x)) for inp, x in zip(self.cal.inputs, u)}}
             for e in self.cal.experiments:
-                pair = []
+                pair, made = [], []
                 for run in (screen[e][i], full[e][i]):
-                    o = run_outputs(_summary(run, self.folder(label))[0])
+                    summary, ran = _summary(run, self.folder(label))
+                    o = run_outputs(summary)
                     pair.append(None if not np.isfinite(o["distance"]) else
                                 (float(np.exp(o["distance"])), float(np.exp(o["stress"]))))
-                row[e.name] = {"screening": pair[0], "full": pair[1]}
+                    made.append(ran)
+                row[e.name] = {"screening": pair[0], "full": pair[1], "made": tuple(made)}
             out.append(row)
         return out
 

@@ -143,16 +143,20 @@ def _checks(study: Study) -> list[str]:
         return [head[0] + (f"measured once the last wave is complete, at {cal.checks} of its points "
                            "(every experiment at full fidelity over its whole day beside its screening run); "
                            "not measured yet." if cal.checks else "not measured (the file's `checks` is 0)."), ""]
+    made = [m for row in study.checks for e in cal.experiments for m in row[e.name]["made"]]
+    so_far = "" if all(made) else f" ({sum(made)} of their {len(made)} runs made so far; `llp calibrate` makes the rest)"
     lines = [head[0] + f"every experiment at {len(study.checks)} points of the final region (the least implausible "
-             "first), at the file's screening fidelity and at the case's own over the whole day (one snapshot):", "",
+             f"first), at the file's screening fidelity and at the case's own over the whole day (one snapshot){so_far}:",
+             "",
              "| point | experiment | distance, screening (µm) | full (µm) | full / screening | stress, screening (Pa) "
              "| full (Pa) | full / screening |", "|---|---|---|---|---|---|---|---|"]
     for k, row in enumerate(study.checks, 1):
         for e in cal.experiments:
             s, f = row[e.name]["screening"], row[e.name]["full"]
             if s is None or f is None:
-                lines.append(f"| {k} | {e.name} | {'n/a' if s is None else f'{s[0]:.0f}'} | "
-                             f"{'n/a' if f is None else f'{f[0]:.0f}'} | n/a | | | |")
+                cell = [f"{x[0]:.0f}" if x is not None else "failed" if ran else "not made yet"
+                        for x, ran in zip((s, f), row[e.name]["made"])]
+                lines.append(f"| {k} | {e.name} | {cell[0]} | {cell[1]} | n/a | | | |")
                 continue
             lines.append(f"| {k} | {e.name} | {s[0]:.0f} | {f[0]:.0f} | {f[0] / s[0]:.3f} | {s[1]:.0f} | {f[1]:.0f} | "
                          f"{f[1] / s[1]:.3f} |")
