@@ -381,3 +381,31 @@ def test_an_old_run_that_cannot_be_removed_does_not_fail_the_new_one(tmp_path: P
     with run_folder(target) as tmp:
         (tmp / "a").write_text("new")
     assert (target / "a").read_text() == "new"
+
+
+#: the modules a run imports that decide none of its numbers: figures, folders and limits, where a run's
+#: files go and what it records of itself, and the checkpoint (a resumed run is bit-identical:
+#: tests/test_checkpoint.py)
+NOT_PHYSICS = ("coupling/__init__.py", "coupling/figures/*.py", "coupling/files.py", "coupling/limits.py",
+               "coupling/run/checkpoint.py", "coupling/run/output.py", "*/__init__.py")
+
+
+def test_every_module_a_run_imports_is_in_the_physics_hash_or_named_as_not_deciding_its_numbers() -> None:
+    """A new module that a coupled or chemistry run imports must enter PHYSICS (so that a change to it
+    makes earlier run folders stale) or be named here with its reason."""
+    import fnmatch
+
+    from llpmodel.coupling import ROOT
+
+    code = ("import sys, llpmodel.coupling.run.coupledrun, llpmodel.coupling.run.chemrun, "
+            "llpmodel.coupling.run.mechrun\n"
+            "print('\\n'.join(m.__file__ for n, m in sys.modules.items() if n.startswith('llpmodel') and m.__file__))")
+    files = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    paths = [Path(f).resolve() for f in files]
+    # the top package itself may lie where the install put it (an editable install's shim)
+    assert len([p for p in paths if not p.is_relative_to(ROOT)]) <= 1
+    imported = {str(p.relative_to(ROOT)) for p in paths if p.is_relative_to(ROOT)}
+    physics = {str(p.relative_to(ROOT)) for pattern in output.PHYSICS for p in ROOT.glob(pattern)}
+    undecided = {f for f in imported - physics if not any(fnmatch.fnmatch(f, pat) for pat in NOT_PHYSICS)}
+    assert not undecided, f"imported by a run, neither in PHYSICS nor in NOT_PHYSICS: {sorted(undecided)}"
+    assert "coupling/run/coupled.py" in imported and "chem/model.py" in imported

@@ -26,12 +26,14 @@ from llpmodel.coupling import ROOT
 from llpmodel.coupling.files import owned_prefix, remove_orphans, shared
 
 PACKAGES = ("llpmodel", "fipy", "numpy", "scipy", "gmsh", "meshio", "h5py", "matplotlib", "scikit-fem")
-#: the modules whose source decides a coupled run's numbers (figures and reports do not)
+#: the modules whose source decides a run's numbers (figures and reports do not; every module a run
+#: imports is here or named in tests/test_output_pins.py NOT_PHYSICS)
 PHYSICS = ("chem/*.py", "mech/*.py",
-           *(f"coupling/llp/{m}.py" for m in ("activation", "c4reading", "geometry", "mesh", "polarity", "transfer",
-                                               "units")),
-           *(f"coupling/cases/{m}.py" for m in ("case", "mechcase", "runcase")),
-           *(f"coupling/run/{m}.py" for m in ("chemsource", "coupled", "coupledrun", "steptrackers", "trackers")))
+           *(f"coupling/llp/{m}.py" for m in ("activation", "c4reading", "geometry", "mesh", "polarity", "sdf1reading",
+                                               "stripe", "transfer", "units")),
+           *(f"coupling/cases/{m}.py" for m in ("case", "mechcase", "runcase", "sdf1case")),
+           *(f"coupling/run/{m}.py" for m in ("chemrun", "chemsource", "coupled", "coupledrun", "mechrun",
+                                              "sdf1gradient", "sdf1source", "steptrackers", "trackers")))
 
 
 def source_version(patterns: tuple[str, ...] = PHYSICS) -> str:
