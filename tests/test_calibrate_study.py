@@ -200,6 +200,9 @@ def test_conflicting_targets_are_named(calibration, tmp_path):
     page = (docs / "calibration.md").read_text()
     assert "**No setting of the inputs within their ranges meets the printed model's targets together**" in page
     assert "wt_distance with apc_distance" in page
+    # the pair table: the two targets' row gives their pair as none left, with how far apart they are
+    row = next(line for line in page.splitlines() if line.startswith("| wt_distance | **"))
+    assert row.split(" | ")[1].endswith("%**") and row.split(" | ")[2].startswith("none (")
 
 
 def test_screening_checked_at_full_fidelity_in_the_region(calibration, tmp_path):

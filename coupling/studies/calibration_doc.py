@@ -73,6 +73,32 @@ def _deciders(study: Study, output: str) -> str:
     return ", ".join(named) if named else f"no input has ST >= {DECIDES:g}"
 
 
+def _pair_table(study: Study) -> list[str]:
+    """Which targets can hold together: each target alone (diagonal) and each pair, as the share of
+    the space it leaves and, where it leaves none, the least largest implausibility (how far from 3)."""
+    names = [t.name for t in study.cal.targets]
+
+    def cell(share: float, least: float) -> str:
+        return "n/a" if not np.isfinite(share) else f"{share:.1%}" if share > 0 else f"none ({least:.1f})"
+
+    lines = ["Each target alone (diagonal) and each pair of targets together, on the final wave's emulators: the "
+             "share of the input space not ruled out, or, where none is left, the least largest implausibility "
+             "over the space (cut-off 3; the further above it, the further apart):", "",
+             "| | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for i, a in enumerate(names):
+        row = []
+        for j, b in enumerate(names):
+            if j < i:
+                row.append("")
+            elif j == i:
+                row.append(f"**{cell(study.alone[a], study.alone_min[a])}**")
+            else:
+                key = (a, b) if (a, b) in study.pairs else (b, a)
+                row.append(cell(study.pairs[key], study.pair_min[key]))
+        lines.append(f"| {a} | " + " | ".join(row) + " |")
+    return lines
+
+
 def answer(study: Study) -> list[str]:
     """The answer in plain words, from the numbers."""
     cal, match = study.cal, study.match
@@ -297,7 +323,7 @@ def markdown(study: Study, out: Path, figs: dict[str, str]) -> str:
         lines.append(f"| {name} | " + "; ".join(
             f"{ix.names[k]} {ix.total[k]:.2f} ± {ix.total_conf[k]:.2f} ({ix.first[k]:.2f} ± {ix.first_conf[k]:.2f})"
             for k in order) + " |")
-    lines += ["", "## The answer", "", *answer(study), "",
+    lines += ["", "## The answer", "", *answer(study), "", *_pair_table(study), "",
               "The least implausible point of the printed targets (on the final wave's emulators):", "",
               *_best_table(study, "printed"), ""]
     if any(t.counterfactual for t in cal.targets):
