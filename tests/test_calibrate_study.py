@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -203,6 +204,8 @@ def test_conflicting_targets_are_named(calibration, tmp_path):
     # the pair table: the two targets' row gives their pair as none left, with how far apart they are
     row = next(line for line in page.splitlines() if line.startswith("| wt_distance | **"))
     assert row.split(" | ")[1].endswith("%**") and row.split(" | ")[2].startswith("none (")
+    # why: apc goes an eighth of wt at every input (day_um), the paper's 400 / 1800 = 0.22 of it
+    assert re.search(r"apc / wt distance 0\.1[23]-0\.1[23] over \d+ points \(paper 0\.22\)", page)
 
 
 def test_screening_checked_at_full_fidelity_in_the_region(calibration, tmp_path):

@@ -99,6 +99,30 @@ def _pair_table(study: Study) -> list[str]:
     return lines
 
 
+def _ratios(study: Study) -> list[str]:
+    """Two experiments' targets of the same output whose ratio in the paper no run gives: the ratio at
+    the same inputs over every run of every wave where both ran, against the paper's."""
+    y, out = study.match.y, []
+    logged = [t for t in study.cal.targets if t.log]
+    for i, a in enumerate(logged):
+        for b in logged[i + 1:]:
+            ya, yb = y.get(f"{a.experiment}.{a.output}"), y.get(f"{b.experiment}.{b.output}")
+            if a.output != b.output or ya is None or yb is None:
+                continue
+            both = np.isfinite(ya) & np.isfinite(yb)
+            if both.sum() < 2:
+                continue
+            ratio, paper = np.exp(yb[both] - ya[both]), b.value / a.value
+            if not ratio.min() <= paper <= ratio.max():
+                label = " (counterfactual)" if a.counterfactual or b.counterfactual else ""
+                out.append(f"{b.experiment} / {a.experiment} {a.output}{label} {ratio.min():.2f}-{ratio.max():.2f} "
+                           f"over {both.sum()} points (paper {paper:.2f})")
+    if not out:
+        return []
+    return ["- **Ratios the runs never give** (two experiments at the same inputs, every run of every wave where "
+            "both ran): " + "; ".join(out) + "."]
+
+
 def answer(study: Study) -> list[str]:
     """The answer in plain words, from the numbers."""
     cal, match = study.cal, study.match
@@ -135,6 +159,7 @@ def answer(study: Study) -> list[str]:
                      "apart they are): " + "; ".join(f"{a} with {b} ({m:.1f})" for m, a, b in conflicts) + ".")
     elif not never:
         lines.append("- Every target is met somewhere, and every pair of targets together.")
+    lines += _ratios(study)
     lines.append("- **What the tolerances change** (ledger K1): with every discrepancy sd scaled, the share of the "
                  "space the printed targets leave, on the final wave's emulators alone: "
                  + ", ".join(f"x{k:g}: {v:.3%}" for k, v in study.discrepancy_scaled.items()) + ".")
