@@ -215,9 +215,11 @@ def main(runs: Path, docs: Path, client=None, full: bool = True, log: Callable[[
     if client is not None:
         run_sheets([sheets[DEFAULT], *(s for n, s in sheets.items() if n != DEFAULT)], runs, client, log)
         if full:
-            own = [r for r in full_sheet.runs if folders[r.name].parent == full_sheet.runs_folder(runs)]
-            log(f"sweep {full_sheet.name}: {len(full_sheet.runs) - len(own)} of {len(full_sheet.runs)} days are "
-                f"the report's runs in {report}, with the same numbers")
+            borrowed = robustness_doc.borrowed(full_sheet, runs, folders)
+            own = [r for r in full_sheet.runs if folders[r.name] not in borrowed]
+            if borrowed:
+                log(f"sweep {full_sheet.name}: {len(borrowed)} of {len(full_sheet.runs)} days are the report's "
+                    f"runs in {report}, with the same numbers")
             run_all(full_sheet.kind, own, full_sheet.runs_folder(runs), client, log, full_sheet.name)
     default = estimates(sheets[DEFAULT], runs, {})
     if not any(e.ran for e in default.values()):

@@ -147,12 +147,12 @@ def markdown(table: list[Row], stress_rows: list[tuple[str, Verdict]], full: dic
     if notes:
         out += ["", "## Notes on the readings", "", *notes]
     out += ["", "## The screening fidelity against full-fidelity days (default reading)", ""]
-    out += _fidelity_section(table[0][1], full, full_sheet, _borrowed(full_sheet, runs, folders))
+    out += _fidelity_section(table[0][1], full, full_sheet, borrowed(full_sheet, runs, folders))
     out += ["", "## Cost", "", *cost_lines(runs, sheets, full_sheet, wall_s, folders), ""]
     return "\n".join(out) + "\n"
 
 
-def _borrowed(full_sheet, runs: Path, folders: dict[str, Path] | None) -> list[Path]:
+def borrowed(full_sheet, runs: Path, folders: dict[str, Path] | None) -> list[Path]:
     """The full-fidelity days read from outside the map's own folder (the report's runs)."""
     own = full_sheet.runs_folder(runs)
     return [f for f in (folders or {}).values() if f.parent != own]
