@@ -227,10 +227,11 @@ def complete_run(case: Any, parent: Path) -> bool:
     return same_numbers(case, parent / case.name, ignore=())
 
 
-def same_numbers(case: Any, folder: Path, ignore: tuple[str, ...] = OUTPUT_ONLY) -> bool:
-    """Whether ``folder`` holds a complete run, with the same physics code, of ``case``'s resolved
-    configuration but for its top-level keys ``ignore``: a run whose numbers are ``case``'s, bit for
-    bit (with :data:`OUTPUT_ONLY`, one made under another name or with other output)."""
+def same_numbers(case: Any, folder: Path, ignore: tuple[str, ...] = OUTPUT_ONLY, status: str = "complete") -> bool:
+    """Whether ``folder`` holds a run of ``status`` (a complete one unless said), with the same
+    physics code, of ``case``'s resolved configuration but for its top-level keys ``ignore``: a run
+    whose numbers are ``case``'s, bit for bit (with :data:`OUTPUT_ONLY`, one made under another name
+    or with other output)."""
     try:
         config = json.loads((folder / "config.json").read_text())
         versions = json.loads((folder / "versions.json").read_text())
@@ -242,7 +243,7 @@ def same_numbers(case: Any, folder: Path, ignore: tuple[str, ...] = OUTPUT_ONLY)
     for key in ignore:
         mine.pop(key, None)
         theirs.pop(key, None)
-    return (summary.get("status", "complete") == "complete" and theirs == mine
+    return (summary.get("status", "complete") == status and theirs == mine
             and versions.get("physics_code") == source_version())
 
 

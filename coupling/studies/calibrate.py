@@ -31,7 +31,7 @@ import numpy as np
 from llpmodel.coupling.cases.calibration import Calibration, Experiment, Target
 from llpmodel.coupling.cases.case import CaseError
 from llpmodel.coupling.cases.sweepspec import SweepRun
-from llpmodel.coupling.run.output import complete_run, source_version, without_sources
+from llpmodel.coupling.run.output import complete_run, same_numbers
 from llpmodel.coupling.stats.design import Space, maximin
 from llpmodel.coupling.stats.history import POOL, Match, Observation, history_match, implausibility, worst
 from llpmodel.coupling.stats.sensitivity import Indices, sobol_indices
@@ -81,24 +81,20 @@ def run_outputs(summary: dict[str, Any] | None) -> dict[str, float]:
 def _summary(run: SweepRun, parent: Path) -> tuple[dict[str, Any] | None, bool]:
     """The run's summary (None if it has none of this configuration and code) and whether it ran
     (complete, or failed with this configuration and code)."""
-    folder = parent / run.name
-    if complete_run(run.case, parent):
-        return json.loads((folder / "summary.json").read_text()), True
-    try:
-        summary = json.loads((folder / "summary.json").read_text())
-        config = json.loads((folder / "config.json").read_text())
-        versions = json.loads((folder / "versions.json").read_text())
-    except (OSError, ValueError):
-        return None, False
-    same = (without_sources(config) == without_sources(json.loads(json.dumps(run.case.resolved())))
-            and versions.get("physics_code") == source_version())
-    return (summary, True) if same and summary.get("status") == "failed" else (None, False)
+    if complete_run(run.case, parent) or _failed(run, parent):
+        return json.loads((parent / run.name / "summary.json").read_text()), True
+    return None, False
+
+
+def _failed(run: SweepRun, parent: Path) -> bool:
+    """Whether the run failed before with this configuration and code."""
+    return same_numbers(run.case, parent / run.name, ignore=(), status="failed")
 
 
 def to_make(runs: list[SweepRun], parent: Path) -> list[SweepRun]:
     """The runs to hand to the sweep machinery: all but those that failed with this configuration and
     code, which would fail again (runs are bit-for-bit reproducible) and are kept as they are."""
-    return [r for r in runs if complete_run(r.case, parent) or not _summary(r, parent)[1]]
+    return [r for r in runs if not _failed(r, parent)]
 
 
 class Runs:

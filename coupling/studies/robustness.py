@@ -31,6 +31,7 @@ import numpy as np
 from llpmodel.coupling.cases.case import CaseError
 from llpmodel.coupling.figures import robustness as figures_robustness
 from llpmodel.coupling.studies import robustness_doc
+from llpmodel.coupling.studies.robustness_doc import summary_path
 from llpmodel.coupling.studies.conclusions import CONCLUSIONS, Estimate, Verdict, stress_order
 from llpmodel.coupling.run.output import complete_run, replaced_together, same_numbers
 from llpmodel.coupling.cases.runcase import CASES_DIR
@@ -115,7 +116,7 @@ def estimates(sheet: Sweep, runs: Path, overrides: dict[str, Any],
         chosen = [r for r in sheet.runs if r.base == base.stem and r.overrides == overrides]
         days, polarity, failed, ran = [], None, "", 0
         for run in chosen:
-            path = (folders or {}).get(run.name, sheet.runs_folder(runs) / run.name) / "summary.json"
+            path = summary_path(sheet, runs, run, folders)
             if not path.exists():
                 failed = failed or f"{run.name}: not run"
                 continue

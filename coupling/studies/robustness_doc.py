@@ -11,9 +11,15 @@ from typing import Any
 
 import numpy as np
 
+from llpmodel.coupling.cases.sweepspec import Sweep, SweepRun
 from llpmodel.coupling.figures.robustness import SHORT, Row, reading_name
 from llpmodel.coupling.studies import conclusions as C
 from llpmodel.coupling.studies.conclusions import CONCLUSIONS, Estimate, Verdict
+
+
+def summary_path(sheet: Sweep, runs: Path, run: SweepRun, folders: dict[str, Path] | None = None) -> Path:
+    """Where ``run``'s summary is: in its folder in ``folders`` where named there, else in the sheet's."""
+    return (folders or {}).get(run.name, sheet.runs_folder(runs) / run.name) / "summary.json"
 
 
 def _versions(runs: Path, sheet) -> dict[str, Any]:
@@ -32,7 +38,7 @@ def _walls(runs: Path, sheets, folders: dict[str, Path] | None = None) -> list[f
     out = []
     for sheet in sheets:
         for run in sheet.runs:
-            path = (folders or {}).get(run.name, sheet.runs_folder(runs) / run.name) / "summary.json"
+            path = summary_path(sheet, runs, run, folders)
             if path.exists():
                 out.append(float(json.loads(path.read_text()).get("wall_s", 0.0)))
     return out
