@@ -31,6 +31,7 @@ import numpy as np
 from llpmodel.coupling.cases.case import CaseError
 from llpmodel.coupling.figures import robustness as figures_robustness
 from llpmodel.coupling.studies import robustness_doc
+from llpmodel.coupling.studies.robustness_doc import summary_path
 from llpmodel.coupling.studies.conclusions import CONCLUSIONS, Estimate, Verdict, stress_order
 from llpmodel.coupling.run.output import complete_run, replaced_together, same_numbers
 from llpmodel.coupling.cases.runcase import CASES_DIR
@@ -115,7 +116,7 @@ def estimates(sheet: Sweep, runs: Path, overrides: dict[str, Any],
         chosen = [r for r in sheet.runs if r.base == base.stem and r.overrides == overrides]
         days, polarity, failed, ran = [], None, "", 0
         for run in chosen:
-            path = (folders or {}).get(run.name, sheet.runs_folder(runs) / run.name) / "summary.json"
+            path = summary_path(sheet, runs, run, folders)
             if not path.exists():
                 failed = failed or f"{run.name}: not run"
                 continue
@@ -215,9 +216,11 @@ def main(runs: Path, docs: Path, client=None, full: bool = True, log: Callable[[
     if client is not None:
         run_sheets([sheets[DEFAULT], *(s for n, s in sheets.items() if n != DEFAULT)], runs, client, log)
         if full:
-            own = [r for r in full_sheet.runs if folders[r.name].parent == full_sheet.runs_folder(runs)]
-            log(f"sweep {full_sheet.name}: {len(full_sheet.runs) - len(own)} of {len(full_sheet.runs)} days are "
-                f"the report's runs in {report}, with the same numbers")
+            borrowed = robustness_doc.borrowed(full_sheet, runs, folders)
+            own = [r for r in full_sheet.runs if folders[r.name] not in borrowed]
+            if borrowed:
+                log(f"sweep {full_sheet.name}: {len(borrowed)} of {len(full_sheet.runs)} days are the report's "
+                    f"runs in {report}, with the same numbers")
             run_all(full_sheet.kind, own, full_sheet.runs_folder(runs), client, log, full_sheet.name)
     default = estimates(sheets[DEFAULT], runs, {})
     if not any(e.ran for e in default.values()):

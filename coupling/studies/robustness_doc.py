@@ -11,9 +11,15 @@ from typing import Any
 
 import numpy as np
 
+from llpmodel.coupling.cases.sweepspec import Sweep, SweepRun
 from llpmodel.coupling.figures.robustness import SHORT, Row, reading_name
 from llpmodel.coupling.studies import conclusions as C
 from llpmodel.coupling.studies.conclusions import CONCLUSIONS, Estimate, Verdict
+
+
+def summary_path(sheet: Sweep, runs: Path, run: SweepRun, folders: dict[str, Path] | None = None) -> Path:
+    """Where ``run``'s summary is: in its folder in ``folders`` where named there, else in the sheet's."""
+    return (folders or {}).get(run.name, sheet.runs_folder(runs) / run.name) / "summary.json"
 
 
 def _versions(runs: Path, sheet) -> dict[str, Any]:
@@ -32,7 +38,7 @@ def _walls(runs: Path, sheets, folders: dict[str, Path] | None = None) -> list[f
     out = []
     for sheet in sheets:
         for run in sheet.runs:
-            path = (folders or {}).get(run.name, sheet.runs_folder(runs) / run.name) / "summary.json"
+            path = summary_path(sheet, runs, run, folders)
             if path.exists():
                 out.append(float(json.loads(path.read_text()).get("wall_s", 0.0)))
     return out
@@ -147,12 +153,12 @@ def markdown(table: list[Row], stress_rows: list[tuple[str, Verdict]], full: dic
     if notes:
         out += ["", "## Notes on the readings", "", *notes]
     out += ["", "## The screening fidelity against full-fidelity days (default reading)", ""]
-    out += _fidelity_section(table[0][1], full, full_sheet, _borrowed(full_sheet, runs, folders))
+    out += _fidelity_section(table[0][1], full, full_sheet, borrowed(full_sheet, runs, folders))
     out += ["", "## Cost", "", *cost_lines(runs, sheets, full_sheet, wall_s, folders), ""]
     return "\n".join(out) + "\n"
 
 
-def _borrowed(full_sheet, runs: Path, folders: dict[str, Path] | None) -> list[Path]:
+def borrowed(full_sheet, runs: Path, folders: dict[str, Path] | None) -> list[Path]:
     """The full-fidelity days read from outside the map's own folder (the report's runs)."""
     own = full_sheet.runs_folder(runs)
     return [f for f in (folders or {}).values() if f.parent != own]
