@@ -217,7 +217,7 @@ def test_screening_checked_at_full_fidelity_in_the_region(calibration, tmp_path)
     fake_wave(cal, out, 2, study.match.waves[1].design)
     study = api.calibrate(cal, out, waves=2, run_missing=False, docs=docs, log=lambda _: None)
     assert len(study.checks) == 2 and study.checks[0]["wt"] == {"screening": None, "full": None,
-                                                                 "made": (False, False)}
+                                                                 "made": (False, False), "reached": (None, None)}
     page = (docs / "calibration.md").read_text()
     assert "| 1 | wt | not made yet | not made yet |" in page and "(0 of their 8 runs made so far" in page
     points = calibrate.check_points(study.match, 2)
@@ -232,11 +232,18 @@ def test_screening_checked_at_full_fidelity_in_the_region(calibration, tmp_path)
                 fake_run(run, out / cal.name / "check")
     second = list(cal.sweep("check-full", cal.experiments[0], points, full=True).runs)[1]
     failed = out / cal.name / "check" / second.name / "summary.json"
-    failed.write_text(json.dumps({**json.loads(failed.read_text()), "status": "failed", "error": "x"}))
+    failed.write_text(json.dumps({**json.loads(failed.read_text()), "status": "failed", "error": "x",
+                                  "t_s": [0.0, 9300.0], "bow_displacement_um": 91.8}))
     study = api.calibrate(cal, out, waves=2, run_missing=False, docs=docs, log=lambda _: None)
     page = (docs / "calibration.md").read_text()
-    assert f"| 2 | {cal.experiments[0].name} | " in page and " | failed | n/a |" in page and "made so far" not in page
+    assert f"| 2 | {cal.experiments[0].name} | " in page and " | failed at 2.58 h (92 µm) | n/a |" in page
+    assert "made so far" not in page
+    assert re.search(r"\n1 full day failed where the screening run of the same point did not \(point 2 \w+ at "
+                     r"2\.58 h, 92 µm\)", page)
+    assert re.search(r"Where both days exist \(3 pairs\), full / screening is 0\.90-0\.90 in distance and "
+                     r"1\.00-1\.00 in stress", page)
     assert study.checks[1][cal.experiments[0].name]["full"] is None
+    assert study.checks[1][cal.experiments[0].name]["reached"] == (None, (9300.0 / 3600.0, 91.8))
     for row in study.checks:
         for e in [x.name for x in cal.experiments if row[x.name]["full"] is not None]:
             screening, full = row[e]["screening"], row[e]["full"]

@@ -176,8 +176,9 @@ class Runs:
     def check(self, points: np.ndarray) -> list[dict[str, Any]]:
         """Every experiment at ``points`` at the file's fidelity and at full fidelity over its whole
         day (ledger K5): per point its inputs and, per experiment, the two days' distance (µm) and
-        mean stress (Pa), None where a run is missing or failed, and whether each was made ("made":
-        screening, full; a run made and None failed)."""
+        mean stress (Pa), None where a run is missing or failed, whether each was made ("made":
+        screening, full; a run made and None failed) and, for a failed one, the hour and the bow (µm)
+        it reached ("reached")."""
         label = "check"
         screen = {e: list(self.cal.sweep(f"{label}-screen", e, points).runs) for e in self.cal.experiments}
         full = {e: list(self.cal.sweep(f"{label}-full", e, points, full=True).runs) for e in self.cal.experiments}
@@ -186,14 +187,16 @@ class Runs:
         for i, u in enumerate(points):
             row: dict[str, Any] = {"u": u, "inputs": {inp.name: inp.value(float(x)) for inp, x in zip(self.cal.inputs, u)}}
             for e in self.cal.experiments:
-                pair, made = [], []
+                pair, made, reached = [], [], []
                 for run in (screen[e][i], full[e][i]):
                     summary, ran = _summary(run, self.folder(label))
                     o = run_outputs(summary)
                     pair.append(None if not np.isfinite(o["distance"]) else
                                 (float(np.exp(o["distance"])), float(np.exp(o["stress"]))))
                     made.append(ran)
-                row[e.name] = {"screening": pair[0], "full": pair[1], "made": tuple(made)}
+                    reached.append((summary["t_s"][-1] / 3600.0, float(summary["bow_displacement_um"]))
+                                   if ran and pair[-1] is None else None)
+                row[e.name] = {"screening": pair[0], "full": pair[1], "made": tuple(made), "reached": tuple(reached)}
             out.append(row)
         return out
 

@@ -205,16 +205,36 @@ def _checks(study: Study) -> list[str]:
         for e in cal.experiments:
             s, f = row[e.name]["screening"], row[e.name]["full"]
             if s is None or f is None:
-                cell = [f"{x[0]:.0f}" if x is not None else "failed" if ran else "not made yet"
-                        for x, ran in zip((s, f), row[e.name]["made"])]
+                cell = [f"{x[0]:.0f}" if x is not None else f"failed at {at[0]:.2f} h ({at[1]:.0f} µm)" if ran
+                        else "not made yet" for x, ran, at in zip((s, f), row[e.name]["made"], row[e.name]["reached"])]
                 lines.append(f"| {k} | {e.name} | {cell[0]} | {cell[1]} | n/a | | | |")
                 continue
             lines.append(f"| {k} | {e.name} | {s[0]:.0f} | {f[0]:.0f} | {f[0] / s[0]:.3f} | {s[1]:.0f} | {f[1]:.0f} | "
                          f"{f[1] / s[1]:.3f} |")
-    lines.append("")
+    lines += ["", *_check_account(study), ""]
     for k, row in enumerate(study.checks, 1):
         lines.append(f"Point {k}: " + ", ".join(f"{i.name} = {i.label(row['inputs'][i.name])}" for i in cal.inputs) + ".")
     return lines + [""]
+
+
+def _check_account(study: Study) -> list[str]:
+    """The check table in words: the ratios where both days exist, and the full days that failed where
+    their screening run did not."""
+    both = [(row[e.name]["screening"], row[e.name]["full"]) for row in study.checks for e in study.cal.experiments
+            if row[e.name]["screening"] is not None and row[e.name]["full"] is not None]
+    lines = []
+    if both:
+        d = [f[0] / s[0] for s, f in both]
+        st = [f[1] / s[1] for s, f in both]
+        lines.append(f"Where both days exist ({len(both)} pairs), full / screening is {min(d):.2f}-{max(d):.2f} in "
+                     f"distance and {min(st):.2f}-{max(st):.2f} in stress.")
+    lost = [(k, e.name, row[e.name]["reached"][1]) for k, row in enumerate(study.checks, 1) for e in study.cal.experiments
+            if row[e.name]["screening"] is not None and row[e.name]["full"] is None and row[e.name]["made"][1]]
+    if lost:
+        lines.append(f"{len(lost)} full day{'s' if len(lost) > 1 else ''} failed where the screening run of the same point did not ("
+                     + "; ".join(f"point {k} {name} at {t:.2f} h, {bow:.0f} µm" for k, name, (t, bow) in lost)
+                     + "): there the screening's numbers are of runs the full-fidelity model cannot make.")
+    return lines
 
 
 def _variant(study: Study) -> list[str]:
