@@ -109,6 +109,9 @@ def test_the_map_is_written_from_runs(tmp_path: Path) -> None:
     numbers = text.split("**M3: E_ecm = 100 Pa**")[1].split("**M3: E_ecm = 1e4 Pa**")[0]
     assert "apc: failed at 3.50 h" in numbers and "Newton failed" in numbers, numbers
     assert "**robust**" in text and (tmp_path / "docs" / "robustness.png").stat().st_size > 10_000
+    # written without a client: nothing ran, and the page does not claim this call's minutes
+    cost = text.split("## Cost")[1]
+    assert "This call ran nothing" in cost and "own wall time" not in cost and "report's runs" not in cost
 
 
 def test_a_sheet_at_another_fidelity_is_one_line_and_nothing_runs(tmp_path: Path, monkeypatch, capsys) -> None:

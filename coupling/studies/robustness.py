@@ -241,6 +241,7 @@ def main(runs: Path, docs: Path, client=None, full: bool = True, log: Callable[[
     with replaced_together(path, docs / "robustness.png") as (md, png):
         figures_robustness.distance_png(png, table, EXPERIMENTS)
         md.write_text(robustness_doc.markdown(table, stress_rows, full_e, sheets, full_sheet, runs,
-                                                  time.perf_counter() - start, fragile(table, default, full_e),
+                                                  None if client is None else time.perf_counter() - start,
+                                                  fragile(table, default, full_e),
                                                   folders))
     return path

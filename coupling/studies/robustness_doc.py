@@ -75,9 +75,10 @@ def summary_lines(table: list[Row], stress_rows: list[tuple[str, Verdict]]) -> l
 
 
 def markdown(table: list[Row], stress_rows: list[tuple[str, Verdict]], full: dict[str, Estimate] | None,
-             sheets: dict[str, Any], full_sheet, runs: Path, wall_s: float,
+             sheets: dict[str, Any], full_sheet, runs: Path, wall_s: float | None,
              turns: list[dict[str, bool]] | None = None, folders: dict[str, Path] | None = None) -> str:
-    """The page; ``folders``: where each full-fidelity day was read from (robustness.full_folders)."""
+    """The page; ``wall_s``: this call's wall time (None: it ran nothing); ``folders``: where each
+    full-fidelity day was read from (robustness.full_folders)."""
     default_sheet = sheets["default"]
     versions = _versions(runs, default_sheet)
     hours = default_sheet.hours
@@ -164,11 +165,11 @@ def borrowed(full_sheet, runs: Path, folders: dict[str, Path] | None) -> list[Pa
     return [f for f in (folders or {}).values() if f.parent != own]
 
 
-def cost_lines(runs: Path, sheets: dict[str, Any], full_sheet, wall_s: float,
+def cost_lines(runs: Path, sheets: dict[str, Any], full_sheet, wall_s: float | None,
                folders: dict[str, Path] | None = None) -> list[str]:
     """The runs' measured wall times and the map's projected wall time on N workers.
 
-    Each run is one single-threaded task; the sheets run one after another, so on N workers a sheet
+    Each run is one task (a screening run on one thread); the sheets run one after another, so on N workers a sheet
     takes about max(its runs' total / N, its longest run) (the chemistries, computed once per
     distinct chemistry before a sheet's runs, are left out)."""
     groups = [(name, _walls(runs, [sheet])) for name, sheet in sheets.items()]
@@ -177,10 +178,16 @@ def cost_lines(runs: Path, sheets: dict[str, Any], full_sheet, wall_s: float,
     walls = [w for _, ws in groups for w in ws]
     if not walls:
         return ["No run of the map has been made yet."]
-    out = [f"{len(walls)} runs made, {sum(walls) / 3600:.2f} h of run wall time in all (each run on one core; "
-           f"on this machine, {os.cpu_count()} cores, two at a time). This command's own wall time: "
-           f"{wall_s / 60:.0f} min (runs reused from an earlier call cost nothing here).", "",
-           "| sheet | runs | mean wall a run (s) | longest (s) | total (core-h) |", "|---|---|---|---|---|"]
+    lent = len(borrowed(full_sheet, runs, folders)) if full_sheet is not None else 0
+    where = (f"; {lent} of the full-fidelity days are the report's runs, their wall times as `llp report` measured "
+             "them" if lent else "")
+    out = [f"{len(walls)} runs made, {sum(walls) / 3600:.2f} h of run wall time in all (a screening run on one "
+           f"thread, a full-fidelity day on the cases' {_threads(full_sheet)}; on this machine, {os.cpu_count()} "
+           f"cores, two runs at a time{where}). "
+           + ("This call ran nothing: the page is written from the runs on disk." if wall_s is None else
+              f"This command's own wall time: {wall_s / 60:.0f} min (runs reused from an earlier call cost "
+              "nothing here)."), "",
+           "| sheet | runs | mean wall a run (s) | longest (s) | total wall (h) |", "|---|---|---|---|---|"]
     out += [f"| {name} | {len(ws)} | {np.mean(ws):.0f} | {max(ws):.0f} | {sum(ws) / 3600:.2f} |"
             for name, ws in groups if ws]
     # a sheet not run yet is priced at the mean screening run, scaled by its simulated hours
@@ -195,13 +202,19 @@ def cost_lines(runs: Path, sheets: dict[str, Any], full_sheet, wall_s: float,
     priced = (" (sheets not run yet priced at the mean screening run, scaled by their simulated hours: an "
               "underestimate for full-fidelity days, at a finer mesh and step)"
               if any(not ws for _, ws in groups) else ", every sheet as measured")
-    out += ["", f"The whole map, {sum(len(s.runs) for s in every)} runs, costs about {total / 3600:.1f} core-hours"
+    out += ["", f"The whole map, {sum(len(s.runs) for s in every)} runs, costs about {total / 3600:.1f} h of run wall time"
             f"{priced}. Its projected wall time on N workers, the sheets one after another, each about max(its total / N, "
             "its longest run):", "",
             "| workers | " + " | ".join(str(n) for n in (2, 8, 32, 128)) + " |", "|---|---|---|---|---|",
             "| hours | " + " | ".join(f"{sum(max(c / n, m) for c, m in cost) / 3600:.2f}" for n in (2, 8, 32, 128))
             + " |"]
     return out
+
+
+def _threads(full_sheet) -> str:
+    """The solver threads of the full-fidelity days ("2 threads"; "own threads" where they differ)."""
+    threads = {r.case.mech.threads for r in full_sheet.runs} if full_sheet is not None else set()
+    return f"{threads.pop()} threads" if len(threads) == 1 else "own threads"
 
 
 def _fidelity(sheet) -> str:
