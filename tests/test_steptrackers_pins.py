@@ -12,6 +12,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from llpmodel.chem.model import SPECIES
 from llpmodel.coupling.run.coupled import StepView
 from llpmodel.coupling.run.steptrackers import MovieFrames, Progress, Series, Snapshots, StressReadings, on_triangles
 
@@ -127,7 +128,7 @@ def test_on_triangles_spreads_cell_values_and_fills_the_ecm() -> None:
 
 def test_snapshots_at_their_steps_with_the_principal_direction_and_the_species() -> None:
     species = np.arange(4 * 2, dtype=float).reshape(4, 2)       # per chemistry triangle, one row a species
-    chemistry = SimpleNamespace(fields=lambda t: species * t)
+    chemistry = SimpleNamespace(fields=lambda t: species * t, field_names=SPECIES)
     snap = Snapshots(None, np.zeros((3, 2)), np.array([[0, 1, 2]] * 3), np.array([0, 0, -1]), {2},
                      chemistry, transfer=lambda values: values[::-1])
     snap.handle(view(1, 1.0, sigma=SIGMA))
@@ -202,7 +203,7 @@ def test_a_failed_run_writes_what_was_computed_and_says_it_failed(tmp_path) -> N
 def test_the_first_time_holds_the_initial_chemistry(tmp_path) -> None:
     species = np.arange(4 * 2, dtype=float).reshape(4, 2) + 1.0
     asked = []
-    chemistry = SimpleNamespace(fields=lambda t: asked.append(t) or species * (t + 1.0))
+    chemistry = SimpleNamespace(fields=lambda t: asked.append(t) or species * (t + 1.0), field_names=SPECIES)
     snap = Snapshots(tmp_path / "fields.xdmf", np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]),
                      np.array([[0, 1, 2], [0, 2, 1]]), np.array([0, -1]), {1}, chemistry,
                      transfer=lambda values: values[::-1])
