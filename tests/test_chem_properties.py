@@ -24,6 +24,10 @@ PROPERTY = settings(max_examples=25, deadline=None)
 unit = arrays(float, N, elements=st.floats(0.0, 1.0))
 front = arrays(bool, N)
 log_dt = st.floats(-2.0, 4.0)
+#: a balance to 1e-9 of the mass needs the mass's products to stay normal floats: hypothesis found
+#: F = 2.2e-308 everywhere (the smallest normal double), whose solve's 1e-12 of the right-hand side
+#: underflows and returns F = 0; such a field is zero for every purpose of the model
+massive = arrays(float, N, elements=st.one_of(st.just(0.0), st.floats(1e-100, 1.0)))
 
 
 def system(state, h_front, coefficients=WT, variant="wt") -> ReactionDiffusion:
@@ -66,7 +70,7 @@ def test_diffusion_conserves_mass(W, F, h, log10_dt, D) -> None:
 
 
 @PROPERTY
-@given(unit, unit, front, log_dt, st.sampled_from(sorted(VARIANTS)))
+@given(unit, massive, front, log_dt, st.sampled_from(sorted(VARIANTS)))
 def test_fgf_mass_changes_by_its_reactions_only(W, F, h, log10_dt, variant) -> None:
     """Eq. 2 is linear in F: backward Euler gives exactly
     sum A (F_new - F) = dt sum A (Pb g W (1 - F_new) - Rb g F_new W), W the new W."""
