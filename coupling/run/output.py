@@ -229,8 +229,9 @@ def complete_run(case: Any, parent: Path) -> bool:
     return same_numbers(case, parent / case.name, ignore=())
 
 
-def same_numbers(case: Any, folder: Path, ignore: tuple[str, ...] = OUTPUT_ONLY, status: str = "complete") -> bool:
-    """Whether ``folder`` holds a run of ``status`` (a complete one unless said), with the same
+def same_numbers(case: Any, folder: Path, ignore: tuple[str, ...] = OUTPUT_ONLY,
+                 statuses: tuple[str, ...] = ("complete",)) -> bool:
+    """Whether ``folder`` holds a run of one of ``statuses`` (a complete one unless said), with the same
     physics code, of ``case``'s resolved configuration but for its top-level keys ``ignore``: a run
     whose numbers are ``case``'s, bit for bit (with :data:`OUTPUT_ONLY`, one made under another name
     or with other output)."""
@@ -245,7 +246,7 @@ def same_numbers(case: Any, folder: Path, ignore: tuple[str, ...] = OUTPUT_ONLY,
     for key in ignore:
         mine.pop(key, None)
         theirs.pop(key, None)
-    return (summary.get("status", "complete") == status and theirs == mine
+    return (summary.get("status", "complete") in statuses and theirs == mine
             and versions.get("physics_code") == source_version())
 
 

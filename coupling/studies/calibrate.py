@@ -31,7 +31,7 @@ import numpy as np
 from llpmodel.coupling.cases.calibration import Calibration, Experiment, Target
 from llpmodel.coupling.cases.case import CaseError
 from llpmodel.coupling.cases.sweepspec import SweepRun
-from llpmodel.coupling.run.output import complete_run, same_numbers
+from llpmodel.coupling.run.output import same_numbers
 from llpmodel.coupling.stats.design import Space, maximin
 from llpmodel.coupling.stats.history import POOL, Match, Observation, history_match, implausibility, worst
 from llpmodel.coupling.stats.sensitivity import Indices, sobol_indices
@@ -81,14 +81,14 @@ def run_outputs(summary: dict[str, Any] | None) -> dict[str, float]:
 def _summary(run: SweepRun, parent: Path) -> tuple[dict[str, Any] | None, bool]:
     """The run's summary (None if it has none of this configuration and code) and whether it ran
     (complete, or failed with this configuration and code)."""
-    if complete_run(run.case, parent) or _failed(run, parent):
+    if same_numbers(run.case, parent / run.name, ignore=(), statuses=("complete", "failed")):
         return json.loads((parent / run.name / "summary.json").read_text()), True
     return None, False
 
 
 def _failed(run: SweepRun, parent: Path) -> bool:
     """Whether the run failed before with this configuration and code."""
-    return same_numbers(run.case, parent / run.name, ignore=(), status="failed")
+    return same_numbers(run.case, parent / run.name, ignore=(), statuses=("failed",))
 
 
 def to_make(runs: list[SweepRun], parent: Path) -> list[SweepRun]:
