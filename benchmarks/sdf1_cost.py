@@ -11,7 +11,10 @@ the readings):
 and prints their wall times, S's steps and their mean cost, and the ratio
 (issue 26 asks for at most 1.15).  The two days differ in their mechanics
 too (SDF-1 changes who pulls and how hard), so the table gives the Newton
-iterations of each and the cost per iteration beside the ratio per day.
+iterations of each and the cost per iteration beside the ratio per day, and
+the time spent in S itself (``SDF1Source.advance_to`` less the four species'
+replay inside it: S's steps, the maps between the grid and the cells), which
+is what the fifth species adds to any day whatever its mechanics does.
 
 Wall-clock times: run it on an otherwise idle machine.
 """
@@ -22,6 +25,39 @@ import argparse
 import time
 
 from llpmodel.coupling.cases.runcase import CASES_DIR, load_run_case
+
+
+def _timed_sdf1(spent: dict[str, float]) -> None:
+    """Accumulate the wall time of every ``SDF1Source.advance_to`` and of the inner replay within it."""
+    from llpmodel.coupling.run.sdf1source import SDF1Source
+
+    step = SDF1Source.advance_to
+
+    def advance_to(self, t: float):
+        if not isinstance(self.inner, _Wrapped):
+            replay = self.inner.advance_to
+
+            def inner_advance_to(t_inner: float):
+                start = time.perf_counter()
+                out = replay(t_inner)
+                spent["replay"] += time.perf_counter() - start
+                return out
+            self.inner = _Wrapped(self.inner, inner_advance_to)
+        start = time.perf_counter()
+        out = step(self, t)
+        spent["sdf1"] += time.perf_counter() - start
+        return out
+    SDF1Source.advance_to = advance_to
+
+
+class _Wrapped:
+    """``inner`` with its ``advance_to`` timed; every other attribute is the inner source's."""
+
+    def __init__(self, inner, advance_to) -> None:
+        self._inner, self.advance_to = inner, advance_to
+
+    def __getattr__(self, name: str):
+        return getattr(self._inner, name)
 
 
 def main() -> None:
@@ -36,6 +72,8 @@ def main() -> None:
     cases = {k: c.with_overrides(hours=args.hours) for k, c in cases.items()}
     for case in cases.values():
         prepare_chemistry(case)
+    spent = {"sdf1": 0.0, "replay": 0.0}
+    _timed_sdf1(spent)
     walls, summaries = {}, {}
     for name, case in cases.items():
         best = float("inf")
@@ -62,6 +100,8 @@ def main() -> None:
     sdf1 = summaries["with SDF-1 (cases/sdf1/wt.toml)"]["sdf1"]["steps"]
     print(f"with / without SDF-1: {b / a:.3f} per day, {pb / pa:.3f} per Newton iteration")
     print(f"S: {sdf1['accepted']} accepted and {sdf1['rejected']} rejected steps")
+    own = (spent["sdf1"] - spent["replay"]) / args.repeats
+    print(f"S itself (its steps and maps, less the replay): {own:.1f} s a run, {own / a:.3f} of the day without SDF-1")
 
 
 if __name__ == "__main__":
