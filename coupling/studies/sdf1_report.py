@@ -172,12 +172,11 @@ def markdown(with_s: dict[str, dict[str, Any]], without: dict[str, dict[str, Any
                    f"| {with_s[n]['wall_s'] / 60:.1f} / {without[n]['wall_s'] / 60:.1f} |")
     out += ["", "![distances](sdf1_distances.png)", ""]
     out += _fig5(with_s, without, front, g, n_rows)
-    walls = [(with_s[n]["wall_s"], without[n]["wall_s"]) for n in with_s if WITHOUT[n] == n]
     out += ["", "## Cost", "",
-            f"This call ran {timing['ran']} runs in {timing['total_s'] / 60:.1f} min. The runs' own wall times "
-            "(each on one thread, with a second run on the other core) put a day with SDF-1 at "
-            f"{np.mean([a / b for a, b in walls]):.2f}x the same day without it (mean over the {len(walls)} cases "
-            "that have their own counterpart); the benchmark on an idle machine is in docs/benchmarks.md.", ""]
+            f"This call ran {timing['ran']} runs in {timing['total_s'] / 60:.1f} min. The runs' own wall times (the "
+            "table's last column) are no cost measure: a run may come from an earlier call, made beside other work "
+            "on the same cores. What a day with SDF-1 costs beside the same day without it is measured on an idle "
+            "machine by `python benchmarks/sdf1_cost.py` (docs/benchmarks.md).", ""]
     return "\n".join(out)
 
 
