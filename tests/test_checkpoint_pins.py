@@ -76,6 +76,11 @@ def test_the_run_key_is_the_configuration_and_the_physics_code() -> None:
     assert key == run_key({"b": Path("x"), "a": 1}, "abc")              # key order does not matter
     assert key == run_key({"a": 1, "b": "x"}, "abc")                    # paths as text
     assert key != run_key({"a": 2, "b": "x"}, "abc") and key != run_key({"a": 1, "b": "x"}, "abd")
+    # where the case files lay is provenance: a checkpoint resumes from another checkout of the same code
+    here = {"a": 1, "source": "/one/cases/wt.toml", "chem": {"source": "/one/cases/c.toml", "D": 2}}
+    there = {"a": 1, "source": "/two/cases/wt.toml", "chem": {"source": "/two/cases/c.toml", "D": 2}}
+    assert run_key(here, "abc") == run_key(there, "abc")
+    assert run_key(here, "abc") != run_key(there | {"chem": {"source": "/two/cases/c.toml", "D": 3}}, "abc")
     text = json.dumps({"config": {"a": 1, "b": "x"}, "physics_code": "abc", "format": 2}, sort_keys=True)
     assert key == hashlib.sha256(text.encode()).hexdigest()[:20]
 

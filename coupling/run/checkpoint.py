@@ -46,6 +46,7 @@ from typing import Any, Protocol
 
 from llpmodel.coupling.run.coupled import StepView
 from llpmodel.coupling.files import owned_prefix, remove_orphans, shared
+from llpmodel.coupling.run.output import without_sources
 
 #: default wall time between checkpoints (s) when no cycle count is given
 EVERY_SECONDS = 300.0
@@ -86,8 +87,9 @@ class Attributes:
 
 
 def run_key(resolved: Mapping[str, Any], physics_code: str) -> str:
-    """What a checkpoint must match to be resumed: the resolved configuration and the physics code."""
-    text = json.dumps({"config": resolved, "physics_code": physics_code, "format": FORMAT},
+    """What a checkpoint must match to be resumed: the resolved configuration (less where its case files
+    lay, as :func:`output.same_numbers` reads it) and the physics code."""
+    text = json.dumps({"config": without_sources(resolved), "physics_code": physics_code, "format": FORMAT},
                       sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
