@@ -25,9 +25,10 @@ def _series(S_rows: np.ndarray, c4: np.ndarray) -> Series:
                   c4 * S_cells)
 
 
-def _write(folder: Path, distance: float, series: Series | None = None) -> None:
+def _write(folder: Path, distance: float, series: Series | None = None, stress: float = 300.0) -> None:
     folder.mkdir(parents=True)
-    summary = {"status": "complete", "bow_displacement_um": distance, "wall_s": 600.0}
+    summary = {"status": "complete", "bow_displacement_um": distance, "wall_s": 600.0,
+               "stress_readings": {"von_mises_llp": {"run_mean_pa": stress}}, "polarity": {"time_h": 2.0}}
     if series is not None:
         summary["sdf1"] = gradient(series, LAYOUT, np.ones(LAYOUT.n_cells), 0.5)
         series.save(folder / "sdf1.npz")
@@ -43,7 +44,9 @@ def _runs(tmp_path: Path, rear_rows_lead: bool) -> Path:
     c4 = np.ones(LAYOUT.n_cells)
     for k, name in enumerate(sdf1_report.CASES):
         rows = np.full_like(S, 0.9) if rear_rows_lead and name == "reversed_r1_r5" else S
-        _write(runs / "sdf1" / name, 100.0 * (k + 1), _series(np.stack([np.ones_like(S), rows, rows]), c4))
+        # with SDF-1 the uncoordinated apc and SU5402 stressed more than the others: conclusion 2 holds
+        _write(runs / "sdf1" / name, 100.0 * (k + 1), _series(np.stack([np.ones_like(S), rows, rows]), c4),
+               stress=400.0 if name in ("apc", "su5402") else 200.0)
     for name in {*sdf1_report.WITHOUT.values(), sdf1_report.FIG5_FRONT}:
         _write(runs / name, 1000.0)
     return runs
@@ -60,6 +63,12 @@ def test_the_page_reports_the_runs_numbers_and_the_fig5_verdict_they_give(tmp_pa
     assert "| wt (without: `wt`) | 1000 | 100 | 0.10 |" in md
     assert "| apc (without: `apc`) | 1000 | 400 | 0.40 |" in md
     assert "leaves no room for a reversed polarity" in md
+    # the map's criteria on these numbers: wt 100, dkk1 600 against apc 400, SU5402 500 µm with SDF-1
+    assert "Conclusion 1 (wt and dkk1 migrate far more than apc and SU5402): with SDF-1 fails (wt 100" in md
+    assert ("Conclusion 2 (coordinated migration coincides with low mean stress): with SDF-1 holds (wt 200, dkk1 200 "
+            "against apc 400, SU5402 400 Pa); without fails") in md and "SDF-1 changes the verdict" in md
+    assert "with SDF-1 fails (wt 2.00 h, dkk1 2.00 h); without fails (wt 2.00 h, dkk1 2.00 h): the same verdict" in md
+    assert "reversed / normal is 7.00 with SDF-1" in md and "and 1.00 without" in md
     assert {p.name for p in docs.iterdir()} == {"sdf1.md", "sdf1_kymographs.png", "sdf1_profiles.png",
                                                  "sdf1_distances.png"}
 

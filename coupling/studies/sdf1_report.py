@@ -25,6 +25,7 @@ from llpmodel.coupling.cases.sdf1case import DEFAULTS
 from llpmodel.coupling.figures import sdf1 as figures_sdf1
 from llpmodel.coupling.run.output import complete_run, replaced_together
 from llpmodel.coupling.run.sdf1gradient import FORMED, Series, row_means
+from llpmodel.coupling.studies import conclusions
 from llpmodel.coupling.run.threads import environment, single_threaded
 from llpmodel.coupling.studies.report import _chemistry, _run_one, distinct_chemistries
 
@@ -79,6 +80,30 @@ def _ratio(value: float | None) -> str:
     return "none (no S)" if value is None else f"{value:.2f}"
 
 
+def _listed(what: str, versions: list[dict[str, Any]], key: str, width: int = 16) -> str:
+    """The distinct values of ``key`` over the runs' versions.json (their first ``width`` characters), in
+    backticks: runs may be reused from earlier calls, made at other commits of the same physics code."""
+    values = sorted({str(v.get(key))[:width] for v in versions})
+    noun = f"{what}s " if len(values) > 1 and what else f"{what} " if what else ""
+    return noun + ", ".join(f"`{v}`" for v in values)
+
+
+def _quotient(a: float | None, b: float | None) -> str:
+    return "n/a" if a is None or not b else f"{a / b:.2f}"
+
+
+def _estimate(summary: dict[str, Any]) -> conclusions.Estimate:
+    """A full day read as the robustness map reads one (one seed; stress: ledger S1's default reading)."""
+    stress = summary.get("stress_readings", {}).get("von_mises_llp", {}).get("run_mean_pa")
+    done = summary.get("status") == "complete"
+    return conclusions.Estimate(_distance(summary), None, stress if done else None,
+                                summary.get("polarity", {}).get("time_h"), 1)
+
+
+def _verdict(v: conclusions.Verdict) -> str:
+    return {True: "holds", False: "fails", None: "not decidable"}[v.holds] + f" ({v.numbers})"
+
+
 def _rows(rows: list[int]) -> str:
     if not rows:
         return "none"
@@ -103,7 +128,8 @@ def main(runs: Path, jobs_at_once: int, hours: float | None = None, docs: Path =
         areas = np.ones(layout.n_cells)       # row means of the page: cells alike (the runs' own use areas)
         series[n] = {"t_s": s.t_s, "x_axis": s.x_axis, "S_axis": s.S_axis,
                      "s_rows": row_means(s.s_cells, layout, areas), "S_rows": row_means(s.S_cells, layout, areas)}
-    versions = json.loads((runs / "sdf1" / "wt" / "versions.json").read_text())
+    folders = [runs / "sdf1" / n for n in CASES] + [runs / n for n in {*WITHOUT.values(), FIG5_FRONT}]
+    versions = [json.loads((f / "versions.json").read_text()) for f in folders]
     path = docs / "sdf1.md"
     names = ("sdf1_kymographs.png", "sdf1_profiles.png", "sdf1_distances.png")
     with replaced_together(path, *(docs / n for n in names)) as (md, kymo, prof, dist):
@@ -116,15 +142,16 @@ def main(runs: Path, jobs_at_once: int, hours: float | None = None, docs: Path =
 
 
 def markdown(with_s: dict[str, dict[str, Any]], without: dict[str, dict[str, Any]], front: dict[str, Any],
-             runs: Path, versions: dict[str, Any], timing: dict[str, Any], hours: float | None, n_rows: int) -> str:
+             runs: Path, versions: list[dict[str, Any]], timing: dict[str, Any], hours: float | None,
+             n_rows: int) -> str:
     day = hours or 24.0
     g = {n: s["sdf1"] for n, s in with_s.items()}
     wt = g["wt"]
     out = [
         "# Beyond the paper: the self-generated SDF-1 gradient, two-way coupled", "",
         f"Made by `llp report --sdf1 --runs {runs}` on {date.today().isoformat()} ({platform.machine()}) from the "
-        f"runs in `{runs}/sdf1` and, without SDF-1, in `{runs}`, at git commit `{versions.get('git_commit')}` "
-        f"(physics code `{versions.get('physics_code')}`). Every run is a full-fidelity coupled day"
+        f"runs in `{runs}/sdf1` and, without SDF-1, in `{runs}`, made at git {_listed('commit', versions, 'git_commit', 7)} "
+        f"(physics code {_listed('', versions, 'physics_code')}). Every run is a full-fidelity coupled day"
         + ("" if hours is None else f" shortened to {hours:g} h") + ". Nothing here is the paper's model: the fifth "
         "species is this project's (docs/model.md Sec. 8, ledger D1-D6); the four-species runs are unchanged by it.", "",
         "## The question", "",
@@ -167,8 +194,7 @@ def markdown(with_s: dict[str, dict[str, Any]], without: dict[str, dict[str, Any
             "|---|---|---|---|---|---|"]
     for n in with_s:
         a, b = _distance(without[n]), _distance(with_s[n])
-        ratio = "n/a" if a in (None, 0) or b is None else f"{b / a:.2f}"
-        out.append(f"| {n} (without: `{WITHOUT[n]}`) | {_um(a)} | {_um(b)} | {ratio} | {_rows(g[n]['rows_at_threshold'])} "
+        out.append(f"| {n} (without: `{WITHOUT[n]}`) | {_um(a)} | {_um(b)} | {_quotient(b, a)} | {_rows(g[n]['rows_at_threshold'])} "
                    f"| {with_s[n]['wall_s'] / 60:.1f} / {without[n]['wall_s'] / 60:.1f} |")
     out += ["", "![distances](sdf1_distances.png)", ""]
     out += _fig5(with_s, without, front, g, n_rows)
@@ -181,20 +207,38 @@ def markdown(with_s: dict[str, dict[str, Any]], without: dict[str, dict[str, Any
 
 
 def _fig5(with_s, without, front, g, n_rows: int) -> list[str]:
-    """What SDF-1 changes of Fig. 5's conclusions (docs/robustness.md, conclusions 3 and 4)."""
+    """What SDF-1 changes of Fig. 5's conclusions (docs/robustness.md: 1, 2, 5 by the map's own criteria; 3, 4
+    in words, since SDF-1 chooses the leader rows those two compare)."""
     wt_rows = g["wt"]["rows_at_threshold"]
     rev_s, rev = _distance(with_s["reversed_r1_r5"]), _distance(without["reversed_r1_r5"])
     lead_front = _distance(front)
+    pairs = {label: {n: _estimate(runs[n]) for n in ("wt", "dkk1", "apc", "su5402")}
+             for label, runs in (("with", with_s), ("without", without))}
+    tests = ((1, "wt and dkk1 migrate far more than apc and SU5402", conclusions.migration_order),
+             (2, "coordinated migration coincides with low mean stress", conclusions.stress_order),
+             (5, "wt polarises about 2 h after the start, dkk1 about 1 h later", conclusions.polarity_times))
     out = ["## Which rows lead, and what it changes of Fig. 5", "",
+           "The paper's conclusions as the robustness map tests them (docs/robustness.md, the same criteria), "
+           "with SDF-1 and without it (the table's runs, one seed):", ""]
+    for k, words, test in tests:
+        with_v, without_v = test(pairs["with"]), test(pairs["without"])
+        change = ("SDF-1 changes the verdict" if with_v.holds != without_v.holds else "the same verdict")
+        out.append(f"- Conclusion {k} ({words}): with SDF-1 {_verdict(with_v)}; without {_verdict(without_v)}: "
+                   f"{change}.")
+    out += ["",
            f"In the wild type with SDF-1 the rows whose signal reaches the threshold at the end are "
            f"{_rows(wt_rows)} ({len(wt_rows)} of {n_rows} rows); the wave starts at the row of highest signal. "
            "The paper had to choose its leaders by hand (Fig. 5: r18, r17-r18, r16-r18, r14-r18); here they follow "
            "from the gradient.", "",
            f"- Conclusion 3 (leader rows): the paper's front rows r14-r18 alone go {_um(lead_front)} µm in the day; "
-           f"the wild type whose leaders SDF-1 chooses goes {_um(_distance(with_s['wt']))} µm.",
+           f"the wild type whose leaders SDF-1 chooses goes {_um(_distance(with_s['wt']))} µm. The map's test "
+           "(r18 alone, then each added row) asks of rows chosen by hand; with SDF-1 the gradient chooses them.",
            f"- Conclusion 4 (reversed polarity gives the same): with SDF-1 the reversed case's rows r1-r5 coordinate "
            f"only where their signal reaches the threshold, and the wave starts at the row of highest signal: it "
-           f"goes {_um(rev_s)} µm against {_um(rev)} µm without SDF-1. "
+           f"goes {_um(rev_s)} µm against {_um(rev)} µm without SDF-1; reversed / normal is "
+           f"{_quotient(rev_s, _distance(with_s['wt']))} with SDF-1 (against the wild type with SDF-1) and "
+           f"{_quotient(rev, lead_front)} without (r1-r5 reversed against r14-r18; the map needs 1 ± "
+           f"{conclusions.SAME:g}). "
            + ("A gradient made by the LLP itself leaves no room for a reversed polarity: the stern's rows are "
               "the ones that take the chemokine up, so they never lead."
               if not set(range(1, 6)) & set(g["reversed_r1_r5"]["rows_at_threshold"]) else
