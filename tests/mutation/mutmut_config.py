@@ -65,6 +65,8 @@ TESTS = {
                                    "crossed_and_the_receptors_at_the_next_time", "test_sdf1_coupling.py::test_a_resumed_"
                                    "source_gives_the_same_numbers_as_one_that_ran_through"],
     "coupling/cases/sdf1case.py": ["test_sdf1_case.py"],
+    "coupling/run/sdf1gradient.py": ["test_sdf1_gradient.py"],
+    "coupling/studies/sdf1_report.py": ["test_sdf1_report.py"],
     "coupling/studies/conclusions.py": ["test_conclusions_pins.py", *(f"test_robustness.py::test_{name}" for name in (
         "the_papers_own_numbers_pass_every_conclusion", "each_conclusion_fails_when_its_own_numbers_break",
         "a_verdict_inside_the_seed_spread_says_so", "a_verdict_that_turns_with_the_screenings_own_error_is_marked"))],
