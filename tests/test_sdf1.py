@@ -155,3 +155,59 @@ def test_bad_coefficients_are_refused(bad: dict[str, float]) -> None:
 def test_initial_s_outside_the_unit_interval_is_refused() -> None:
     with pytest.raises(ValueError, match=r"initial S must lie in \[0, 1\]"):
         SDF1(Grid2D(nx=3, ny=3), COEFFS, initial=1.5)
+
+
+def test_the_decay_length_weighs_each_receptor_by_its_own_rate() -> None:
+    c = SDF1Coefficients(D=2.0, supply=1e-5, k7=3e-4, k4=5e-5)
+    assert c.decay_length(c4=0.5, c7=2.0) == pytest.approx(np.sqrt(2.0 / (1e-5 + 3e-4 * 2.0 + 5e-5 * 0.5)),
+                                                           rel=1e-15)
+
+
+def test_s_starts_at_the_free_level_unless_told_and_may_start_at_zero() -> None:
+    mesh = Grid2D(nx=4, ny=3)
+    assert np.all(np.asarray(SDF1(mesh, COEFFS).S.value) == 1.0)
+    # a stripe that makes no Cxcl12a (cxcl12a loss): S = 0 from the start, held at 0
+    none = SDF1(mesh, COEFFS, initial=0.0, level=0.0)
+    assert np.all(np.asarray(none.S.value) == 0.0)
+
+
+def test_before_the_first_velocity_s_is_not_carried() -> None:
+    """Until :meth:`SDF1.expose` gives v, S diffuses and decays at the supply rate but does not move."""
+    mesh = Grid2D(dx=3.0, dy=3.0, nx=20, ny=6)
+    S0 = np.random.default_rng(5).uniform(0.0, 1.0, mesh.numberOfCells)
+    fresh, still = SDF1(mesh, COEFFS, initial=S0), SDF1(mesh, COEFFS, initial=S0)
+    still.expose(np.zeros(mesh.numberOfCells), np.zeros(mesh.numberOfCells), (0.0, 0.0))
+    fresh.step(600.0)
+    still.step(600.0)
+    assert np.array_equal(np.asarray(fresh.S.value), np.asarray(still.S.value))
+
+
+@pytest.mark.parametrize(("S", "excursion"), [(1.5, 0.5), (-0.25, 0.25), (1.0, 0.0), (0.0, 0.0)])
+def test_the_excursion_is_how_far_s_left_the_unit_interval(S: float, excursion: float) -> None:
+    s = SDF1(Grid2D(nx=3, ny=3), COEFFS, initial=0.5)
+    values = np.full(9, 0.5)
+    values[4] = S
+    s.set_state({"S": values})
+    assert s.excursion() == excursion
+
+
+@pytest.mark.filterwarnings("ignore:msg=SCIPY_MAXIT")
+def test_a_linear_solve_of_s_that_fails_is_reported_for_the_controller() -> None:
+    """A solve that does not converge raises LinearSolveFailed (the step controller shortens the step)."""
+    from fipy.solvers.scipy import LinearGMRESSolver
+
+    from llpmodel.chem.solver import LinearSolveFailed
+
+    mesh = Grid2D(dx=1.0, dy=1.0, nx=30, ny=30)
+    s = SDF1(mesh, SDF1Coefficients(D=100.0, supply=1e-5, k7=1e-4, k4=1e-5),
+             initial=np.random.default_rng(2).uniform(0.0, 1.0, mesh.numberOfCells))
+    s.solver = LinearGMRESSolver(tolerance=1e-14, criterion="RHS", iterations=1)
+    with pytest.raises(LinearSolveFailed, match=r"S: \w+ after 1 iterations, residual"):
+        s.step(100.0)
+
+
+def test_the_coefficients_cannot_change_once_checked() -> None:
+    from dataclasses import FrozenInstanceError
+
+    with pytest.raises(FrozenInstanceError):
+        COEFFS.k7 = -1.0
