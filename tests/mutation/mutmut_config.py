@@ -55,7 +55,7 @@ TESTS = {
                                 "test_sdf1_coupling.py::test_the_sdf1_readings_put_s_in_eq31_or_choose_the_leaders"],
     # SDF-1, the fifth species (issue 26)
     "chem/sdf1.py": ["test_sdf1.py"],
-    "coupling/llp/stripe.py": ["test_sdf1_coupling.py::test_s_sees_the_velocity_of_the_last_window_the_mechanics_"
+    "coupling/llp/stripe.py": ["test_stripe.py", "test_sdf1_coupling.py::test_s_sees_the_velocity_of_the_last_window_the_mechanics_"
                                "crossed_and_the_receptors_at_the_next_time", "test_sdf1_coupling.py::test_a_resumed_"
                                "source_gives_the_same_numbers_as_one_that_ran_through"],
     "coupling/llp/sdf1reading.py": ["test_sdf1_coupling.py::test_the_lead_row_is_the_row_of_highest_mean_signal_and_"
