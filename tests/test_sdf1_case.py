@@ -68,3 +68,15 @@ def test_an_empty_table_takes_every_default_and_no_table_is_no_sdf1(tmp_path: Pa
     assert case.sdf1.reading == DEFAULTS["reading"] and case.sdf1.coefficients.k7 == pytest.approx(2.8e-4)
     path.write_text(GOOD.split("[sdf1]")[0])
     assert load_run_case(path).sdf1 is None
+
+
+def test_s_steps_start_at_a_minute_or_the_window_and_never_pass_it() -> None:
+    from dataclasses import FrozenInstanceError
+
+    from llpmodel.chem.stepping import StepControl
+
+    cfg = load_run_case(CASES_DIR / "sdf1" / "wt.toml").sdf1
+    assert cfg.control(600.0) == StepControl(dt_initial=60.0, dt_max=600.0, tolerance=cfg.tolerance)
+    assert cfg.control(30.0) == StepControl(dt_initial=30.0, dt_max=30.0, tolerance=cfg.tolerance)
+    with pytest.raises(FrozenInstanceError):
+        cfg.threshold = 0.1

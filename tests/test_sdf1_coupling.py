@@ -47,6 +47,9 @@ class Species:
     def polarity_time(self):
         return None
 
+    def fields(self, t):
+        return np.full((len(SPECIES), LAYOUT.n_cells), t)
+
     def state(self):
         return {"kind": "fake", "asked": list(self.asked)}
 
@@ -107,6 +110,58 @@ def test_a_resumed_source_gives_the_same_numbers_as_one_that_ran_through() -> No
     assert np.array_equal(resumed.latest(), through.latest())
     assert np.array_equal(resumed.velocity, through.velocity)
     assert np.array_equal(resumed.signal_at(900.0), through.signal_at(900.0))
+
+
+def test_a_reading_cannot_change_once_registered() -> None:
+    from dataclasses import FrozenInstanceError
+
+    from llpmodel.coupling.llp.sdf1reading import SDF1_READINGS
+
+    with pytest.raises(FrozenInstanceError):
+        SDF1_READINGS["strain"].leaders = True
+
+
+def test_the_source_names_its_fields_the_four_species_then_s() -> None:
+    assert SDF1Source.field_names == (*SPECIES, "S")
+
+
+def test_v_is_the_centroid_s_displacement_over_the_window_wherever_the_llp_starts() -> None:
+    """Centroid at 5, 5, 11 µm: v = 0 over the first two windows, then 6 µm / 600 s; asked again at the same
+    time, v and the exposure are kept (no 0 / 0)."""
+    src, exposed = _source([5.0, 5.0, 11.0, 11.0])
+    for t in (0.0, 600.0, 1200.0, 1200.0):
+        src.advance_to(t)
+    assert [e[2] for e in exposed] == [(0.0, 0.0), (0.01, 0.0)]
+    assert np.array_equal(src.velocity, [0.01, 0.0])
+    assert [v.shape for _, v, _ in src.history] == [(2,)] * 4
+
+
+def test_s_crosses_the_first_window_from_t_0() -> None:
+    """The source's S at 600 s is a stand-alone solver's, stepped from 0 s under the same control."""
+    from llpmodel.chem.stepping import Stepper
+
+    src, exposed = _source([0.0, 0.0])
+    for t in (0.0, 600.0):
+        src.advance_to(t)
+    alone = SDF1(src.stripe.mesh, SDF1Coefficients(D=1.0, supply=2.8e-5, k7=2.8e-4, k4=2.8e-5))
+    alone.expose(*exposed[0])
+    Stepper(alone, 0.0, StepControl(dt_initial=60.0, dt_max=600.0, tolerance=1e-3)).advance_to(600.0)
+    assert np.array_equal(np.asarray(alone.S.value), np.asarray(src.solver.S.value))
+
+
+def test_the_history_latest_signal_and_snapshots_are_those_of_their_own_times() -> None:
+    src, _ = _source([0.0, 0.0, 6.0])
+    out = {t: src.advance_to(t).copy() for t in (0.0, 600.0, 1200.0)}
+    assert np.array_equal(src.latest(), out[1200.0])
+    assert np.array_equal(src.signal_at(600.0), out[600.0][SIGNAL])
+    assert not np.array_equal(out[600.0][SIGNAL], out[1200.0][SIGNAL])
+    t, _, axis = src.history[-1]
+    assert t == 1200.0 and np.array_equal(axis, np.asarray(src.solver.S.value)[src.stripe.axis()])
+    # a snapshot: the four species' fields, then S at the triangles (here the cells' centres: their S)
+    fields = src.fields(1200.0)
+    assert fields.shape == (len(SPECIES) + 1, LAYOUT.n_cells)
+    assert np.all(fields[:len(SPECIES)] == 1200.0)
+    assert np.array_equal(fields[-1], out[1200.0][CHANNELS.index("S")])
 
 
 def test_the_lead_row_is_the_row_of_highest_mean_signal_and_the_bow_most_of_equals() -> None:

@@ -18,6 +18,12 @@ import sys
 from pathlib import Path
 
 #: module -> the tests that pin it, cheapest first (pytest stops at the first failure)
+#: the pins of coupling/run/sdf1source.py (its own mutation run's survivors)
+SOURCE_PINS = ("test_sdf1_coupling.py::test_the_source_names_its_fields_the_four_species_then_s",
+               "test_sdf1_coupling.py::test_v_is_the_centroid_s_displacement_over_the_window_wherever_the_llp_starts",
+               "test_sdf1_coupling.py::test_s_crosses_the_first_window_from_t_0",
+               "test_sdf1_coupling.py::test_the_history_latest_signal_and_snapshots_are_those_of_their_own_times")
+
 TESTS = {
     "chem/model.py": ["test_chem_rhs.py", "test_chem_properties.py",
                       "test_chem_solver.py::test_pure_diffusion_conserves_mass_and_obeys_max_principle"],
@@ -58,10 +64,11 @@ TESTS = {
     "coupling/llp/stripe.py": ["test_stripe.py", "test_sdf1_coupling.py::test_s_sees_the_velocity_of_the_last_window_the_mechanics_"
                                "crossed_and_the_receptors_at_the_next_time", "test_sdf1_coupling.py::test_a_resumed_"
                                "source_gives_the_same_numbers_as_one_that_ran_through"],
-    "coupling/llp/sdf1reading.py": ["test_sdf1_coupling.py::test_the_lead_row_is_the_row_of_highest_mean_signal_and_"
+    "coupling/llp/sdf1reading.py": ["test_sdf1_coupling.py::test_a_reading_cannot_change_once_registered",
+                                    "test_sdf1_coupling.py::test_the_lead_row_is_the_row_of_highest_mean_signal_and_"
                                     "the_bow_most_of_equals",
                                     "test_sdf1_coupling.py::test_the_sdf1_readings_put_s_in_eq31_or_choose_the_leaders"],
-    "coupling/run/sdf1source.py": ["test_sdf1_coupling.py::test_s_sees_the_velocity_of_the_last_window_the_mechanics_"
+    "coupling/run/sdf1source.py": [*SOURCE_PINS, "test_sdf1_coupling.py::test_s_sees_the_velocity_of_the_last_window_the_mechanics_"
                                    "crossed_and_the_receptors_at_the_next_time", "test_sdf1_coupling.py::test_a_resumed_"
                                    "source_gives_the_same_numbers_as_one_that_ran_through"],
     "coupling/cases/sdf1case.py": ["test_sdf1_case.py"],
