@@ -30,6 +30,7 @@ BAD = {
     "k4 not finite": (_with("k4", '"inf 1/s"'), "sdf1.k4 = 'inf 1/s'"),
     "level above 1": (_with("level", "1.5"), "sdf1.level = 1.5"),
     "initial negative": (_with("initial", "-0.1"), "sdf1.initial = -0.1"),
+    "initial above 1": (_with("initial", "1.5"), "sdf1.initial = 1.5"),
     "margin zero": (_with("margin", '"0 um"'), "sdf1.margin = '0 um': must be positive"),
     "stripe narrower than the LLP": (_with("width", '"50 um"'), "sdf1.width = '50 um': must be at least the LLP's width"),
     "mesh size zero": (_with("mesh_size", '"0 um"'), "sdf1.mesh_size = '0 um'"),

@@ -164,6 +164,25 @@ def test_the_history_latest_signal_and_snapshots_are_those_of_their_own_times() 
     assert np.array_equal(fields[-1], out[1200.0][CHANNELS.index("S")])
 
 
+def test_with_sdf1_builds_the_case_s_stripe_solver_and_step_control() -> None:
+    import math
+
+    from llpmodel.coupling.run.sdf1source import with_sdf1
+
+    case = load_run_case(CASES_DIR / "sdf1" / "wt.toml")
+    cfg, layout = case.sdf1, case.mech.geometry.layout()
+    triangles = SimpleNamespace(centroids=layout.centres, cell_id=np.arange(layout.n_cells),
+                                areas=np.ones(layout.n_cells))
+    src = with_sdf1(case, Species(), triangles, layout.n_cells, lambda: np.zeros(2), np.array([0.0]))
+    assert src.stripe.nx == math.ceil(2.0 * (layout.L + cfg.margin) / cfg.mesh_size)
+    assert src.stripe.ny == math.ceil(cfg.width / cfg.mesh_size)
+    assert src.solver.coefficients == cfg.coefficients
+    assert np.all(np.asarray(src.solver.S.value) == cfg.initial)
+    assert np.array_equal(src.solver.held, src.stripe.ends)
+    assert src.solver.solver.tolerance == case.chem.linear_tolerance
+    assert src.stepper.control == cfg.control(case.coupling.sync_interval)
+
+
 def test_the_lead_row_is_the_row_of_highest_mean_signal_and_the_bow_most_of_equals() -> None:
     areas = np.ones(LAYOUT.n_cells)
     s = np.where(LAYOUT.rows == 7, 0.9, 0.1)

@@ -75,3 +75,10 @@ def test_the_sampler_is_exact_for_a_linear_s_and_keeps_its_extension_in_the_unit
     steep = np.clip((c[:, 0] - 100.0) / 27.5, 0.0, 1.0)       # 1 at the last centre, x = 127.5
     edge = s.sampler(np.array([[129.5, 0.0], [127.5, 0.0]]))(steep)
     assert edge[0] == 1.0 and edge[1] == pytest.approx(1.0)
+
+
+def test_the_stripe_cannot_change_once_made() -> None:
+    from dataclasses import FrozenInstanceError
+
+    with pytest.raises(FrozenInstanceError):
+        stripe_grid(LAYOUT, 40.0, 5.0, 60.0).nx = 3

@@ -22,7 +22,8 @@ from pathlib import Path
 SOURCE_PINS = ("test_sdf1_coupling.py::test_the_source_names_its_fields_the_four_species_then_s",
                "test_sdf1_coupling.py::test_v_is_the_centroid_s_displacement_over_the_window_wherever_the_llp_starts",
                "test_sdf1_coupling.py::test_s_crosses_the_first_window_from_t_0",
-               "test_sdf1_coupling.py::test_the_history_latest_signal_and_snapshots_are_those_of_their_own_times")
+               "test_sdf1_coupling.py::test_the_history_latest_signal_and_snapshots_are_those_of_their_own_times",
+               "test_sdf1_coupling.py::test_with_sdf1_builds_the_case_s_stripe_solver_and_step_control")
 
 TESTS = {
     "chem/model.py": ["test_chem_rhs.py", "test_chem_properties.py",
