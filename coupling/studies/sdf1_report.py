@@ -153,7 +153,9 @@ def markdown(with_s: dict[str, dict[str, Any]], without: dict[str, dict[str, Any
         f"runs in `{runs}/sdf1` and, without SDF-1, in `{runs}`, made at git {_listed('commit', versions, 'git_commit', 7)} "
         f"(physics code {_listed('', versions, 'physics_code')}). Every run is a full-fidelity coupled day"
         + ("" if hours is None else f" shortened to {hours:g} h") + ". Nothing here is the paper's model: the fifth "
-        "species is this project's (docs/model.md Sec. 8, ledger D1-D6); the four-species runs are unchanged by it.", "",
+        "species is this project's (docs/model.md Sec. 8, ledger D1-D6); the four-species runs are unchanged by it. "
+        "How these numbers depend on the stripe's margin and grid, its coefficients and the readings is measured in "
+        "ledger D2-D5 (docs/interpretation.md): read it beside them.", "",
         "## The question", "",
         "The paper ends (Sec. 3.3, 4) with its own open question: polarity alone cannot say which cells lead, and "
         "it names SDF-1 (Cxcl12a) as the candidate further signal. Experiments since: the primordium migrates over a "
