@@ -38,6 +38,8 @@ BAD = {
     "unknown reading": (_with("reading", '"gradient"'), "sdf1.reading = 'gradient': must be one of strain"),
     "threshold above 1": (_with("threshold", "2"), "sdf1.threshold = 2"),
     "tolerance zero": (_with("tolerance", "0"), "sdf1.tolerance = 0"),
+    "tolerance above 1": (_with("tolerance", "1.5"), "sdf1.tolerance = 1.5"),
+    "width negative": (_with("width", '"-10 um"'), "sdf1.width = '-10 um': must be positive"),
     "not a table": ("sdf1 = 3\n" + GOOD.split("[sdf1]")[0], "sdf1 = 3: must be a table"),
 }
 

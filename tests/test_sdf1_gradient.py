@@ -73,3 +73,40 @@ def test_row_means_weigh_each_cell_by_its_area() -> None:
     for r in (1, LAYOUT.n_rows):
         cells = LAYOUT.rows == r
         assert means[r - 1] == pytest.approx(np.dot(values[0, cells], areas[cells]) / areas[cells].sum())
+
+
+def test_a_change_of_exactly_a_tenth_counts_as_formed_and_one_formed_only_at_the_end_forms_there() -> None:
+    ones = np.ones(LAYOUT.n_rows)
+    # S from 0.625 to 0: at 600 s the change left is 0.0625, a tenth of the whole to the bit (formed)
+    tenth = gradient(_series(np.stack([0.625 * ones, 0.0625 * ones, 0.0 * ones])), LAYOUT, AREAS, 0.5)
+    assert tenth["formation_h"] == pytest.approx(600.0 / 3600.0)
+    late = gradient(_series(np.stack([0.0 * ones, 0.0 * ones, 0.0 * ones, ones])), LAYOUT, AREAS, 0.5)
+    assert late["formation_h"] == pytest.approx(1800.0 / 3600.0)
+
+
+def test_a_cell_whose_signal_is_exactly_the_threshold_leads() -> None:
+    S = np.where(np.arange(1, LAYOUT.n_rows + 1) == LAYOUT.n_rows, 0.5, 0.25)
+    g = gradient(_series(S[None, :]), LAYOUT, AREAS, 0.5)
+    assert g["rows_at_threshold"] == [LAYOUT.n_rows]
+
+
+def test_the_series_of_a_source_is_its_history_and_cells_and_survives_a_round_trip(tmp_path) -> None:
+    from dataclasses import FrozenInstanceError
+
+    from llpmodel.coupling.run.sdf1source import CHANNELS, SIGNAL
+    from tests.test_sdf1_coupling import _source
+
+    src, _ = _source([0.0, 0.0, 6.0])
+    out = [src.advance_to(t).copy() for t in (0.0, 600.0, 1200.0)]
+    s = Series.of(src)
+    assert np.array_equal(s.t_s, [0.0, 600.0, 1200.0])
+    assert np.array_equal(s.velocity, [[0.0, 0.0], [0.0, 0.0], [0.01, 0.0]])
+    assert np.array_equal(s.x_axis, src.stripe.centres[src.stripe.axis(), 0])
+    assert np.array_equal(s.S_axis[-1], np.asarray(src.solver.S.value)[src.stripe.axis()])
+    assert np.array_equal(s.S_cells, np.stack([o[CHANNELS.index("S")] for o in out]))
+    assert np.array_equal(s.s_cells, np.stack([o[SIGNAL] for o in out]))
+    s.save(tmp_path / "sdf1.npz")
+    back = Series.load(tmp_path / "sdf1.npz")
+    assert all(np.array_equal(getattr(back, k), getattr(s, k)) for k in s.__dataclass_fields__)
+    with pytest.raises(FrozenInstanceError):
+        s.t_s = np.zeros(1)
