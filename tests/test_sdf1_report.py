@@ -88,3 +88,15 @@ def test_a_missing_run_is_one_line_and_no_page(tmp_path) -> None:
     with pytest.raises(CaseError, match="no run of dkk1"):
         sdf1_report.main(runs, 1, docs=docs, run=False)
     assert list(docs.iterdir()) == []
+
+
+def test_the_plan_is_every_sdf1_case_beside_its_counterparts_at_the_hours_asked(tmp_path) -> None:
+    jobs = sdf1_report.plan(tmp_path, hours=3.0)
+    with_s = sorted(c.name for c, parent in jobs if parent == tmp_path / "sdf1")
+    without = sorted(c.name for c, parent in jobs if parent == tmp_path)
+    assert with_s == sorted(sdf1_report.CASES)
+    assert without == sorted({*sdf1_report.WITHOUT.values(), sdf1_report.FIG5_FRONT})
+    assert len(jobs) == len(with_s) + len(without)
+    assert {c.duration for c, _ in jobs} == {3.0 * 3600.0}
+    assert all(c.sdf1 is not None for c, parent in jobs if parent == tmp_path / "sdf1")
+    assert all(c.sdf1 is None for c, parent in jobs if parent == tmp_path)
