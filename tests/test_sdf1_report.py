@@ -100,3 +100,28 @@ def test_the_plan_is_every_sdf1_case_beside_its_counterparts_at_the_hours_asked(
     assert {c.duration for c, _ in jobs} == {3.0 * 3600.0}
     assert all(c.sdf1 is not None for c, parent in jobs if parent == tmp_path / "sdf1")
     assert all(c.sdf1 is None for c, parent in jobs if parent == tmp_path)
+
+
+def test_run_all_makes_only_what_is_missing_longest_first_after_their_chemistries(tmp_path, monkeypatch) -> None:
+    """The runs themselves stand in: which are made, in which order, and the one line it logs."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    jobs = sdf1_report.plan(tmp_path)
+    hours = {"wt": 2.0, "apc": 4.0, "dkk1": 1.0}           # the runs not yet made, of different lengths
+    jobs = [(c.with_overrides(hours=hours.get(c.name, 24.0)), p) for c, p in jobs]
+    missing = {(c.name, p) for c, p in jobs if c.name in hours and p == tmp_path}
+    monkeypatch.setattr(sdf1_report, "plan", lambda runs, h: jobs)
+    monkeypatch.setattr(sdf1_report, "complete_run", lambda case, parent: (case.name, parent) not in missing)
+    monkeypatch.setattr(sdf1_report, "ProcessPoolExecutor",
+                        lambda max_workers, initializer: ThreadPoolExecutor(max_workers=1))
+    monkeypatch.setattr(sdf1_report, "environment", lambda: None)
+    events = []
+    monkeypatch.setattr(sdf1_report, "_chemistry", lambda case: events.append(("chem", case.chem.name)))
+    monkeypatch.setattr(sdf1_report, "_run_one",
+                        lambda job: events.append(("run", job[0].name)) or (job[0].name, job[1], 1.0))
+    lines = []
+    timing = sdf1_report.run_all(tmp_path, 2, log=lines.append)
+    assert sorted(events[:3]) == [("chem", "apc"), ("chem", "dkk1"), ("chem", "wt")]
+    assert events[3:] == [("run", "apc"), ("run", "wt"), ("run", "dkk1")]
+    assert lines[0] == f"report --sdf1: {len(jobs) - 3} of {len(jobs)} runs reusable, 3 to run"
+    assert timing["ran"] == 3 and 0.0 <= timing["total_s"] < 60.0
