@@ -44,6 +44,7 @@ def _runs(tmp_path: Path, rear_rows_lead: bool) -> Path:
     c4 = np.ones(LAYOUT.n_cells)
     for k, name in enumerate(sdf1_report.CASES):
         rows = np.full_like(S, 0.9) if rear_rows_lead and name == "reversed_r1_r5" else S
+        rows = 0.0 * rows if name == "cxcl12a" else rows           # no supply: no S
         # with SDF-1 the uncoordinated apc and SU5402 stressed more than the others: conclusion 2 holds
         _write(runs / "sdf1" / name, 100.0 * (k + 1), _series(np.stack([np.ones_like(S), rows, rows]), c4),
                stress=400.0 if name in ("apc", "su5402") else 200.0)
@@ -59,6 +60,10 @@ def test_the_page_reports_the_runs_numbers_and_the_fig5_verdict_they_give(tmp_pa
     wt = next(line for line in md.splitlines() if line.startswith("| wt |"))
     # a linear profile: R² 1; S from 0.2 at the stern to 1 at the bow
     assert "| 1.000 | 1.000 |" in wt and "| 0.0 |" not in wt
+    g = json.loads((tmp_path / "runs" / "sdf1" / "wt" / "summary.json").read_text())["sdf1"]
+    assert wt.startswith(f"| wt | {g['front_rear_S']:.2f} | {g['front_rear_s']:.2f} | ")
+    assert next(line for line in md.splitlines() if line.startswith("| cxcl12a |")).startswith(
+        "| cxcl12a | none (no S) | none (no S) | 0.00 |")
     assert "close to linear" in md and "from high at the front to low at the rear" in md
     assert "| wt (without: `wt`) | 1000 | 100 | 0.10 |" in md
     assert "| apc (without: `apc`) | 1000 | 400 | 0.40 |" in md
