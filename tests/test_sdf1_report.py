@@ -130,3 +130,13 @@ def test_run_all_makes_only_what_is_missing_longest_first_after_their_chemistrie
     assert events[3:] == [("run", "apc"), ("run", "wt"), ("run", "dkk1")]
     assert lines[0] == f"report --sdf1: {len(jobs) - 3} of {len(jobs)} runs reusable, 3 to run"
     assert timing["ran"] == 3 and 0.0 <= timing["total_s"] < 60.0
+
+
+def test_the_page_lists_each_commit_once_and_says_n_a_for_a_ratio_it_cannot_form() -> None:
+    one = [{"git_commit": "a" * 40}] * 3
+    two = [{"git_commit": "b" * 40, "physics_code": "c" * 16}, {"git_commit": "a" * 40, "physics_code": "c" * 16}]
+    assert sdf1_report._listed("commit", one, "git_commit", 7) == "commit `aaaaaaa`"
+    assert sdf1_report._listed("commit", two, "git_commit", 7) == "commits `aaaaaaa`, `bbbbbbb`"
+    assert sdf1_report._listed("", two, "physics_code") == f"`{'c' * 16}`"
+    assert [sdf1_report._quotient(a, b) for a, b in ((3.0, 2.0), (None, 2.0), (3.0, None), (3.0, 0.0))] == [
+        "1.50", "n/a", "n/a", "n/a"]
