@@ -25,8 +25,8 @@ from llpmodel.coupling.cases.sdf1case import DEFAULTS
 from llpmodel.coupling.figures import sdf1 as figures_sdf1
 from llpmodel.coupling.run.output import complete_run, replaced_together
 from llpmodel.coupling.run.sdf1gradient import FORMED, Series, row_means
-from llpmodel.coupling.studies import conclusions
 from llpmodel.coupling.run.threads import environment, single_threaded
+from llpmodel.coupling.studies import conclusions
 from llpmodel.coupling.studies.report import _chemistry, _run_one, distinct_chemistries
 
 #: the SDF-1 cases, in the page's order
@@ -128,8 +128,7 @@ def main(runs: Path, jobs_at_once: int, hours: float | None = None, docs: Path =
         areas = np.ones(layout.n_cells)       # row means of the page: cells alike (the runs' own use areas)
         series[n] = {"t_s": s.t_s, "x_axis": s.x_axis, "S_axis": s.S_axis,
                      "s_rows": row_means(s.s_cells, layout, areas), "S_rows": row_means(s.S_cells, layout, areas)}
-    folders = [runs / "sdf1" / n for n in CASES] + [runs / n for n in {*WITHOUT.values(), FIG5_FRONT}]
-    versions = [json.loads((f / "versions.json").read_text()) for f in folders]
+    versions = [json.loads((parent / case.name / "versions.json").read_text()) for case, parent in plan(runs, hours)]
     path = docs / "sdf1.md"
     names = ("sdf1_kymographs.png", "sdf1_profiles.png", "sdf1_distances.png")
     with replaced_together(path, *(docs / n for n in names)) as (md, kymo, prof, dist):
