@@ -94,7 +94,6 @@ class SDF1:
         self._terms()
         # the exponential scheme's matrix is not symmetric: LU, not conjugate gradients
         self.solver = LinearLUSolver(tolerance=linear_tolerance, criterion="RHS")
-        self.fields = {"S": self.S}
 
     def expose(self, c4: np.ndarray, c7: np.ndarray, v: tuple[float, float]) -> None:
         """Receptor levels per mesh cell and the LLP's velocity (µm/s) for the steps that follow."""

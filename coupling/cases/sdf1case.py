@@ -7,7 +7,7 @@
     k4 = "2.8e-5 1/s"           # uptake by Cxcr4b (D2, free)
     level = 1.0                 # the stripe's free level on the far boundary (0: a stripe without Cxcl12a; D4)
     initial = 1.0               # S at t = 0, everywhere (D4)
-    margin = "100 um"           # the stripe ahead of the bow and behind the stern (D4)
+    margin = "400 um"           # the stripe ahead of the bow and behind the stern (D4: converged)
     width = "60 um"             # the stripe's width, at least the LLP's 2 l (default: 2 l; D4)
     mesh_size = "2.5 um"        # the stripe grid's squares
     reading = "strain_and_leaders"   # strain, leaders or strain_and_leaders (D5)
@@ -30,7 +30,7 @@ from llpmodel.coupling.llp.sdf1reading import SDF1_READINGS
 KEYS = {"D", "supply", "k7", "k4", "level", "initial", "margin", "width", "mesh_size", "reading", "threshold", "tolerance"}
 #: the table's defaults, as a case file writes them (ledger D2-D5)
 DEFAULTS: dict[str, Any] = {"D": "1 um^2/s", "supply": "2.8e-5 1/s", "k7": "2.8e-4 1/s", "k4": "2.8e-5 1/s",
-                            "level": 1.0, "initial": 1.0, "margin": "100 um", "mesh_size": "2.5 um",
+                            "level": 1.0, "initial": 1.0, "margin": "400 um", "mesh_size": "2.5 um",
                             "reading": "strain_and_leaders", "threshold": 0.5, "tolerance": 1e-3}
 
 
