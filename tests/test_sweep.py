@@ -204,3 +204,12 @@ def test_a_sweep_survives_a_failing_run_and_a_killed_worker_and_skips_complete_r
     before = (out / sweep.name / "runs" / sweep.runs[0].name / "summary.json").stat().st_mtime_ns
     assert run_one("mech", sweep.runs[0], out / sweep.name / "runs")["reused"]
     assert (out / sweep.name / "runs" / sweep.runs[0].name / "summary.json").stat().st_mtime_ns == before
+
+
+@pytest.mark.parametrize("path", sorted((CASES / "sweeps").rglob("*.toml")), ids=lambda p: p.stem)
+def test_every_shipped_sweep_file_loads_with_distinct_runs(path: Path) -> None:
+    """Each of cases/sweeps' files builds and validates every run's case before anything starts."""
+    sweep = load_sweep(path)
+    assert sweep.runs
+    assert len({r.name for r in sweep.runs}) == len(sweep.runs)
+    assert len({(r.base, tuple(sorted(r.overrides.items())), r.seed) for r in sweep.runs}) == len(sweep.runs)
