@@ -269,6 +269,35 @@ def test_a_run_is_reused_only_complete_with_the_same_configuration_and_physics_c
     assert complete_run(tupled, tmp_path)
 
 
+def test_by_default_a_run_under_another_name_or_output_has_the_same_numbers(tmp_path: Path) -> None:
+    config = {"name": "wt", "description": "a", "snapshots": 8, "checkpoint_every": None, "duration_s": 60.0}
+    case = SimpleNamespace(name="wt", resolved=lambda: config)
+    make_run(tmp_path, {**config, "name": "other", "description": "b", "snapshots": 1, "checkpoint_every": 600.0})
+    assert output.same_numbers(case, tmp_path / "wt")
+    assert not complete_run(case, tmp_path)                 # reuse in place wants the very configuration
+    make_run(tmp_path, {**config, "name": "other", "duration_s": 120.0})
+    assert not output.same_numbers(case, tmp_path / "wt")
+
+
+def test_an_earlier_run_that_cannot_be_removed_does_not_fail_the_new_one(tmp_path: Path, monkeypatch) -> None:
+    target = tmp_path / "wt"
+    with run_folder(target) as tmp:
+        (tmp / "a").write_text("first")
+    rmtree = output.shutil.rmtree
+
+    def stubborn(path, ignore_errors=False, **kw):
+        if Path(path).name == ".wt.old" and Path(path).exists():
+            if not ignore_errors:
+                raise PermissionError(f"cannot remove {path}")
+            return None
+        return rmtree(path, ignore_errors=ignore_errors, **kw)
+
+    monkeypatch.setattr(output.shutil, "rmtree", stubborn)
+    with run_folder(target) as tmp:
+        (tmp / "a").write_text("second")
+    assert (target / "a").read_text() == "second"
+
+
 def test_sources_are_dropped_at_every_level_and_nothing_else() -> None:
     config = {"source": "a", "x": [{"source": "b", "y": 1}, [{"source": "c"}], "source"], "z": {"w": None}}
     assert without_sources(config) == {"x": [{"y": 1}, [{}], "source"], "z": {"w": None}}

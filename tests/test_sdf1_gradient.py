@@ -43,6 +43,21 @@ def test_the_front_rear_ratio_is_the_area_means_over_front_and_rear_cells() -> N
     assert g["rows_at_threshold"] == sorted(LAYOUT.front_rows)
 
 
+def test_s_in_the_front_is_the_mean_of_the_front_rows_alone() -> None:
+    S = 0.05 * np.arange(1, LAYOUT.n_rows + 1)            # every row its own level
+    g = gradient(_series(S[None, :]), LAYOUT, AREAS, 0.5)
+    assert g["S_front"] == pytest.approx(np.mean([S[r - 1] for r in LAYOUT.front_rows]))
+
+
+def test_r2_of_a_curved_profile_is_the_squared_correlation_of_rows_and_s() -> None:
+    x = LAYOUT.row_x
+    S = 0.3 + 1e-5 * (x - x.min()) ** 2                    # convex: a line explains most, not all, of it
+    g = gradient(_series(S[None, :]), LAYOUT, AREAS, 0.5)
+    r = np.corrcoef(x, S)[0, 1]
+    assert g["linearity_r2"] == pytest.approx(r * r, rel=1e-9)
+    assert 0.8 < g["linearity_r2"] < 0.99
+
+
 def test_no_chemokine_has_no_ratio_and_a_flat_profile_no_linearity() -> None:
     zero = gradient(_series(np.zeros((2, LAYOUT.n_rows))), LAYOUT, AREAS, 0.5)
     assert zero["front_rear_S"] is None and zero["front_rear_s"] is None

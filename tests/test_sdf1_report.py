@@ -27,13 +27,14 @@ def _series(S_rows: np.ndarray, c4: np.ndarray) -> Series:
 
 def _write(folder: Path, distance: float, series: Series | None = None, stress: float = 300.0) -> None:
     folder.mkdir(parents=True)
-    summary = {"status": "complete", "bow_displacement_um": distance, "wall_s": 600.0,
+    # a run with SDF-1 took 10 min, one without 20
+    summary = {"status": "complete", "bow_displacement_um": distance, "wall_s": 600.0 if series else 1200.0,
                "stress_readings": {"von_mises_llp": {"run_mean_pa": stress}}, "polarity": {"time_h": 2.0}}
     if series is not None:
         summary["sdf1"] = gradient(series, LAYOUT, np.ones(LAYOUT.n_cells), 0.5)
         series.save(folder / "sdf1.npz")
     (folder / "summary.json").write_text(json.dumps(summary))
-    (folder / "versions.json").write_text(json.dumps({"git_commit": "abc", "physics_code": "def"}))
+    (folder / "versions.json").write_text(json.dumps({"git_commit": "abcdef0123456789", "physics_code": "def"}))
 
 
 def _runs(tmp_path: Path, rear_rows_lead: bool) -> Path:
@@ -140,3 +141,75 @@ def test_the_page_lists_each_commit_once_and_says_n_a_for_a_ratio_it_cannot_form
     assert sdf1_report._listed("", two, "physics_code") == f"`{'c' * 16}`"
     assert [sdf1_report._quotient(a, b) for a, b in ((3.0, 2.0), (None, 2.0), (3.0, None), (3.0, 0.0))] == [
         "1.50", "n/a", "n/a", "n/a"]
+
+
+def _edit(runs: Path, name: str, **sdf1) -> None:
+    """Set numbers of the SDF-1 run ``name``'s gradient in its summary."""
+    path = runs / "sdf1" / name / "summary.json"
+    summary = json.loads(path.read_text())
+    summary["sdf1"] |= sdf1
+    path.write_text(json.dumps(summary))
+
+
+def _page(tmp_path: Path, runs: Path, **kw) -> str:
+    docs = tmp_path / "docs"
+    docs.mkdir(exist_ok=True)
+    return sdf1_report.main(runs, 1, docs=docs, **{"run": False, **kw}).read_text()
+
+
+def test_the_page_words_follow_the_wild_types_numbers_at_their_edges(tmp_path) -> None:
+    runs = _runs(tmp_path, rear_rows_lead=False)
+    _edit(runs, "wt", front_rear_S=1.33, linearity_r2=0.9, formation_h=2.5)
+    md = _page(tmp_path, runs)
+    assert "the gradient runs from high at the front to low at the rear (S front/rear 1.33" in md
+    assert "it is close to linear across the primordium (R² 0.9)" in md
+    assert "it forms in 2.5 h (150 min;" in md
+    assert "made at git commit `abcdef0` (physics code `def`)" in md
+    assert "## The day's distance, with and without SDF-1 (24 h)" in md
+    assert "| wt (without: `wt`) | 1000 | 100 | 0.10 | r8-r18 | 10.0 / 20.0 |" in md
+    assert "- Conclusion 5 (wt polarises" in md
+    assert "This call ran 0 runs in 0.0 min." in md
+    _edit(runs, "wt", front_rear_S=1.0, linearity_r2=0.38123)
+    md = _page(tmp_path, runs)
+    assert "the gradient runs not from high at the front to low at the rear (S front/rear 1.00" in md
+    assert "it is not linear across the primordium (R² 0.381)" in md
+    _edit(runs, "wt", front_rear_S=None, linearity_r2=None)
+    md = _page(tmp_path, runs)
+    assert "runs not from high at the front" in md and "not linear across the primordium (R² None)" in md
+
+
+def test_a_wild_type_without_leaders_is_said_so_with_its_highest_signal(tmp_path) -> None:
+    runs = _runs(tmp_path, rear_rows_lead=False)
+    _edit(runs, "wt", rows_at_threshold=[])
+    md = _page(tmp_path, runs)
+    # the synthetic S rises linearly to 1 at the bow, c4 = 1: the bow's row mean
+    assert "no row's signal reaches the threshold (0.5): the highest row mean at the end is 1.00." in md
+    assert "the wild type with SDF-1, which has no leader, goes 100 µm" in md
+    assert "the rows whose signal reaches" not in md
+
+
+def test_the_reversed_polarity_is_open_exactly_when_a_row_of_r1_r5_reaches_the_threshold(tmp_path) -> None:
+    runs = _runs(tmp_path, rear_rows_lead=False)
+    for rows, open_ in (([1], True), ([5], True), ([6], False), ([], False)):
+        _edit(runs, "reversed_r1_r5", rows_at_threshold=rows)
+        md = _page(tmp_path, runs)
+        assert ("a reversed polarity is not excluded here" in md) is open_, rows
+        assert ("leaves no room for a reversed polarity" in md) is not open_, rows
+
+
+def test_the_page_runs_what_is_missing_unless_told_not_and_says_how_long(tmp_path, monkeypatch) -> None:
+    runs = _runs(tmp_path, rear_rows_lead=False)
+    calls = []
+    monkeypatch.setattr(sdf1_report, "run_all",
+                        lambda r, jobs, hours: calls.append((r, jobs, hours)) or {"total_s": 150.0, "ran": 3})
+    md = _page(tmp_path, runs, run=True)
+    assert calls == [(runs, 1, None)] and "This call ran 3 runs in 2.5 min." in md
+    docs = tmp_path / "docs"
+    sdf1_report.main(runs, 2, docs=docs)                    # by default it runs
+    assert calls[-1] == (runs, 2, None)
+
+
+@pytest.mark.parametrize(("rows", "words"), [([], "none"), ([3], "r3"), ([1, 2], "r1-r2"),
+                                             ([14, 15, 16, 18], "r14-r16, r18"), ([2, 4, 6], "r2, r4, r6")])
+def test_rows_are_written_as_spans(rows, words) -> None:
+    assert sdf1_report._rows(rows) == words

@@ -136,13 +136,15 @@ def main(runs: Path, jobs_at_once: int, hours: float | None = None, docs: Path =
         figures_sdf1.profiles_png(prof, series, layout.row_x)
         figures_sdf1.distances_png(dist, {n: _distance(with_s[n]) for n in CASES},
                                    {n: _distance(without[n]) for n in CASES})
-        md.write_text(markdown(with_s, without, front, runs, versions, timing, hours, layout.n_rows))
+        top = {n: float(series[n]["s_rows"][-1].max()) for n in CASES}
+        md.write_text(markdown(with_s, without, front, runs, versions, timing, hours, layout.n_rows, top))
     return path
 
 
 def markdown(with_s: dict[str, dict[str, Any]], without: dict[str, dict[str, Any]], front: dict[str, Any],
              runs: Path, versions: list[dict[str, Any]], timing: dict[str, Any], hours: float | None,
-             n_rows: int) -> str:
+             n_rows: int, top: dict[str, float]) -> str:
+    """The page; ``top``: each case's highest row-mean signal s at the end."""
     day = hours or 24.0
     g = {n: s["sdf1"] for n, s in with_s.items()}
     wt = g["wt"]
@@ -198,7 +200,7 @@ def markdown(with_s: dict[str, dict[str, Any]], without: dict[str, dict[str, Any
         out.append(f"| {n} (without: `{WITHOUT[n]}`) | {_um(a)} | {_um(b)} | {_quotient(b, a)} | {_rows(g[n]['rows_at_threshold'])} "
                    f"| {with_s[n]['wall_s'] / 60:.1f} / {without[n]['wall_s'] / 60:.1f} |")
     out += ["", "![distances](sdf1_distances.png)", ""]
-    out += _fig5(with_s, without, front, g, n_rows)
+    out += _fig5(with_s, without, front, g, n_rows, top["wt"])
     out += ["", "## Cost", "",
             f"This call ran {timing['ran']} runs in {timing['total_s'] / 60:.1f} min. The runs' own wall times (the "
             "table's last column) are no cost measure: a run may come from an earlier call, made beside other work "
@@ -207,7 +209,7 @@ def markdown(with_s: dict[str, dict[str, Any]], without: dict[str, dict[str, Any
     return "\n".join(out)
 
 
-def _fig5(with_s, without, front, g, n_rows: int) -> list[str]:
+def _fig5(with_s, without, front, g, n_rows: int, wt_top: float) -> list[str]:
     """What SDF-1 changes of Fig. 5's conclusions (docs/robustness.md: 1, 2, 5 by the map's own criteria; 3, 4
     in words, since SDF-1 chooses the leader rows those two compare)."""
     wt_rows = g["wt"]["rows_at_threshold"]
@@ -226,13 +228,18 @@ def _fig5(with_s, without, front, g, n_rows: int) -> list[str]:
         change = ("SDF-1 changes the verdict" if with_v.holds != without_v.holds else "the same verdict")
         out.append(f"- Conclusion {k} ({words}): with SDF-1 {_verdict(with_v)}; without {_verdict(without_v)}: "
                    f"{change}.")
-    out += ["",
-           f"In the wild type with SDF-1 the rows whose signal reaches the threshold at the end are "
-           f"{_rows(wt_rows)} ({len(wt_rows)} of {n_rows} rows); the wave starts at the row of highest signal. "
-           "The paper had to choose its leaders by hand (Fig. 5: r18, r17-r18, r16-r18, r14-r18); here they follow "
-           "from the gradient.", "",
+    chosen = (f"In the wild type with SDF-1 the rows whose signal reaches the threshold at the end are "
+              f"{_rows(wt_rows)} ({len(wt_rows)} of {n_rows} rows); the wave starts at the row of highest signal. "
+              "The paper had to choose its leaders by hand (Fig. 5: r18, r17-r18, r16-r18, r14-r18); here they "
+              "follow from the gradient." if wt_rows else
+              f"In the wild type with SDF-1 no row's signal reaches the threshold ({DEFAULTS['threshold']}): the "
+              f"highest row mean at the end is {wt_top:.2f}. No cell coordinates and the LLP only drifts: the "
+              "gradient chooses no leader, where the paper had to choose its leaders by hand (Fig. 5: r18, r17-r18, "
+              "r16-r18, r14-r18).")
+    out += ["", chosen, "",
            f"- Conclusion 3 (leader rows): the paper's front rows r14-r18 alone go {_um(lead_front)} µm in the day; "
-           f"the wild type whose leaders SDF-1 chooses goes {_um(_distance(with_s['wt']))} µm. The map's test "
+           f"the wild type {'whose leaders SDF-1 chooses' if wt_rows else 'with SDF-1, which has no leader,'} goes "
+           f"{_um(_distance(with_s['wt']))} µm. The map's test "
            "(r18 alone, then each added row) asks of rows chosen by hand; with SDF-1 the gradient chooses them.",
            f"- Conclusion 4 (reversed polarity gives the same): with SDF-1 the reversed case's rows r1-r5 coordinate "
            f"only where their signal reaches the threshold, and the wave starts at the row of highest signal: it "
