@@ -181,9 +181,13 @@ def test_the_page_words_follow_the_wild_types_numbers_at_their_edges(tmp_path) -
 def test_a_wild_type_without_leaders_is_said_so_with_its_highest_signal(tmp_path) -> None:
     runs = _runs(tmp_path, rear_rows_lead=False)
     _edit(runs, "wt", rows_at_threshold=[])
+    # S rising to the bow's 0.8 at the end, from 0.4 and 0.6 before it (c4 = 1): the end's row means are read
+    x = LAYOUT.row_x
+    S = 0.2 + 0.6 * (x - x.min()) / (x.max() - x.min())
+    _series(np.stack([np.ones_like(S), S / 2, 0.75 * S, S]), np.ones(LAYOUT.n_cells)).save(
+        runs / "sdf1" / "wt" / "sdf1.npz")
     md = _page(tmp_path, runs)
-    # the synthetic S rises linearly to 1 at the bow, c4 = 1: the bow's row mean
-    assert "no row's signal reaches the threshold (0.5): the highest row mean at the end is 1.00." in md
+    assert "no row's signal reaches the threshold (0.5): the highest row mean at the end is 0.80." in md
     assert "the wild type with SDF-1, which has no leader, goes 100 µm" in md
     assert "the rows whose signal reaches" not in md
 
@@ -201,9 +205,9 @@ def test_the_page_runs_what_is_missing_unless_told_not_and_says_how_long(tmp_pat
     runs = _runs(tmp_path, rear_rows_lead=False)
     calls = []
     monkeypatch.setattr(sdf1_report, "run_all",
-                        lambda r, jobs, hours: calls.append((r, jobs, hours)) or {"total_s": 150.0, "ran": 3})
+                        lambda r, jobs, hours: calls.append((r, jobs, hours)) or {"total_s": 600.0, "ran": 3})
     md = _page(tmp_path, runs, run=True)
-    assert calls == [(runs, 1, None)] and "This call ran 3 runs in 2.5 min." in md
+    assert calls == [(runs, 1, None)] and "This call ran 3 runs in 10.0 min." in md
     docs = tmp_path / "docs"
     sdf1_report.main(runs, 2, docs=docs)                    # by default it runs
     assert calls[-1] == (runs, 2, None)
