@@ -58,6 +58,7 @@ def test_the_page_reports_the_runs_numbers_and_the_fig5_verdict_they_give(tmp_pa
     docs = tmp_path / "docs"
     docs.mkdir()
     md = sdf1_report.main(_runs(tmp_path, rear_rows_lead=False), 1, docs=docs, run=False).read_text()
+    assert "the gradient chooses them." in md and "both only drift" not in md
     wt = next(line for line in md.splitlines() if line.startswith("| wt |"))
     # a linear profile: R² 1; S from 0.2 at the stern to 1 at the bow
     assert "| 1.000 | 1.000 |" in wt and "| 0.0 |" not in wt
@@ -189,7 +190,11 @@ def test_a_wild_type_without_leaders_is_said_so_with_its_highest_signal(tmp_path
     md = _page(tmp_path, runs)
     assert "no row's signal reaches the threshold (0.5): the highest row mean at the end is 0.80." in md
     assert "the wild type with SDF-1, which has no leader, goes 100 µm" in md
-    assert "the rows whose signal reaches" not in md
+    assert "the rows whose signal reaches" not in md and "the gradient chooses them, here none." in md
+    assert "both only drift" not in md                      # the reversed case's rows still reach it
+    _edit(runs, "reversed_r1_r5", rows_at_threshold=[])
+    md = _page(tmp_path, runs)
+    assert "both only drift, so their ratio compares two drifts, not two polarities" in md
 
 
 def test_the_reversed_polarity_is_open_exactly_when_a_row_of_r1_r5_reaches_the_threshold(tmp_path) -> None:

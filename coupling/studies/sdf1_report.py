@@ -240,7 +240,8 @@ def _fig5(with_s, without, front, g, n_rows: int, wt_top: float) -> list[str]:
            f"- Conclusion 3 (leader rows): the paper's front rows r14-r18 alone go {_um(lead_front)} µm in the day; "
            f"the wild type {'whose leaders SDF-1 chooses' if wt_rows else 'with SDF-1, which has no leader,'} goes "
            f"{_um(_distance(with_s['wt']))} µm. The map's test "
-           "(r18 alone, then each added row) asks of rows chosen by hand; with SDF-1 the gradient chooses them.",
+           "(r18 alone, then each added row) asks of rows chosen by hand; with SDF-1 the gradient chooses them"
+           + ("." if wt_rows else ", here none."),
            f"- Conclusion 4 (reversed polarity gives the same): with SDF-1 the reversed case's rows r1-r5 coordinate "
            f"only where their signal reaches the threshold, and the wave starts at the row of highest signal: it "
            f"goes {_um(rev_s)} µm against {_um(rev)} µm without SDF-1; reversed / normal is "
@@ -250,5 +251,8 @@ def _fig5(with_s, without, front, g, n_rows: int, wt_top: float) -> list[str]:
            + ("A gradient made by the LLP itself leaves no room for a reversed polarity: the stern's rows are "
               "the ones that take the chemokine up, so they never lead."
               if not set(range(1, 6)) & set(g["reversed_r1_r5"]["rows_at_threshold"]) else
-              "Some of the stern's rows reach the threshold, so a reversed polarity is not excluded here.")]
+              "Some of the stern's rows reach the threshold, so a reversed polarity is not excluded here.")
+           + ("" if wt_rows or g["reversed_r1_r5"]["rows_at_threshold"] else
+              " Neither the wild type nor the reversed case has a row at the threshold: both only drift, so their "
+              "ratio compares two drifts, not two polarities, and does not test the conclusion.")]
     return out
