@@ -21,7 +21,7 @@ import numpy as np
 from llpmodel.coupling import DOCS
 from llpmodel.coupling.cases.case import CaseError
 from llpmodel.coupling.cases.runcase import CASES_DIR, RunCase, load_run_case
-from llpmodel.coupling.cases.sdf1case import DEFAULTS
+from llpmodel.coupling.cases.sdf1case import SDF1Config
 from llpmodel.coupling.figures import sdf1 as figures_sdf1
 from llpmodel.coupling.run.output import complete_run, replaced_together
 from llpmodel.coupling.run.sdf1gradient import FORMED, Series, row_means
@@ -118,7 +118,9 @@ def _rows(rows: list[int]) -> str:
 def main(runs: Path, jobs_at_once: int, hours: float | None = None, docs: Path = DOCS, run: bool = True) -> Path:
     """Run what is missing (unless not ``run``) and write docs/sdf1.md from the runs."""
     timing = run_all(runs, jobs_at_once, hours) if run else {"total_s": 0.0, "ran": 0}
-    layout = load_run_case(CASES_DIR / "sdf1" / "wt.toml").mech.geometry.layout()
+    jobs = plan(runs, hours)
+    wt = next(case for case, parent in jobs if case.name == "wt" and parent == runs / "sdf1")
+    layout = wt.mech.geometry.layout()
     with_s = {n: _summary(runs / "sdf1", n) for n in CASES}
     without = {n: _summary(runs, WITHOUT[n]) for n in CASES}
     front = _summary(runs, FIG5_FRONT)
@@ -128,7 +130,7 @@ def main(runs: Path, jobs_at_once: int, hours: float | None = None, docs: Path =
         areas = np.ones(layout.n_cells)       # row means of the page: cells alike (the runs' own use areas)
         series[n] = {"t_s": s.t_s, "x_axis": s.x_axis, "S_axis": s.S_axis,
                      "s_rows": row_means(s.s_cells, layout, areas), "S_rows": row_means(s.S_cells, layout, areas)}
-    versions = [json.loads((parent / case.name / "versions.json").read_text()) for case, parent in plan(runs, hours)]
+    versions = [json.loads((parent / case.name / "versions.json").read_text()) for case, parent in jobs]
     path = docs / "sdf1.md"
     names = ("sdf1_kymographs.png", "sdf1_profiles.png", "sdf1_distances.png")
     with replaced_together(path, *(docs / n for n in names)) as (md, kymo, prof, dist):
@@ -136,15 +138,15 @@ def main(runs: Path, jobs_at_once: int, hours: float | None = None, docs: Path =
         figures_sdf1.profiles_png(prof, series, layout.row_x)
         figures_sdf1.distances_png(dist, {n: _distance(with_s[n]) for n in CASES},
                                    {n: _distance(without[n]) for n in CASES})
-        top = {n: float(series[n]["s_rows"][-1].max()) for n in CASES}
-        md.write_text(markdown(with_s, without, front, runs, versions, timing, hours, layout.n_rows, top))
+        md.write_text(markdown(with_s, without, front, runs, versions, timing, hours, layout.n_rows, wt.sdf1,
+                               float(series["wt"]["s_rows"][-1].max())))
     return path
 
 
 def markdown(with_s: dict[str, dict[str, Any]], without: dict[str, dict[str, Any]], front: dict[str, Any],
              runs: Path, versions: list[dict[str, Any]], timing: dict[str, Any], hours: float | None,
-             n_rows: int, top: dict[str, float]) -> str:
-    """The page; ``top``: each case's highest row-mean signal s at the end."""
+             n_rows: int, sdf1: SDF1Config, wt_top: float) -> str:
+    """The page; ``sdf1``: the wild type's reading of S, ``wt_top``: its highest row-mean signal s at the end."""
     day = hours or 24.0
     g = {n: s["sdf1"] for n, s in with_s.items()}
     wt = g["wt"]
@@ -167,7 +169,7 @@ def markdown(with_s: dict[str, dict[str, Any]], without: dict[str, dict[str, Any
         "solved on the stripe under the LLP in its frame, moved past it at the LLP's own velocity from the "
         "mechanics, taken up by the cells' c7 and c4 from the chemistry, and read back by the cells as "
         "s = c4 S: in Eq. 31 in place of c4, and to choose the leaders (reading `"
-        f"{DEFAULTS['reading']}`, threshold s >= {DEFAULTS['threshold']}).", "",
+        f"{sdf1.reading}`, threshold s >= {sdf1.threshold}).", "",
         "## The gradient", "",
         "At the day's end; front and rear as in Eq. 14 (the front rows r14-r18); linearity: R² of the straight line "
         f"through the rows' mean S, and through their mean signal s; formed: the first time after which the rows' S stays within {FORMED:.0%} of its "
@@ -200,7 +202,7 @@ def markdown(with_s: dict[str, dict[str, Any]], without: dict[str, dict[str, Any
         out.append(f"| {n} (without: `{WITHOUT[n]}`) | {_um(a)} | {_um(b)} | {_quotient(b, a)} | {_rows(g[n]['rows_at_threshold'])} "
                    f"| {with_s[n]['wall_s'] / 60:.1f} / {without[n]['wall_s'] / 60:.1f} |")
     out += ["", "![distances](sdf1_distances.png)", ""]
-    out += _fig5(with_s, without, front, g, n_rows, top["wt"])
+    out += _fig5(with_s, without, front, g, n_rows, sdf1.threshold, wt_top)
     out += ["", "## Cost", "",
             f"This call ran {timing['ran']} runs in {timing['total_s'] / 60:.1f} min. The runs' own wall times (the "
             "table's last column) are no cost measure: a run may come from an earlier call, made beside other work "
@@ -209,7 +211,7 @@ def markdown(with_s: dict[str, dict[str, Any]], without: dict[str, dict[str, Any
     return "\n".join(out)
 
 
-def _fig5(with_s, without, front, g, n_rows: int, wt_top: float) -> list[str]:
+def _fig5(with_s, without, front, g, n_rows: int, threshold: float, wt_top: float) -> list[str]:
     """What SDF-1 changes of Fig. 5's conclusions (docs/robustness.md: 1, 2, 5 by the map's own criteria; 3, 4
     in words, since SDF-1 chooses the leader rows those two compare)."""
     wt_rows = g["wt"]["rows_at_threshold"]
@@ -232,7 +234,7 @@ def _fig5(with_s, without, front, g, n_rows: int, wt_top: float) -> list[str]:
               f"{_rows(wt_rows)} ({len(wt_rows)} of {n_rows} rows); the wave starts at the row of highest signal. "
               "The paper had to choose its leaders by hand (Fig. 5: r18, r17-r18, r16-r18, r14-r18); here they "
               "follow from the gradient." if wt_rows else
-              f"In the wild type with SDF-1 no row's signal reaches the threshold ({DEFAULTS['threshold']}): the "
+              f"In the wild type with SDF-1 no row's signal reaches the threshold ({threshold:g}): the "
               f"highest row mean at the end is {wt_top:.2f}. No cell coordinates and the LLP only drifts: the "
               "gradient chooses no leader, where the paper had to choose its leaders by hand (Fig. 5: r18, r17-r18, "
               "r16-r18, r14-r18).")
