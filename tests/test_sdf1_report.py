@@ -222,3 +222,20 @@ def test_the_page_runs_what_is_missing_unless_told_not_and_says_how_long(tmp_pat
                                              ([14, 15, 16, 18], "r14-r16, r18"), ([2, 4, 6], "r2, r4, r6")])
 def test_rows_are_written_as_spans(rows, words) -> None:
     assert sdf1_report._rows(rows) == words
+
+
+def test_the_page_gives_the_wild_type_cases_own_reading_and_threshold(tmp_path, monkeypatch) -> None:
+    import dataclasses
+
+    runs = _runs(tmp_path, rear_rows_lead=False)
+    _edit(runs, "wt", rows_at_threshold=[])
+    planned = sdf1_report.plan
+
+    def plan(r, hours=None):
+        return [(dataclasses.replace(c, sdf1=dataclasses.replace(c.sdf1, threshold=0.4, reading="leaders"))
+                 if c.name == "wt" and p == r / "sdf1" else c, p) for c, p in planned(r, hours)]
+
+    monkeypatch.setattr(sdf1_report, "plan", plan)
+    md = _page(tmp_path, runs)
+    assert "(reading `leaders`, threshold s >= 0.4)" in md
+    assert "no row's signal reaches the threshold (0.4)" in md
