@@ -42,6 +42,7 @@ import llpmodel.coupling.api as llp
 from llpmodel.coupling import DOCS
 from llpmodel.coupling.cases.case import CaseError
 from llpmodel.coupling.run.output import RunFailed
+from llpmodel.coupling.studies.pool import interruption
 
 
 def _fail(err: CaseError) -> int:
@@ -287,15 +288,6 @@ def _interrupt(signum: int, _frame: object) -> None:
     raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
-def _interruption(error: BaseException) -> KeyboardInterrupt | None:
-    """The Ctrl-C or SIGTERM behind ``error``, if any. A signal handler that runs while a compiled
-    (numba) function calls back into Python has its KeyboardInterrupt wrapped in a SystemError."""
-    seen: BaseException | None = error
-    while seen is not None and not isinstance(seen, KeyboardInterrupt):
-        seen = seen.__cause__ or seen.__context__
-    return seen
-
-
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     out = getattr(args, "out", None) or getattr(args, "runs", None)
@@ -314,7 +306,7 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"llp: error: {failed}\n")
         return 1
     except (KeyboardInterrupt, SystemError) as error:
-        if (stop := _interruption(error)) is None:
+        if (stop := interruption(error)) is None:
             raise
         hint = "; a run that checkpointed continues with --resume" if hasattr(args, "resume") else ""
         sys.stderr.write(f"llp: stopped by {str(stop) or 'SIGINT'}; the run in progress was not written{hint}\n")

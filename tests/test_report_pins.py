@@ -50,8 +50,8 @@ class Pool:
 
     made: list = []
 
-    def __init__(self, max_workers, initializer) -> None:
-        Pool.made.append((max_workers, initializer))
+    def __init__(self, workers) -> None:
+        Pool.made.append(workers)
         self.mapped = []
 
     def __enter__(self):
@@ -75,7 +75,7 @@ def faked(monkeypatch):
                         calls.append((case.name, parent, progress, resume)))
     monkeypatch.setattr(coupledrun, "prepare_chemistry", lambda case: Path("/chem") / case.name)
     Pool.made = []
-    monkeypatch.setattr(R, "ProcessPoolExecutor", Pool)
+    monkeypatch.setattr(R, "process_pool", Pool)
     env = []
     monkeypatch.setattr(R, "environment", lambda: env.append(1))
     return SimpleNamespace(calls=calls, env=env)
@@ -98,7 +98,7 @@ def test_run_all_makes_only_what_is_not_reusable_longest_first(tmp_path: Path, f
     timing = R.run_all(tmp_path, 3, log=lines.append)
     assert lines[0] == "report: 1 of 4 runs reusable, 3 to run, 3 at a time"
     assert lines[1].startswith("report: 2 chemistries ready after ")
-    assert Pool.made[0] == (3, R.single_threaded) and faked.env == [1]
+    assert Pool.made[0] == 3 and faked.env == [1]
     assert Pool.made[1] == ("_chemistry", ["wt", "apc"])                  # the two distinct chemistries to run
     assert [c[0] for c in faked.calls] == ["apc", "wt", "wt"]            # 300, 100, 50 s: longest first
     assert [c[1] for c in faked.calls] == [tmp_path, tmp_path, tmp_path / "c4_readings" / "none"]

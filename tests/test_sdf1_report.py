@@ -119,8 +119,7 @@ def test_run_all_makes_only_what_is_missing_longest_first_after_their_chemistrie
     missing = {(c.name, p) for c, p in jobs if c.name in hours and p == tmp_path}
     monkeypatch.setattr(sdf1_report, "plan", lambda runs, h: jobs)
     monkeypatch.setattr(sdf1_report, "complete_run", lambda case, parent: (case.name, parent) not in missing)
-    monkeypatch.setattr(sdf1_report, "ProcessPoolExecutor",
-                        lambda max_workers, initializer: ThreadPoolExecutor(max_workers=1))
+    monkeypatch.setattr(sdf1_report, "process_pool", lambda workers: ThreadPoolExecutor(max_workers=1))
     monkeypatch.setattr(sdf1_report, "environment", lambda: None)
     events = []
     monkeypatch.setattr(sdf1_report, "_chemistry", lambda case: events.append(("chem", case.chem.name)))

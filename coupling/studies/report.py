@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -20,8 +19,9 @@ from llpmodel.coupling import DOCS
 from llpmodel.coupling.llp.c4reading import C4_READINGS
 from llpmodel.coupling.cases.case import CaseError
 from llpmodel.coupling.run.output import complete_run, replaced_together
-from llpmodel.coupling.run.threads import environment, single_threaded
+from llpmodel.coupling.run.threads import environment
 from llpmodel.coupling.cases.runcase import CASES_DIR, RunCase, load_run_case
+from llpmodel.coupling.studies.pool import process_pool
 
 FIG4 = ("wt", "apc", "su5402", "dkk1")
 FIG5 = ("leaders_r18", "leaders_r17_r18", "leaders_r16_r18", "leaders_front",
@@ -83,7 +83,7 @@ def run_all(runs: Path, jobs_at_once: int, hours: float | None = None, leader_ho
     environment()
     start = time.perf_counter()
     walls: dict[str, float] = {}
-    with ProcessPoolExecutor(max_workers=jobs_at_once, initializer=single_threaded) as pool:
+    with process_pool(jobs_at_once) as pool:
         # distinct chemistries first, each computed once (the leader runs share the wild type's)
         distinct = distinct_chemistries([j[0] for j in todo])
         list(pool.map(_chemistry, distinct))

@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import platform
 import time
-from concurrent.futures import ProcessPoolExecutor
 from datetime import date
 from pathlib import Path
 from typing import Any
@@ -25,8 +24,9 @@ from llpmodel.coupling.cases.sdf1case import SDF1Config
 from llpmodel.coupling.figures import sdf1 as figures_sdf1
 from llpmodel.coupling.run.output import complete_run, replaced_together
 from llpmodel.coupling.run.sdf1gradient import FORMED, Series, row_means
-from llpmodel.coupling.run.threads import environment, single_threaded
+from llpmodel.coupling.run.threads import environment
 from llpmodel.coupling.studies import conclusions
+from llpmodel.coupling.studies.pool import process_pool
 from llpmodel.coupling.studies.report import _chemistry, _run_one, distinct_chemistries
 
 #: the SDF-1 cases, in the page's order
@@ -53,7 +53,7 @@ def run_all(runs: Path, jobs_at_once: int, hours: float | None = None, log=print
     log(f"report --sdf1: {len(jobs) - len(todo)} of {len(jobs)} runs reusable, {len(todo)} to run")
     environment()
     start = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=jobs_at_once, initializer=single_threaded) as pool:
+    with process_pool(jobs_at_once) as pool:
         list(pool.map(_chemistry, distinct_chemistries([j[0] for j in todo])))
         todo.sort(key=lambda j: -j[0].duration)
         for name, parent, wall in pool.map(_run_one, todo):
