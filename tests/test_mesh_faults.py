@@ -12,8 +12,7 @@ from pathlib import Path
 
 import pytest
 
-import llpmodel.coupling.cases.mechcase  # noqa: F401  (imported before the clock starts: the refusal is timed, not imports)
-import llpmodel.coupling.cases.runcase  # noqa: F401
+import llpmodel.coupling.llp.mesh as mesh_module
 from llpmodel.coupling.cases.case import CaseError, load_case
 from llpmodel.coupling.cli import main
 from llpmodel.coupling.llp.geometry import LLPLayout
@@ -30,9 +29,9 @@ def test_an_enormous_mesh_is_refused_in_one_line_before_anything_is_written(
     """h = 0.01 µm used to start meshing (issue 23: h = 0.05 ran 5 minutes, grew to 14 GB and cached 391 MB)."""
     cache = tmp_path / "cache"
     monkeypatch.setenv("LLP_CACHE_DIR", str(cache))
-    started = time.perf_counter()
+    for mesher in ("_upper_half", "_upper_half_in_child"):        # gmsh is never started, in or out of process
+        monkeypatch.setattr(mesh_module, mesher, lambda *a, **k: pytest.fail("meshing started"))
     assert main([*command, "--mesh-size", "0.01", "--no-progress", "--out", str(tmp_path / "o")]) == 2
-    assert time.perf_counter() - started < 1.0
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("llp: error: --mesh-size: mesh size 0.01 µm makes about ")
     assert "197,000,000 triangles, past the limit of 1,000,000 (set LLP_MAX_TRIANGLES higher" in err
@@ -67,18 +66,22 @@ def test_the_estimate_is_within_10_percent_of_gmsh(h: float, cells: bool, layout
     assert abs(estimated_triangles(layout, h, cells) / made - 1) < 0.10
 
 
-#: ``llp`` with a file of the mesh sizes asked of ``llp_mesh`` (a line as each call starts), so the
-#: test sees meshing start whatever way the meshing is done
-_WATCHED = """
+#: ``llp`` whose mesher's child, at h = 0.25 µm, writes a file as it starts and then meshes without end:
+#: the state the signal must stop lasts, by construction, however fast the machine (a fixed wait
+#: used to assume meshing was still running 3 s in; a faster machine had both meshes cached by then)
+_WATCHED = r"""
 import sys
-from pathlib import Path
-import llpmodel.coupling.llp.mesh
-meshing = llpmodel.coupling.llp.mesh.llp_mesh
-def llp_mesh(layout, mesh_size, *args, **kwargs):
-    with Path(sys.argv[1]).open("a") as fh:
-        fh.write(f"{mesh_size:g}\\n")
-    return meshing(layout, mesh_size, *args, **kwargs)
-llpmodel.coupling.llp.mesh.llp_mesh = llp_mesh
+import llpmodel.coupling.llp.mesh as mesh
+mesh._CHILD = (
+    "import json, sys\n"
+    "from pathlib import Path\n"
+    "job = json.loads(sys.argv[1]); sys.path[:0] = job['path']\n"
+    "from llpmodel.coupling.llp.mesh import _child\n"
+    "if job['h'] == 0.25:\n"
+    f"    Path({sys.argv[1]!r}).write_text('meshing')\n"
+    "    while True:\n"
+    "        _child(job)\n"
+    "_child(job)\n")
 from llpmodel.coupling.cli import main
 raise SystemExit(main(sys.argv[2:]))
 """
@@ -87,25 +90,23 @@ raise SystemExit(main(sys.argv[2:]))
 @pytest.mark.parametrize("sig, command", [(signal.SIGINT, "mech"), (signal.SIGTERM, "run")], ids=["SIGINT-mech", "SIGTERM-run"])
 def test_a_signal_during_meshing_stops_it_at_once_and_leaves_nothing(
         sig: signal.Signals, command: str, tmp_path: Path) -> None:
-    """h = 0.25 µm meshes for about 10 s (350,000 triangles, under the limit); gmsh's C++ used to hold
-    the signal until it ended. ``llp run`` opens its run folder before meshing: it must go too."""
-    cache, out, asked = tmp_path / "cache", tmp_path / "out", tmp_path / "asked"
+    """gmsh's C++ used to hold the signal until meshing ended; ``llp run`` opens its run folder before
+    meshing: it must go too.  The mesher here never ends, so a command that waited for it would never
+    exit (the timeout is only a safety net)."""
+    cache, out, meshing = tmp_path / "cache", tmp_path / "out", tmp_path / "meshing"
     env = dict(os.environ, PYTHONPATH=str(ROOT), LLP_CACHE_DIR=str(cache))
-    proc = subprocess.Popen([sys.executable, "-c", _WATCHED, str(asked), command, "--mesh-size", "0.25",
+    proc = subprocess.Popen([sys.executable, "-c", _WATCHED, str(meshing), command, "--mesh-size", "0.25",
                              "--no-progress", "--out", str(out)],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 60
-    while "0.25" not in (asked.read_text().split() if asked.exists() else []) and time.monotonic() < deadline:
+    deadline = time.monotonic() + 300
+    while not meshing.exists() and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)
-    time.sleep(3.0)                 # past the geometry (gmsh calls returning to Python) into meshing
-    assert proc.poll() is None
+    assert meshing.exists() and proc.poll() is None, proc.communicate()
     proc.send_signal(sig)
-    sent = time.monotonic()
     try:
-        _, err = proc.communicate(timeout=30)
+        _, err = proc.communicate(timeout=120)
     finally:
         proc.kill()
-    assert time.monotonic() - sent < 4.0, "meshing went on after the signal"
     assert proc.returncode == 130, err
     assert err.count("\n") == 1 and f"llp: stopped by {sig.name}" in err
     assert not out.exists() or list(out.iterdir()) == []                 # no run folder, no .partial
