@@ -40,15 +40,20 @@ FAST_MECH = ["mech", "coordinated", "--cycles", "1", "--mesh-size", "3", "--no-p
 
 @pytest.mark.parametrize("command", [FAST_MECH, ["run", "--hours", "0.2", "--no-progress"],
                                      ["chem", "--hours", "0.1", "--no-progress"]])
-def test_an_out_that_is_a_file_is_refused_before_any_work(command: list[str], tmp_path: Path, capsys) -> None:
+def test_an_out_that_is_a_file_is_refused_before_any_work(command: list[str], tmp_path: Path, capsys,
+                                                          monkeypatch) -> None:
+    import llpmodel.coupling.api as api
+    import llpmodel.coupling.llp.mesh as mesh
+
+    # refused before meshing or solving: neither is ever reached
+    for module, name in ((api, "run"), (mesh, "_upper_half"), (mesh, "_upper_half_in_child")):
+        monkeypatch.setattr(module, name, lambda *a, _n=name, **k: pytest.fail(f"{_n} was reached"))
     blocker = tmp_path / "taken"
     blocker.write_text("")
     for out, why in ((blocker, "exists and is not a folder"), (blocker / "runs", "cannot be created")):
-        started = time.perf_counter()
         assert main([*command, "--out", str(out)]) == 2
         err = capsys.readouterr().err.strip()
         assert err.startswith("llp: error: --out: ") and why in err and "\n" not in err
-        assert time.perf_counter() - started < 5.0          # refused before meshing or solving
     assert sorted(p.name for p in tmp_path.iterdir()) == ["taken"]
 
 
