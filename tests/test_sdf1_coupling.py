@@ -3,9 +3,9 @@ the exchanges both ways, the readings, a resume, and the four-species runs left 
 
 from __future__ import annotations
 
-import hashlib
 import json
 import tomllib
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -275,9 +275,22 @@ def test_the_sdf1_readings_put_s_in_eq31_or_choose_the_leaders(reading, c4, coor
     assert act.used[-1] == (c4, coordinated)
 
 
-def test_four_species_runs_are_bit_identical_to_the_code_before_sdf1() -> None:
-    """Half an hour of the Fig. 5 front-leader case, polarised at 10 min (the wave runs), at h = 3 µm:
-    the hash of its series as the code made it before SDF-1 existed (commit d7b0f2f)."""
+#: Half an hour of the Fig. 5 front-leader case (below) as the code made it before SDF-1 existed
+#: (commit d7b0f2f, on an AMD EPYC with AVX-512, numpy's OpenBLAS and MKL PARDISO)
+BEFORE_SDF1 = Path(__file__).parent / "data" / "leaders_front_half_hour_d7b0f2f.json"
+
+
+def test_four_species_runs_are_the_code_before_sdf1s_to_another_machines_rounding() -> None:
+    """Half an hour of the Fig. 5 front-leader case, polarised at 10 min (the wave runs), at h = 3 µm,
+    against :data:`BEFORE_SDF1`.  Not bit for bit: another machine's rounding (BLAS kernels, SIMD
+    width) takes the mechanics' quasi-Newton another way to the same tolerance.  Measured on the
+    machine that made the file, with OpenBLAS's SSE3 kernels, MKL's SSE4.2 path and numba's generic
+    CPU: 50 factorisations instead of 47, the bow 0.0087 µm off (of 97), the centroid 0.0003 µm,
+    the stresses 0.14 % (ECM), the mean pressure 0.38 Pa (of stresses near 500 Pa), the alignments
+    0.0003; the chemistry, which has no Newton path, 2e-13.  The bounds below are about five to ten
+    times those.  What they still see, measured: alpha_c 1 % larger (2.02 µm) moves the bow 0.094 µm
+    (twice its bound) and the LLP's stress 0.55 %.  The bit-for-bit check of the same claim, both
+    sides on one machine: ``python benchmarks/unchanged.py --before d7b0f2f``."""
     from llpmodel.coupling.run.coupledrun import run_coupled
 
     path = CASES_DIR / "run" / "leaders_front.toml"
@@ -286,10 +299,19 @@ def test_four_species_runs_are_bit_identical_to_the_code_before_sdf1() -> None:
     case = load_run_case(path, data=raw).with_overrides(hours=0.5, mesh_size=3.0)
     assert case.sdf1 is None and "sdf1" not in case.resolved()
     s = run_coupled(case, None, progress=False, use_cache=False).summary
-    blob = json.dumps({k: s[k] for k in ("bow_x_um", "centroid_x_um", "per_cycle", "polarity", "newton")},
-                      sort_keys=True, default=float)
-    assert hashlib.sha256(blob.encode()).hexdigest() == \
-        "552adcd64cef44f452934b6ca3ee3a052a7446ef5f62febc44cc373a95495b6a"
+    before = json.loads(BEFORE_SDF1.read_text())
+    assert s["polarity"]["time_h"] == before["polarity_time_h"]
+    for key in ("bow_x_um", "centroid_x_um"):
+        np.testing.assert_allclose(s[key], before[key], rtol=0, atol=0.05, err_msg=key)
+    now, then = s["per_cycle"], before["per_cycle"]
+    assert sorted(now) == sorted(then)
+    assert now["t_s"] == then["t_s"] and now["coordinated_fraction"] == then["coordinated_fraction"]
+    np.testing.assert_allclose(now["c4_mean"], then["c4_mean"], rtol=1e-9)
+    for key in ("von_mises_cells", "von_mises_ecm", "von_mises_llp"):
+        np.testing.assert_allclose(now[key], then[key], rtol=1e-2, err_msg=key)
+    np.testing.assert_allclose(now["pressure_llp"], then["pressure_llp"], rtol=0, atol=2.0)
+    for key in ("alignment_axis", "alignment_x"):
+        np.testing.assert_allclose(now[key], then[key], rtol=0, atol=2e-3, err_msg=key)
 
 
 def test_an_sdf1_run_stopped_after_a_checkpoint_resumes_bit_identical(tmp_path) -> None:
