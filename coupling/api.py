@@ -18,7 +18,10 @@ Every error of input (a case, an override, a length, a folder) is a
 :class:`CaseError` of one line naming the file, the key and the value; the
 command line prints it and exits with status 2.  A run whose mechanics leaves
 equilibrium raises :class:`~llpmodel.coupling.run.output.RunFailed` (its folder,
-when it has one, holds what was computed).  ``docs/api.md`` has a worked
+when it has one, holds what was computed).  A run folder that another run is
+writing, or a disk that cannot take a run, raises
+:class:`~llpmodel.coupling.files.WriteError` (an OSError) of one line naming the
+path, with nothing of the run left behind.  ``docs/api.md`` has a worked
 example of each run type and the command each function stands behind.
 """
 
@@ -42,10 +45,11 @@ from llpmodel.coupling.cases.case import Case, CaseError, load_case, read_toml
 from llpmodel.coupling.cases.mechcase import MechCase, load_mech_case
 from llpmodel.coupling.cases.runcase import CASES_DIR, RunCase, load_run_case
 from llpmodel.coupling.cases.sweepspec import KINDS, Sweep, load_sweep, with_overrides
+from llpmodel.coupling.files import WriteError
 
 __all__ = ["CaseError", "Fields", "Result", "Sweep", "calibrate", "case_path", "case_paths", "compare_chem",
            "configure", "dask_client", "kind_of", "load", "load_calibration", "load_sweep", "open_fields", "report", "robustness", "run", "sdf1_report", "sweep",
-           "unwritable"]
+           "unwritable", "WriteError"]
 
 AnyCase = Case | MechCase | RunCase
 
@@ -81,7 +85,9 @@ def case_path(name: str | Path, kind: str = "run") -> Path:
 
 def case_paths(names: Sequence[str | Path], kind: str = "run") -> list[Path]:
     """The case files of several names (as :func:`case_path`), a folder standing for the case files
-    it holds; no names: the kind's default case (:data:`DEFAULT_CASES`)."""
+    it holds; no names: the kind's default case (:data:`DEFAULT_CASES`).  Two files of one name
+    (``cases/run/wt.toml`` and ``cases/sdf1/wt.toml``, or one file twice) are refused: a case's run
+    folder is ``<out>/<name>``, so the second run would replace the first."""
     paths: list[Path] = []
     for name in names or [DEFAULT_CASES[kind]]:
         path = case_path(name, kind)          # a shipped case before a folder of its name
@@ -92,6 +98,12 @@ def case_paths(names: Sequence[str | Path], kind: str = "run") -> list[Path]:
             paths.extend(found)
         else:
             paths.append(path)
+    first: dict[str, Path] = {}
+    for path in paths:
+        if path.stem in first:             # every loader names its case after the file's stem
+            raise CaseError(f"{first[path.stem]} and {path}: two cases named {path.stem}, whose runs would "
+                            f"write one folder <out>/{path.stem}: rename one, or run them into two output folders")
+        first[path.stem] = path
     return paths
 
 

@@ -18,7 +18,9 @@ CASE is a case file, a folder of case files, or the name of a case in the
 project's ``cases/`` folder (``wt``, ``apc``, ``su5402``, ``dkk1``; for
 ``llp mech`` in ``cases/mech``, for ``llp run`` in ``cases/run``); with no
 CASE the wild type runs (``llp run``: coupled, one day).  Bad input ends with one line on stderr and exit
-status 2, leaving no output folder behind.  ``llp mech`` and ``llp run`` checkpoint
+status 2, leaving no output folder behind.  Two cases of one name are refused (both would write
+``<out>/<name>``), and a run folder is written by one run at a time: a second run of it meanwhile
+is refused in one line.  ``llp mech`` and ``llp run`` checkpoint
 beside their run folder (``<out>/<case>.checkpoint``) and remove it when done;
 after a kill, the same command with ``--resume`` continues from it and ends with
 the same numbers, bit for bit, as a run never stopped.  A run without ``--resume``
@@ -41,6 +43,7 @@ from pathlib import Path
 import llpmodel.coupling.api as llp
 from llpmodel.coupling import DOCS
 from llpmodel.coupling.cases.case import CaseError
+from llpmodel.coupling.files import WriteError
 from llpmodel.coupling.run.output import RunFailed
 from llpmodel.coupling.studies.pool import interruption
 
@@ -246,10 +249,6 @@ def _chem(args: argparse.Namespace) -> int:
     try:
         cases = [llp.configure(llp.load(p, kind="chem"), hours=args.hours, mesh_size=args.mesh_size)
                  for p in llp.case_paths(args.cases, "chem")]
-        names = [c.name for c in cases]
-        if len(set(names)) != len(names):
-            raise CaseError(f"two cases share a name ({', '.join(names)}); each run folder is named after "
-                            "its case file")
         results = []
         for case in cases:
             result = llp.run(case, out=args.out, progress=not args.no_progress)
@@ -305,6 +304,9 @@ def main(argv: list[str] | None = None) -> int:
     except RunFailed as failed:
         sys.stderr.write(f"llp: error: {failed}\n")
         return 1
+    except WriteError as err:       # a run folder another run holds, a full disk: its one line
+        sys.stderr.write(f"llp: error: {err}\n")
+        return 2
     except (KeyboardInterrupt, SystemError) as error:
         if (stop := interruption(error)) is None:
             raise

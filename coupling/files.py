@@ -1,17 +1,24 @@
-"""Files that are whole or absent: shared permissions and the temporaries of killed processes.
+"""Files that are whole or absent: shared permissions, the temporaries of killed processes, the claim
+on a run folder and the one line of a write that failed.
 
 The run folders (:mod:`llpmodel.coupling.run.output`), the mesh cache
 (:mod:`llpmodel.coupling.llp.mesh`), the chemistry recordings and the checkpoints write under a
 temporary name owned by this process and rename it into place; these helpers give the result the
-user's permissions and clear what a killed process left.  This module imports nothing of the
-package: every layer may use it.
+user's permissions and clear what a killed process left.  A run folder is written by one run at a
+time (:func:`claim`), and a write that fails (a full disk, a read-only folder) ends in one line
+naming the path (:class:`WriteError`).  This module imports nothing of the package: every layer may
+use it.
 """
 
 from __future__ import annotations
 
+import errno
+import fcntl
 import os
 import shutil
 import socket
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 
@@ -62,3 +69,54 @@ def remove_orphans(target: Path, suffix: str) -> None:
                 tmp.unlink(missing_ok=True)
         except PermissionError:
             pass                     # alive, another user's
+
+
+class WriteError(OSError):
+    """A file or folder llp needs that it cannot have: a full disk, a read-only or missing folder, an I/O
+    error, a run folder another run is writing.  Its text is the one line the command prints; it is an
+    OSError, with the failure's errno, so that the API's callers may catch it as one."""
+
+    def __str__(self) -> str:
+        return self.strerror
+
+
+@contextmanager
+def claim(target: Path) -> Iterator[None]:
+    """Hold ``target`` (a run folder, written or not) for this run alone until leaving; a second run of
+    it meanwhile, in this process or another, is refused at once (:class:`WriteError`, EBUSY).
+
+    The claim is an exclusive ``flock`` on ``.<name>.lock`` beside ``target``, held on an open file
+    for the whole run: the kernel releases it when the process ends, however it ends, so a killed
+    run leaves no claim in the way (at most the empty file, which the next run takes).  The file is
+    removed on leaving; a run that opened it just before is told by the file's inode that it locked a
+    removed file, and claims anew.
+    """
+    lock = target.with_name(f".{target.name}.lock")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    while True:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 200, 0).decode(errors="replace").strip()
+            os.close(fd)
+            raise WriteError(errno.EBUSY, f"{target} is being written by another run ({holder or 'starting'}); "
+                                          "wait for it to end, or write this run elsewhere") from None
+        except BaseException:
+            os.close(fd)
+            raise
+        try:
+            held = os.stat(lock)
+        except FileNotFoundError:
+            held = None
+        mine = os.fstat(fd)
+        if held is not None and (held.st_dev, held.st_ino) == (mine.st_dev, mine.st_ino):
+            break
+        os.close(fd)
+    try:
+        os.ftruncate(fd, 0)
+        os.write(fd, f"pid {os.getpid()} on {socket.gethostname()}\n".encode())
+        yield
+    finally:
+        lock.unlink(missing_ok=True)
+        os.close(fd)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -291,3 +292,118 @@ def test_run_folders_checkpoints_and_caches_follow_the_umask(mask: int, tmp_path
     assert (tmp_path / "run" / "summary.json").stat().st_mode & 0o777 == 0o666 & ~mask
     for name in ("c.checkpoint", "r.npz"):
         assert (tmp_path / name).stat().st_mode & 0o777 == 0o666 & ~mask, name
+
+
+@pytest.mark.parametrize("command, first, second", [
+    ("run", "wt", str(CASES / "sdf1" / "wt.toml")),          # two shipped cases of one name
+    ("run", "wt", "wt"),
+    ("chem", "wt", str(CASES / "wt.toml"))])
+def test_two_cases_of_one_name_are_refused_naming_both_files(command: str, first: str, second: str, tmp_path: Path,
+                                                             monkeypatch, capsys) -> None:
+    """Both ran into ``<out>/wt``: the second replaced the first (exit 0, one "replaced" line)."""
+    import llpmodel.coupling.api as llp
+
+    def no_run(*_args, **_kwargs):
+        raise AssertionError("a run started")
+
+    monkeypatch.setattr(llp, "run", no_run)                    # refused before any run
+    out = tmp_path / "out"
+    assert main([command, first, second, "--hours", "0.5", "--no-progress", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    files = llp.case_paths([first], command)[0], llp.case_paths([second], command)[0]
+    assert err == (f"llp: error: {files[0]} and {files[1]}: two cases named wt, whose runs would write one "
+                   "folder <out>/wt: rename one, or run them into two output folders\n")
+    assert not out.exists()
+    with pytest.raises(llp.CaseError, match="two cases named wt"):
+        llp.case_paths([first, second], command)
+
+
+#: a process that holds the claim on ``<out>/<name>`` (argv 1, 2) until its stdin closes, and says when
+HOLDER = ("import sys; from pathlib import Path; from llpmodel.coupling.files import claim\n"
+          "with claim(Path(sys.argv[1]) / sys.argv[2]):\n    print('held', flush=True); sys.stdin.read()")
+
+
+@pytest.mark.parametrize("command", [FAST_MECH, ["run", "wt", "--hours", "0.5", "--no-progress"],
+                                     ["chem", "wt", "--hours", "0.1", "--no-progress"]])
+def test_a_run_folder_another_process_holds_is_refused_in_one_line(command: list[str], tmp_path: Path,
+                                                                    capsys) -> None:
+    name = command[1]
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    holder = subprocess.Popen([sys.executable, "-c", HOLDER, str(tmp_path), name], env=env, text=True,
+                              stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+    try:
+        assert holder.stdout.readline() == "held\n"            # the claim is taken
+        before = sorted(p.name for p in tmp_path.iterdir())
+        assert main([*command, "--out", str(tmp_path)]) == 2
+        err = capsys.readouterr().err
+        assert err == (f"llp: error: {tmp_path / name} is being written by another run (pid {holder.pid} on "
+                       f"{socket.gethostname()}); wait for it to end, or write this run elsewhere\n")
+        assert sorted(p.name for p in tmp_path.iterdir()) == before == [f".{name}.lock"]   # nothing touched
+    finally:
+        holder.kill()          # SIGKILL: no exit handler runs, the kernel alone ends the claim
+        holder.wait()
+    from llpmodel.coupling.files import claim
+
+    with claim(tmp_path / name):                             # a killed holder leaves no claim in the way
+        pass
+    assert not any(tmp_path.iterdir())
+
+
+#: a mechanics run of three cycles, checkpointed every cycle, that holds after its first checkpoint
+#: (its own sign) until the file ``go`` (argv 2) appears
+HELD_RUN = """
+import sys, time
+from pathlib import Path
+import llpmodel.coupling.api as llp
+from llpmodel.coupling.run.mechrun import run_mech
+
+out, go = Path(sys.argv[1]), Path(sys.argv[2])
+
+case = llp.configure(llp.load("coordinated", kind="mech"), cycles=3, mesh_size=3)
+
+class Hold:
+    def handle(self, view):
+        deadline = time.monotonic() + 600
+        while view.k == case.run.steps_per_cycle and not go.exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+
+    def finalize(self):
+        pass
+
+print(run_mech(case, out, progress=False, checkpoint_every=1, trackers=[Hold()]).folder)
+"""
+
+
+def test_a_second_run_into_a_folder_being_written_refuses_and_the_first_completes(tmp_path: Path) -> None:
+    """Two identical runs into one --out shared one checkpoint file and one folder; the second now
+    refuses at once, touching nothing, and the first ends as if alone."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    go = tmp_path / "go"
+    out = tmp_path / "out"
+    first = subprocess.Popen([sys.executable, "-c", HELD_RUN, str(out), str(go)], env=env, text=True,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        checkpoint = out / "coordinated.checkpoint"
+        deadline = time.monotonic() + 300
+        while not checkpoint.exists() and first.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.1)                      # the first's own sign: its first checkpoint, in the step loop
+        assert checkpoint.exists(), first.stderr.read() if first.poll() is not None else "no checkpoint"
+        before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
+        second = subprocess.run([sys.executable, "-m", "llpmodel.coupling.cli", "mech", "coordinated", "--cycles",
+                                 "3", "--mesh-size", "3", "--no-progress", "--checkpoint-every", "1", "--resume",
+                                 "--out", str(out)],
+                                env=env, capture_output=True, text=True, timeout=300)
+        assert second.returncode == 2 and second.stdout == ""
+        assert second.stderr == (f"llp: error: {out / 'coordinated'} is being written by another run "
+                                 f"(pid {first.pid} on {socket.gethostname()}); wait for it to end, "
+                                 "or write this run elsewhere\n")
+        assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == before       # nothing touched
+        go.touch()
+        stdout, stderr = first.communicate(timeout=300)
+    finally:
+        first.kill()
+        first.wait()
+    assert first.returncode == 0, stderr
+    assert stdout.strip() == str(out / "coordinated")
+    assert sorted(p.name for p in out.iterdir()) == ["coordinated"]        # checkpoint and claim gone
+    assert json.loads((out / "coordinated" / "summary.json").read_text())["cycles"] == 3

@@ -24,7 +24,7 @@ from llpmodel.coupling.figures import chem as figures
 from llpmodel.coupling.cases.case import Case
 from llpmodel.coupling.llp.geometry import LLPLayout
 from llpmodel.coupling.llp.mesh import LLPMesh, llp_mesh
-from llpmodel.coupling.run.output import open_run, write_json
+from llpmodel.coupling.run.output import claimed, open_run, write_json
 from llpmodel.coupling.llp.polarity import Regions
 from llpmodel.coupling.run.trackers import FieldWriter, PolarityTimes, Progress, RegionMeans
 
@@ -85,24 +85,27 @@ def output_times(case: Case) -> list[float]:
 def run_chem(case: Case, out_root: Path | None, progress: bool = True) -> ChemResult:
     """Run one case; with ``out_root`` write its folder ``out_root/<case name>``."""
     start = time.perf_counter()
-    layout = case.geometry.layout()
-    mesh = llp_mesh(layout, case.geometry.mesh_size)
     if out_root is None:
+        layout = case.geometry.layout()
+        mesh = llp_mesh(layout, case.geometry.mesh_size)
         system, stats, means, polarity = simulate(case, mesh, progress=progress)
         summary = _summary(case, mesh, system, stats, means, polarity, time.perf_counter() - start)
         return ChemResult(case, layout, mesh, system.state(), summary, None)
     target = Path(out_root) / case.name
-    with open_run(target, case.source, case.resolved()) as folder:
-        writer = FieldWriter(folder / "fields.xdmf", mesh.points, mesh.triangles, output_times(case))
-        system, stats, means, polarity = simulate(case, mesh, [writer], progress)
-        state = system.state()
-        title = f"{case.name} ({case.embryo}), t = {case.run.duration / 3600:g} h"
-        figures.species_png(folder / "species.png", mesh.points, mesh.triangles, state,
-                            layout.px0, title)
-        figures.region_means_png(folder / "region_means.png", means.series,
-                                 polarity.time_h(), case.polarity.reading, title)
-        summary = _summary(case, mesh, system, stats, means, polarity, time.perf_counter() - start)
-        write_json(folder / "summary.json", summary)
+    with claimed(target):          # before any work: a second run of the folder meanwhile is refused
+        layout = case.geometry.layout()
+        mesh = llp_mesh(layout, case.geometry.mesh_size)
+        with open_run(target, case.source, case.resolved()) as folder:
+            writer = FieldWriter(folder / "fields.xdmf", mesh.points, mesh.triangles, output_times(case))
+            system, stats, means, polarity = simulate(case, mesh, [writer], progress)
+            state = system.state()
+            title = f"{case.name} ({case.embryo}), t = {case.run.duration / 3600:g} h"
+            figures.species_png(folder / "species.png", mesh.points, mesh.triangles, state,
+                                layout.px0, title)
+            figures.region_means_png(folder / "region_means.png", means.series,
+                                     polarity.time_h(), case.polarity.reading, title)
+            summary = _summary(case, mesh, system, stats, means, polarity, time.perf_counter() - start)
+            write_json(folder / "summary.json", summary)
     return ChemResult(case, layout, mesh, state, summary, target)
 
 

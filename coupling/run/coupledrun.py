@@ -31,7 +31,7 @@ from llpmodel.coupling.run.coupled import C4, CellWeights, Schedule, StepTracker
 from llpmodel.coupling.llp.mesh import llp_mesh
 from llpmodel.coupling.run.sdf1gradient import Series as SDF1Series, gradient, row_means
 from llpmodel.coupling.run.sdf1source import with_sdf1
-from llpmodel.coupling.run.output import failure_line, open_run, raise_if_failed, source_version, write_json
+from llpmodel.coupling.run.output import claimed, failure_line, open_run, raise_if_failed, source_version, write_json
 from llpmodel.coupling.cases.runcase import RunCase
 from llpmodel.coupling.run.steptrackers import MovieFrames, Progress, Series, Snapshots, StressReadings
 from llpmodel.coupling.llp.transfer import P0Transfer
@@ -93,11 +93,12 @@ def run_coupled(case: RunCase, out_root: Path | None, progress: bool = True, use
     if out_root is None:
         return RunResult(case, _simulate(case, None, progress, use_cache, Checkpointing(), trackers), None)
     target = Path(out_root) / case.name
-    plan = Checkpointing.beside(Path(out_root), case.name, checkpoint_every, case.checkpoint_every, resume)
-    with open_run(target, case.source, case.resolved(), {"chemistry_code": code_version()}) as folder:
-        summary = _simulate(case, folder, progress, use_cache, plan, trackers)
-        write_json(folder / "summary.json", summary)
-    plan.done()
+    with claimed(target):          # before any work and before the checkpoint is read: two runs shared it
+        plan = Checkpointing.beside(Path(out_root), case.name, checkpoint_every, case.checkpoint_every, resume)
+        with open_run(target, case.source, case.resolved(), {"chemistry_code": code_version()}) as folder:
+            summary = _simulate(case, folder, progress, use_cache, plan, trackers)
+            write_json(folder / "summary.json", summary)
+        plan.done()
     raise_if_failed(case.name, summary, target)
     return RunResult(case, summary, target)
 

@@ -24,7 +24,7 @@ from llpmodel.coupling.run.chemsource import FixedChemistry
 from llpmodel.coupling.run.coupled import C4, CellWeights, Schedule, StepTracker, StepView, co_simulate
 from llpmodel.coupling.cases.mechcase import MechCase
 from llpmodel.coupling.llp.mesh import LLPMesh, llp_mesh
-from llpmodel.coupling.run.output import failure_line, open_run, raise_if_failed, source_version, write_json
+from llpmodel.coupling.run.output import claimed, failure_line, open_run, raise_if_failed, source_version, write_json
 from llpmodel.coupling.run.steptrackers import Progress, Series, Snapshots
 from llpmodel.mech.quasistatic import QuasiStatic, StepFailed
 
@@ -41,21 +41,25 @@ def run_mech(case: MechCase, out_root: Path | None, progress: bool = True, check
     """Run one mechanics case; with ``out_root`` write (and checkpoint) ``out_root/<case name>``
     (checkpoints and ``trackers`` as in :func:`llpmodel.coupling.run.coupledrun.run_coupled`)."""
     start = time.perf_counter()
-    layout = case.geometry.layout()
-    mesh = llp_mesh(layout, case.geometry.mesh_size)
     if out_root is None:
-        summary, _ = _simulate(case, layout, mesh, None, progress, start, Checkpointing(), trackers)
+        layout = case.geometry.layout()
+        summary, _ = _simulate(case, layout, llp_mesh(layout, case.geometry.mesh_size), None, progress, start,
+                               Checkpointing(), trackers)
         return MechResult(case, summary, None)
     target = Path(out_root) / case.name
-    plan = Checkpointing.beside(Path(out_root), case.name, checkpoint_every, case.run.checkpoint_every, resume)
-    with open_run(target, case.source, case.resolved()) as folder:
-        summary, frames = _simulate(case, layout, mesh, folder, progress, start, plan, trackers)
-        if frames:                # a run that failed before its first snapshot has none
-            figures_mech.deformed_png(folder / "deformed.png", mesh, frames, case.name)
-        figures_mech.bow_png(folder / "bow.png", summary, case.name)
-        summary["wall_s"] = time.perf_counter() - start
-        write_json(folder / "summary.json", summary)
-    plan.done()
+    # claimed before any work and before the checkpoint is read: two runs of one folder shared it
+    with claimed(target):
+        layout = case.geometry.layout()
+        mesh = llp_mesh(layout, case.geometry.mesh_size)
+        plan = Checkpointing.beside(Path(out_root), case.name, checkpoint_every, case.run.checkpoint_every, resume)
+        with open_run(target, case.source, case.resolved()) as folder:
+            summary, frames = _simulate(case, layout, mesh, folder, progress, start, plan, trackers)
+            if frames:                # a run that failed before its first snapshot has none
+                figures_mech.deformed_png(folder / "deformed.png", mesh, frames, case.name)
+            figures_mech.bow_png(folder / "bow.png", summary, case.name)
+            summary["wall_s"] = time.perf_counter() - start
+            write_json(folder / "summary.json", summary)
+        plan.done()
     raise_if_failed(case.name, summary, target)
     return MechResult(case, summary, target)
 

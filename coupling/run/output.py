@@ -23,7 +23,7 @@ import meshio
 import numpy as np
 
 from llpmodel.coupling import ROOT
-from llpmodel.coupling.files import owned_prefix, remove_orphans, shared
+from llpmodel.coupling.files import claim, owned_prefix, remove_orphans, shared
 
 PACKAGES = ("llpmodel", "fipy", "numpy", "scipy", "gmsh", "meshio", "h5py", "matplotlib", "scikit-fem")
 #: the modules whose source decides a run's numbers (figures and reports do not; every module a run
@@ -162,6 +162,15 @@ def run_folder(target: Path) -> Iterator[Path]:
         shutil.rmtree(old, ignore_errors=True)
     else:
         tmp.rename(target)
+
+
+@contextmanager
+def claimed(target: Path) -> Iterator[None]:
+    """A run of the folder ``target``, from before its checkpoint is read to after its folder is in place
+    and the checkpoint removed: claimed for this run alone (:func:`llpmodel.coupling.files.claim`), so
+    that a second run of it meanwhile is refused in one line before it reads or writes anything."""
+    with claim(target):
+        yield
 
 
 @contextmanager
