@@ -384,13 +384,24 @@ def open_fields(folder: str | Path) -> Fields:
         summary = json.loads((folder / "summary.json").read_text())
     except (OSError, ValueError) as err:
         raise CaseError(f"{folder}: no readable summary.json ({err})") from None
-    with meshio.xdmf.TimeSeriesReader(str(path)) as reader:
-        points, cells = reader.read_points_cells()
-        stamps = [float(grid.find("Time").get("Value")) for grid in reader.collection]
-        _, point_data, cell_data = reader.read_data(0)
-    steps_s = (np.asarray(summary["t_s"]) if "t_s" in summary
-               else np.asarray(summary["region_means"]["t_h"]) * 3600.0)
-    triangles = next(block.data for block in cells if block.type == "triangle")
+    try:
+        steps_s = (np.asarray(summary["t_s"], dtype=float) if "t_s" in summary
+                   else np.asarray(summary["region_means"]["t_h"], dtype=float) * 3600.0)
+    except (KeyError, TypeError, ValueError) as err:
+        raise CaseError(f"{folder}: summary.json has no times of the run (t_s or region_means.t_h: "
+                        f"{type(err).__name__}: {err})") from None
+    try:
+        with meshio.xdmf.TimeSeriesReader(str(path)) as reader:
+            points, cells = reader.read_points_cells()
+            stamps = [float(grid.find("Time").get("Value")) for grid in reader.collection]
+            _, point_data, cell_data = reader.read_data(0)
+        triangles = next(block.data for block in cells if block.type == "triangle")
+    # a torn or edited XDMF (ParseError is a SyntaxError), its HDF5 file missing or damaged (OSError,
+    # KeyError), a grid without its time or its triangles: the folder is damaged, whichever it is
+    except (OSError, KeyError, ValueError, TypeError, AttributeError, IndexError, StopIteration, SyntaxError,
+            meshio.ReadError) as err:
+        why = " ".join(f"{type(err).__name__}: {err}".split())[:300]
+        raise CaseError(f"{path}: not a readable fields file of a run ({why})") from None
     return Fields(path, _seconds(stamps, steps_s, path), points[:, :2], triangles,
                   (*point_data, *cell_data))
 

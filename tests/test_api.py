@@ -232,3 +232,60 @@ def test_a_bare_name_is_the_shipped_case_before_a_folder_of_that_name(tmp_path: 
     assert llp.case_paths(["mine"]) == [Path("mine/a.toml")]   # no shipped case "mine": the folder's files
     with pytest.raises(llp.CaseError, match="nope: no such case file, and .*nope.toml: no such case file either"):
         llp.case_path("nope")
+
+
+def _torn(folder: Path) -> None:
+    text = (folder / "fields.xdmf").read_text()
+    (folder / "fields.xdmf").write_text(text[: len(text) // 2])
+
+
+def _no_h5(folder: Path) -> None:
+    (folder / "fields.h5").unlink()
+
+
+def _junk_h5(folder: Path) -> None:
+    (folder / "fields.h5").write_bytes(b"\0" * 4096)
+
+
+def _dataset_renamed(folder: Path) -> None:
+    path = folder / "fields.xdmf"
+    path.write_text(path.read_text().replace("fields.h5:/data2<", "fields.h5:/nowhere<"))
+
+
+def _no_time(folder: Path) -> None:
+    path = folder / "fields.xdmf"
+    path.write_text(path.read_text().replace('<Time Value="0.0" />', ""))
+
+
+def _no_times_in_summary(folder: Path) -> None:
+    path = folder / "summary.json"
+    summary = json.loads(path.read_text())
+    summary.pop("t_s", None)
+    summary.pop("region_means", None)
+    path.write_text(json.dumps(summary))
+
+
+def _summary_a_list(folder: Path) -> None:
+    (folder / "summary.json").write_text("[]")
+
+
+@pytest.mark.parametrize("damage, says", [
+    (_torn, "fields.xdmf: not a readable fields file of a run (ParseError"),
+    (_no_h5, "fields.xdmf: not a readable fields file of a run ("),
+    (_junk_h5, "fields.xdmf: not a readable fields file of a run ("),
+    (_dataset_renamed, "fields.xdmf: not a readable fields file of a run (KeyError"),
+    (_no_time, "fields.xdmf: not a readable fields file of a run (AttributeError"),
+    (_no_times_in_summary, "summary.json has no times of the run (t_s or region_means.t_h: KeyError"),
+    (_summary_a_list, "summary.json has no times of the run (t_s or region_means.t_h: TypeError"),
+], ids=["torn-xdmf", "no-h5", "junk-h5", "dataset-renamed", "no-time", "no-times-in-summary", "summary-a-list"])
+def test_a_damaged_run_folder_is_the_apis_one_line_error(damage, says: str, coupled: llp.Result,
+                                                        tmp_path: Path) -> None:
+    """Issue 36: a damaged folder raised ParseError, KeyError, FileNotFoundError or OSError."""
+    import shutil
+
+    folder = Path(shutil.copytree(coupled.folder, tmp_path / "wt"))
+    damage(folder)
+    with pytest.raises(llp.CaseError) as caught:
+        llp.open_fields(folder)
+    message = str(caught.value)
+    assert message.startswith(str(folder)) and says in message and "\n" not in message, message
