@@ -1,4 +1,4 @@
-"""The largest run the loaders accept, checked before anything is built or written.
+"""The largest run and the largest file the loaders accept, checked before anything is built or written.
 
 A run keeps its series (one entry per mechanics step, or per chemistry step and
 output time) and its snapshots' frames in memory until it ends. A run too long
@@ -19,6 +19,11 @@ from the environment at each check:
   stresses, principal directions and the four species), 3.5 GB at the default.
 - ``LLP_MAX_TRIANGLES`` (default 1,000,000): the largest mesh made, in estimated
   triangles (:func:`llpmodel.coupling.llp.mesh.check_mesh_size`).
+- ``LLP_MAX_CASE_BYTES`` (default 1,000,000): the largest case, sweep or
+  calibration file read (:func:`llpmodel.coupling.cases.case.read_toml`), in
+  bytes; the largest shipped is a few kB. A case file that was a link to
+  /dev/zero used to end in MemoryError, and a 44-MB file of 3.5 million keys was
+  parsed whole before it was refused.
 
 Each is a whole number >= 1, written as digits or in exponent form ("5e6").
 """
@@ -30,7 +35,8 @@ import os
 
 #: the settings and their defaults; the triangles' is about 10x the h = 0.5 µm mesh (94,480
 #: triangles), where the finest mesh a shipped case or benchmark uses is h = 0.75 (44,620)
-LIMITS = {"LLP_MAX_STEPS": 10_000_000, "LLP_MAX_SNAPSHOTS": 1_000, "LLP_MAX_TRIANGLES": 1_000_000}
+LIMITS = {"LLP_MAX_STEPS": 10_000_000, "LLP_MAX_SNAPSHOTS": 1_000, "LLP_MAX_TRIANGLES": 1_000_000,
+          "LLP_MAX_CASE_BYTES": 1_000_000}
 
 
 class LimitError(ValueError):

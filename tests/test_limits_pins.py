@@ -15,9 +15,9 @@ def _no_settings(monkeypatch) -> None:
 
 
 def test_the_defaults_are_the_documented_ones() -> None:
-    # README "Limits": 10,000,000 steps, 1,000 snapshots, 1,000,000 triangles
+    # README "Limits": 10,000,000 steps, 1,000 snapshots, 1,000,000 triangles, 1,000,000 bytes of a file
     assert {s: limit(s) for s in LIMITS} == {"LLP_MAX_STEPS": 10_000_000, "LLP_MAX_SNAPSHOTS": 1_000,
-                                             "LLP_MAX_TRIANGLES": 1_000_000}
+                                             "LLP_MAX_TRIANGLES": 1_000_000, "LLP_MAX_CASE_BYTES": 1_000_000}
 
 
 @pytest.mark.parametrize("raw, value", [("1", 1), ("1e0", 1), ("2", 2), ("5e6", 5_000_000), ("1000", 1000)])

@@ -3,12 +3,20 @@
 Every number with a dimension is written with its unit ("1e-11 m^2/s",
 "24 h"); it is converted once, here, to µm and s.  Unknown sections or keys,
 wrong types, negative or non-finite values and unknown names are rejected
-with a :class:`CaseError` naming the file, the key and the value.
+with a :class:`CaseError` naming the file, the key and the value.  What is
+read is bounded before it is parsed or used: a file's bytes
+(``LLP_MAX_CASE_BYTES``, :mod:`llpmodel.coupling.limits`), its nesting
+(:data:`NESTING`), the text of a title (:data:`TEXT_CHARS`), and the value a
+message shows (:func:`shown`).
 """
 
 from __future__ import annotations
 
+import itertools
 import math
+import os
+import reprlib
+import stat
 import tomllib
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
@@ -17,7 +25,7 @@ from typing import Any
 from llpmodel.chem.model import SPECIES, VARIANTS, Coefficients
 from llpmodel.chem.stepping import StepControl
 from llpmodel.coupling.llp.geometry import LLPLayout
-from llpmodel.coupling.limits import excess
+from llpmodel.coupling.limits import LimitError, excess, limit
 from llpmodel.coupling.llp.mesh import MeshSizeError, check_mesh_size
 from llpmodel.coupling.llp.polarity import READINGS, PolarityConfig
 from llpmodel.coupling.llp.units import parse_quantity
@@ -25,6 +33,55 @@ from llpmodel.coupling.llp.units import parse_quantity
 
 class CaseError(ValueError):
     """A case file that cannot be used; the message is one line for the user."""
+
+
+#: the most characters of a description: it is every figure's title, one line at 10 pt, of which a 7-in
+#: figure shows about 100; a 50-MB description was accepted and the day lost when the bow figure ran
+#: out of memory
+TEXT_CHARS = 300
+#: the deepest nesting of tables and arrays a file may have: the shipped ones need 4 (a calibration
+#: input's list of values in its table in [inputs]); deeper ones ended in a RecursionError traceback
+#: (tomllib, or copy.deepcopy of a coupled case)
+NESTING = 16
+
+
+class _Shown(reprlib.Repr):
+    """``repr`` cut to a few items and characters, saying how many more there are (file order kept)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.maxlevel, self.maxdict, self.maxlist, self.maxstring, self.maxother = 3, 6, 6, 80, 80
+
+    def _items(self, pieces: Any, n: int, most: int, level: int, opening: str, closing: str) -> str:
+        if level <= 0:
+            return f"{opening}...{closing}"
+        more = f", ... and {n - most:,} more" if n > most else ""
+        return f"{opening}{', '.join(itertools.islice(pieces, most))}{more}{closing}"
+
+    def repr_dict(self, x: dict, level: int) -> str:
+        pieces = (f"{self.repr1(k, level - 1)}: {self.repr1(v, level - 1)}" for k, v in x.items())
+        return self._items(pieces, len(x), self.maxdict, level, "{", "}")
+
+    def repr_list(self, x: list, level: int) -> str:
+        return self._items((self.repr1(v, level - 1) for v in x), len(x), self.maxlist, level, "[", "]")
+
+    def repr_str(self, x: str, level: int) -> str:
+        if len(x) <= self.maxstring:
+            return repr(x)
+        return f"{x[:self.maxstring]!r} ... and {len(x) - self.maxstring:,} more characters"
+
+
+_SHOWN = _Shown()
+#: the most characters of a value in a message
+SHOWN_CHARS = 400
+
+
+def shown(value: Any) -> str:
+    """``repr(value)`` for a message, cut to a few items ("... and N more") and :data:`SHOWN_CHARS`
+    characters: an unknown section of 3.5 million keys was refused in one line of 71 MB."""
+    text = _SHOWN.repr(value)
+    # tables of tables of long strings still add up: the last cut bounds any shape
+    return text if len(text) <= SHOWN_CHARS else f"{text[:SHOWN_CHARS]} ... (cut)"
 
 
 @dataclass(frozen=True)
@@ -153,7 +210,7 @@ class Reader:
                 self.section(section)
 
     def fail(self, key: str, value: Any, reason: str) -> CaseError:
-        return CaseError(f"{self.path}: {key} = {value!r}: {reason}")
+        return CaseError(f"{self.path}: {key} = {shown(value)}: {reason}")
 
     def section(self, name: str) -> dict[str, Any]:
         value = self.data.get(name, {} if name in self.optional else None)
@@ -193,6 +250,15 @@ class Reader:
                             + (" and not 0" if positive else ""))
         return float(raw)
 
+    def text(self, section: str, key: str) -> str:
+        """A title's string at ``section.key`` ("" when absent), of at most :data:`TEXT_CHARS` characters."""
+        raw = self.get(section, key, "")
+        if not isinstance(raw, str):
+            raise self.fail(f"{section}.{key}", raw, "must be a string")
+        if len(raw) > TEXT_CHARS:
+            raise self.fail(f"{section}.{key}", raw, f"{len(raw):,} characters, past the {TEXT_CHARS} of a title")
+        return raw
+
     def name(self, section: str, key: str, choices: Any, default: str | None = None) -> str:
         raw = self.get(section, key, ... if default is None else default)
         if not isinstance(raw, str) or raw not in choices:
@@ -201,18 +267,62 @@ class Reader:
 
 
 def read_toml(path: Path) -> dict[str, Any]:
-    """Parse a TOML file, turning every failure into a one-line CaseError."""
+    """Parse a TOML file (a case, sweep or calibration file), turning every failure into a one-line
+    CaseError: a file that is not a regular one, past ``LLP_MAX_CASE_BYTES`` or nested past
+    :data:`NESTING` is refused before it is parsed or used."""
     try:
-        with path.open("rb") as fh:
-            return tomllib.load(fh)
+        most = limit("LLP_MAX_CASE_BYTES")
+    except LimitError as err:
+        raise CaseError(f"{path}: {err}") from None
+    try:
+        # non-blocking: opening a FIFO waits for a writer; a regular file reads as usual
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
     except FileNotFoundError:
         raise CaseError(f"{path}: no such case file") from None
-    except IsADirectoryError:
-        raise CaseError(f"{path}: is a folder, not a case file") from None
     except OSError as err:
         raise CaseError(f"{path}: cannot read: {err.strerror}") from None
+    try:
+        mode = os.fstat(fd).st_mode
+        if stat.S_ISDIR(mode):
+            raise CaseError(f"{path}: is a folder, not a case file")
+        if not stat.S_ISREG(mode):
+            raise CaseError(f"{path}: not a regular file (a device, FIFO or socket), not a case file")
+        # one byte past the limit tells a file at the limit from a longer one, whatever size it reports
+        content, left = b"", most + 1
+        while left > 0 and (chunk := os.read(fd, left)):
+            content, left = content + chunk, left - len(chunk)
+    except OSError as err:
+        raise CaseError(f"{path}: cannot read: {err.strerror}") from None
+    finally:
+        os.close(fd)
+    if len(content) > most:
+        raise CaseError(f"{path}: more than {most:,} bytes, past the limit of a case, sweep or calibration "
+                        "file (LLP_MAX_CASE_BYTES; set it higher to read it)")
+    try:
+        data = tomllib.loads(content.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise CaseError(f"{path}: not valid TOML: {err}") from None
+    except RecursionError:
+        raise CaseError(f"{path}: not valid TOML: nested too deeply to parse (at most {NESTING} levels)") from None
+    check_nesting(path, data)
+    return data
+
+
+def check_nesting(where: Path | str, data: dict[str, Any]) -> None:
+    """A CaseError naming a key whose tables and arrays nest past :data:`NESTING` levels (the file's
+    top table is the first), walked without recursion."""
+    stack: list[tuple[Any, str, int]] = [(data, "", 1)]
+    while stack:
+        value, key, depth = stack.pop()
+        if depth > NESTING:
+            raise CaseError(f"{where}: {key} = {shown(value)}: nested past {NESTING} levels of tables and arrays")
+        if isinstance(value, dict):
+            children = ((v, f"{key}.{k}" if key else str(k)) for k, v in value.items())
+        elif isinstance(value, list):
+            children = ((v, f"{key}[{i}]") for i, v in enumerate(value))
+        else:
+            continue
+        stack.extend((v, name, depth + 1) for v, name in children if isinstance(v, (dict, list)))
 
 
 def read_geometry(r: Reader) -> GeometryConfig:
@@ -260,9 +370,7 @@ def load_case(path: str | Path, data: dict[str, Any] | None = None, where: str |
     check_command(where or path, raw, "llp chem")
     r = Reader(where or path, raw, _SECTIONS, _OPTIONAL_SECTIONS)
 
-    description = r.get("case", "description", "")
-    if not isinstance(description, str):
-        raise r.fail("case.description", description, "must be a string")
+    description = r.text("case", "description")
     geometry = read_geometry(r)
     coefficients = Coefficients(
         **{k: r.quantity("chemistry", k, "diffusivity") for k in _DIFFUSIVITIES},

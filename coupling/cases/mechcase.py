@@ -184,7 +184,7 @@ def load_mech_case(path: str | Path, data: dict[str, Any] | None = None, where: 
                      f"an amplitude of a whole cell length ({cell_length:g} µm) or more collapses the cell")
     case = MechCase(
         name=path.stem,
-        description=str(r.get("case", "description", "")),
+        description=r.text("case", "description"),
         source=str(path),
         seed=seed,
         geometry=geometry,

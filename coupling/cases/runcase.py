@@ -36,7 +36,8 @@ from typing import Any
 
 from llpmodel.coupling import ROOT
 from llpmodel.coupling.llp.c4reading import C4_READINGS
-from llpmodel.coupling.cases.case import Case, CaseError, Reader, check_command, load_case, read_integer, read_toml
+from llpmodel.coupling.cases.case import (Case, CaseError, Reader, check_command, check_nesting, load_case,
+                                          read_integer, read_toml)
 from llpmodel.coupling.limits import excess
 from llpmodel.coupling.cases.mechcase import MechCase, load_mech_case
 from llpmodel.coupling.cases.sdf1case import KEYS as SDF1_KEYS, SDF1Config, read_sdf1
@@ -167,6 +168,8 @@ def load_run_case(path: str | Path, cases_dir: Path | None = None, data: dict[st
     as already read, e.g. with a sweep's overrides; ``where``: how messages name it)."""
     path = Path(path)
     folder = CASES_DIR if cases_dir is None else cases_dir
+    if data is not None:
+        check_nesting(where or path, data)        # before the deepcopy, which recurses (a file's is checked on read)
     raw = copy.deepcopy(read_toml(path) if data is None else data)
     check_command(where or path, raw, "llp run")
     overrides = {k: raw.pop(k) for k in _OVERRIDES if k in raw}
@@ -187,9 +190,7 @@ def load_run_case(path: str | Path, cases_dir: Path | None = None, data: dict[st
         if a != b:
             raise CaseError(f"{path}: geometry.{key}: the chemistry base says {a!r}, the mechanics "
                             f"base {b!r}; a coupled run needs one geometry")
-    description = r.get("case", "description", "")
-    if not isinstance(description, str):
-        raise r.fail("case.description", description, "must be a string")
+    description = r.text("case", "description")
     reading = r.name("coupling", "c4_reading", C4_READINGS, default="per_cell")
     period = mech.activation.period
     sync = r.quantity("coupling", "sync_interval", "time", default=f"{period} s", positive=True)
