@@ -1,6 +1,7 @@
-"""Hostile case text (issue 36, items 5 and 14), each refused in one line naming the file, the key and the
-value, before any mesh is made: a file that is not a regular one or is too large, a description that is a
-document, a section of thousands of keys, arrays nested past sense."""
+"""Hostile and senseless case text (issue 36, items 4, 5, 9 and 14), each refused in one line naming the
+file, the key and the value, before any mesh or grid is made: a stripe grid coarser than the cells or
+larger than the limit (named by the key that makes it so), a file that is not a regular one or is too
+large, a description that is a document, a section of thousands of keys, arrays nested past sense."""
 
 from __future__ import annotations
 
@@ -9,19 +10,22 @@ import resource
 import subprocess
 import sys
 import threading
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
 from llpmodel.coupling import api
 from llpmodel.coupling.cases.calibration import load_calibration
-from llpmodel.coupling.cases.case import NESTING, TEXT_CHARS, CaseError, load_case
+from llpmodel.coupling.cases.case import NESTING, TEXT_CHARS, CaseError, Reader, load_case
 from llpmodel.coupling.cases.mechcase import load_mech_case
 from llpmodel.coupling.cases.runcase import CASES_DIR, load_run_case
+from llpmodel.coupling.cases.sdf1case import KEYS, read_sdf1
 from llpmodel.coupling.cases.sweepspec import load_sweep
 from llpmodel.coupling.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
+SDF1 = (CASES_DIR / "sdf1" / "wt.toml").read_text()
 #: a case file of each command that reads one, and its loader
 FILES = {"chem": (CASES_DIR / "wt.toml", load_case), "mech": (CASES_DIR / "mech" / "coordinated.toml", load_mech_case),
          "run": (CASES_DIR / "run" / "wt.toml", load_run_case),
@@ -49,6 +53,56 @@ def refused(command: list[str], path: Path, capsys, out: Path) -> str:
     assert err.count("\n") == 1 and err.startswith("llp: error: ") and str(path) in err, err
     assert not out.exists()
     return err.strip()
+
+
+def _sdf1_with(**keys: str) -> str:
+    """The wild-type SDF-1 case with its [sdf1] ``keys`` replaced (None: left out)."""
+    lines = [line for line in SDF1.splitlines() if line.split(" =")[0] not in keys]
+    table = "".join(f"\n{k} = {v}" for k, v in keys.items() if v is not None)
+    return ("\n".join(lines) + "\n").replace("[sdf1]", "[sdf1]" + table, 1)
+
+
+# --- item 4 and 9: the stripe's grid, and the key a refusal names --------------------------------------
+
+GRIDS = {
+    "squares as large as the LLP": ({"mesh_size": '"1e4 um"'},
+                                    "sdf1.mesh_size = '1e4 um': must be at most the cell radius rc = 5 um"),
+    "squares just past the cell radius": ({"mesh_size": '"5.5 um"'}, "sdf1.mesh_size = '5.5 um': must be at most"),
+    "a margin under one square": ({"margin": '"2 um"'},
+                                  "sdf1.margin = '2 um': must be at least one square of the grid (sdf1.mesh_size, 2.5"),
+    "a huge margin": ({"margin": '"1e9 um"'}, "sdf1.margin = '1e9 um': 1.92e+10 cells of the stripe's grid, past"),
+    "a huge width": ({"width": '"1e9 um"'}, "sdf1.width = '1e9 um': 1.57e+11 cells of the stripe's grid, past"),
+    "a huge margin, no mesh size": ({"margin": '"1e9 um"', "mesh_size": None},
+                                    "sdf1.margin = '1e9 um': 1.92e+10 cells"),
+    "fine squares": ({"mesh_size": '"0.05 um"'}, "sdf1.mesh_size = '0.05 um': 2.35e+07 cells"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(GRIDS))
+def test_a_senseless_stripe_grid_is_refused_naming_its_own_key(name: str, tmp_path: Path, capsys,
+                                                                no_meshing) -> None:
+    keys, expected = GRIDS[name]
+    path = tmp_path / "case.toml"
+    path.write_text(_sdf1_with(**keys))
+    assert expected in refused(RUNS["run"], path, capsys, tmp_path / "runs")
+
+
+def test_the_grid_bounds_are_inclusive(tmp_path: Path) -> None:
+    """Squares of rc and a margin of one square are a grid; the refusals above start just past them."""
+    path = tmp_path / "case.toml"
+    path.write_text(_sdf1_with(mesh_size='"5 um"', margin='"5 um"'))
+    sdf1 = load_run_case(path).sdf1
+    assert (sdf1.mesh_size, sdf1.margin) == (5.0, 5.0)
+
+
+def test_a_default_the_file_leaves_out_is_named_as_the_default() -> None:
+    """Cells of radius 2 µm are finer than the default squares of 2.5 µm: the refusal names the key the
+    file does not write, says it is the default, and does not blame a missing key."""
+    geometry = replace(load_case(FILES["chem"][0]).geometry, rc=2.0)
+    with pytest.raises(CaseError) as refusal:
+        read_sdf1(Reader("case.toml", {"sdf1": {}}, {"sdf1": KEYS}, set()), geometry)
+    assert str(refusal.value).startswith("case.toml: sdf1.mesh_size = '2.5 um' (the default): must be at most "
+                                         "the cell radius rc = 2 um")
 
 
 # --- item 5: what is read is bounded ---------------------------------------------------------------------

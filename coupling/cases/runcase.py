@@ -125,11 +125,6 @@ class RunCase:
                 **({} if self.sdf1 is None else {"sdf1": self.sdf1.resolved()})}
 
 
-def stripe_cells(geometry, margin: float, width: float, h: float) -> int:
-    """The cells of the stripe's grid under ``geometry``'s ellipse (coupling/llp/stripe.py)."""
-    return math.ceil(2.0 * (geometry.L + margin) / h) * math.ceil(width / h)
-
-
 def _whole_periods(duration: float, period: float, sync: float, where: str) -> float:
     n = duration / sync
     if abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 1:
@@ -213,11 +208,7 @@ def load_run_case(path: str | Path, cases_dir: Path | None = None, data: dict[st
     snapshots = read_integer(r, "run", "snapshots")
     if why := excess(snapshots, "snapshots", "LLP_MAX_SNAPSHOTS"):
         raise r.fail("run.snapshots", snapshots, why)
-    sdf1 = read_sdf1(r, 2.0 * chem.geometry.l) if "sdf1" in raw else None
-    if sdf1 is not None:
-        grid = stripe_cells(chem.geometry, sdf1.margin, sdf1.width, sdf1.mesh_size)
-        if why := excess(grid, "cells of the stripe's grid", "LLP_MAX_TRIANGLES"):
-            raise r.fail("sdf1.mesh_size", r.get("sdf1", "mesh_size", None), why)
+    sdf1 = read_sdf1(r, chem.geometry) if "sdf1" in raw else None
     case = RunCase(name=path.stem, description=description, source=str(path), chem=chem, mech=mech,
                    coupling=CouplingConfig(reading, sync, polarity_time), duration=duration,
                    snapshots=snapshots, checkpoint_every=read_integer(r, "run", "checkpoint_every", default=None),

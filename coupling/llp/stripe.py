@@ -74,13 +74,19 @@ class Stripe:
         return sample
 
 
+def grid_shape(L: float, margin: float, h: float, width: float) -> tuple[int, int]:
+    """The squares (along, across) of the stripe ``width`` wide under an LLP of semi-axis ``L``, ``margin``
+    beyond its tips, in squares of at most ``h`` (all µm): what the case loader bounds before any grid is made."""
+    return math.ceil(2.0 * (L + margin) / h), math.ceil(width / h)
+
+
 def stripe_grid(layout: LLPLayout, margin: float, h: float, width: float) -> Stripe:
     """The stripe ``width`` wide (>= 2 l) from ``margin`` behind the LLP's stern to ``margin`` ahead of its
     bow, in squares of about ``h`` (all µm)."""
     if width < 2.0 * layout.l:
         raise ValueError(f"the stripe ({width:g} um) must be at least as wide as the LLP ({2.0 * layout.l:g} um)")
+    nx, ny = grid_shape(layout.L, margin, h, width)
     width, height = 2.0 * (layout.L + margin), width
-    nx, ny = math.ceil(width / h), math.ceil(height / h)
     dx, dy = width / nx, height / ny
     mesh = Grid2D(dx=dx, dy=dy, nx=nx, ny=ny) + ((-width / 2.0,), (-height / 2.0,))
     centres = np.asarray(mesh.cellCenters).T
