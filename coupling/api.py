@@ -45,7 +45,7 @@ from llpmodel.coupling.cases.case import Case, CaseError, load_case, read_toml
 from llpmodel.coupling.cases.mechcase import MechCase, load_mech_case
 from llpmodel.coupling.cases.runcase import CASES_DIR, RunCase, load_run_case
 from llpmodel.coupling.cases.sweepspec import KINDS, Sweep, load_sweep, with_overrides
-from llpmodel.coupling.files import WriteError
+from llpmodel.coupling.files import WriteError, remove_orphans_under
 
 __all__ = ["CaseError", "Fields", "Result", "Sweep", "calibrate", "case_path", "case_paths", "compare_chem",
            "configure", "dask_client", "kind_of", "load", "load_calibration", "load_sweep", "open_fields", "report", "robustness", "run", "sdf1_report", "sweep",
@@ -420,28 +420,39 @@ def _seconds(stamps: Sequence[float], steps_s: np.ndarray, path: Path) -> np.nda
 # --- studies -------------------------------------------------------------------------------------
 
 @contextmanager
-def dask_client(scheduler: str | None = None, workers: int | None = None) -> Iterator[Any]:
+def dask_client(scheduler: str | None = None, workers: int | None = None,
+                folder: str | Path | None = None) -> Iterator[Any]:
     """A dask.distributed client on the running ``scheduler`` (an address), or on a new LocalCluster
     of ``workers`` single-threaded processes (default: one per core), closed (with the cluster it
-    made) on leaving."""
+    made) on leaving.  Left by an exception (a Ctrl-C or SIGTERM among them), its own cluster's
+    workers are killed within seconds, abandoning their runs, whose temporary folders are then
+    removed from under ``folder`` (the study's)."""
     _check("workers", workers, whole=True)
     try:
         from distributed import Client
     except ImportError:
         raise CaseError("this needs dask.distributed (pip install 'dask[distributed]')") from None
-    from llpmodel.coupling.studies.sweep import local_cluster
+    from llpmodel.coupling.studies.sweep import hurry, local_cluster
 
     try:
         client = Client(scheduler, timeout="10s") if scheduler else Client(local_cluster(workers))
     except (OSError, TimeoutError, ValueError) as err:
         raise CaseError(f"--scheduler {scheduler}: cannot connect ({err})") from None
+    cluster = None if scheduler else client.cluster
+    stopped = False
     try:
         yield client
+    except BaseException:
+        stopped = True
+        if cluster is not None:
+            hurry(cluster)           # a stop or an error: the runs in progress are abandoned
+        raise
     finally:
-        cluster = None if scheduler else client.cluster
         client.close()               # the client first: closed after its cluster, it would retry it
         if cluster is not None:
             cluster.close()
+            if stopped and folder is not None:
+                remove_orphans_under(Path(folder))
 
 
 def sweep(spec: str | Path | Sweep, out: str | Path = Path("runs/sweeps"), workers: int | None = None,
@@ -458,7 +469,7 @@ def sweep(spec: str | Path | Sweep, out: str | Path = Path("runs/sweeps"), worke
     out = Path(out)
     if (why := unwritable(out)) is not None:
         raise CaseError(f"out = {str(out)!r}: {why}")
-    with dask_client(scheduler, workers) as client:
+    with dask_client(scheduler, workers, out / plan.name) as client:
         rows = run_sweep(plan, out, client, log)
     columns = [*plan.swept, *FIELDS]
     return [{name: row.get(name) for name in columns} for row in rows]
@@ -503,7 +514,7 @@ def robustness(runs: str | Path = Path("runs/robustness"), docs: str | Path = DO
     report = None if report_runs is None else Path(report_runs)
     if not run_missing:
         return study.main(Path(runs), Path(docs), None, full=full, log=log, report=report)
-    with dask_client(scheduler, workers) as client:
+    with dask_client(scheduler, workers, runs) as client:
         return study.main(Path(runs), Path(docs), client, full=full, log=log, report=report)
 
 
@@ -531,10 +542,11 @@ def calibrate(spec: str | Path | Any, out: str | Path = Path("runs/calibration")
 
     _check("waves", waves, whole=True)
     cal = spec if hasattr(spec, "targets") else load_calibration(spec)
+    cal.check_waves(waves)            # before a cluster starts
     # the calibrated variant beside the pages: the checkout's cases/variants, or ./cases/variants
     variants = None if docs is None else Path(docs).resolve().parent / "cases" / "variants"
     if run_missing:
-        with dask_client(scheduler, workers) as client:
+        with dask_client(scheduler, workers, out) as client:
             result = study.calibrate(cal, Path(out), waves, client, log, variants)
     else:
         result = study.calibrate(cal, Path(out), waves, None, log, variants)

@@ -71,6 +71,16 @@ def remove_orphans(target: Path, suffix: str) -> None:
             pass                     # alive, another user's
 
 
+def remove_orphans_under(root: Path, suffix: str = ".partial") -> None:
+    """:func:`remove_orphans` for every temporary of this host's processes anywhere under ``root``:
+    what the workers of a stopped study, killed in their runs, left in its folders."""
+    mine = f".{socket.gethostname()}-"
+    for tmp in root.rglob(f".*{suffix}") if root.is_dir() else ():
+        name, _, rest = tmp.name[1:].rpartition(mine)
+        if name and rest.split(".")[0].isdigit():
+            remove_orphans(tmp.with_name(name), suffix)
+
+
 class WriteError(OSError):
     """A file or folder llp needs that it cannot have: a full disk, a read-only or missing folder, an I/O
     error, a run folder another run is writing.  Its text is the one line the command prints; it is an

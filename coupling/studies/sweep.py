@@ -114,18 +114,32 @@ def _worker_process() -> None:
 #: and more beside other work; dask's own 4 s ended many sweeps with "Worker process still alive
 #: after 4.0 seconds, killing".
 WORKER_EXIT_S = 60.0
+#: how long a worker process has to exit when the command is stopped (s): its run is abandoned, so it
+#: is killed (its temporary folder then removed by :func:`llpmodel.coupling.files.remove_orphans_under`)
+STOPPED_EXIT_S = 2.0
 
 
 @functools.cache
 def _patient_nanny() -> type:
-    """dask's nanny, waiting :data:`WORKER_EXIT_S` for its worker process to exit when it closes."""
+    """dask's nanny, waiting :data:`WORKER_EXIT_S` for its worker process to exit when it closes, or
+    its ``exit_s`` once :func:`hurry` has shortened it."""
     from distributed import Nanny
 
     class PatientNanny(Nanny):
-        async def close(self, timeout: float = WORKER_EXIT_S, reason: str = "nanny-close"):
-            return await super().close(timeout=timeout, reason=reason)
+        exit_s = WORKER_EXIT_S
+
+        async def close(self, timeout: float | None = None, reason: str = "nanny-close"):
+            return await super().close(timeout=self.exit_s if timeout is None else timeout, reason=reason)
 
     return PatientNanny
+
+
+def hurry(cluster) -> None:
+    """A stopped command's cluster: its workers are given :data:`STOPPED_EXIT_S`, not
+    :data:`WORKER_EXIT_S`, to exit as it closes (a worker busy with a run never exits of itself:
+    issue 36 saw a stopped sweep wait 48 s on its nannies)."""
+    for nanny in getattr(cluster, "workers", {}).values():
+        nanny.exit_s = STOPPED_EXIT_S
 
 
 def local_cluster(workers: int | None = None, processes: bool = True):
