@@ -146,9 +146,10 @@ def kind_of(case: AnyCase) -> str:
 def configure(case: AnyCase, hours: float | None = None, cycles: int | None = None,
               mesh_size: float | None = None) -> AnyCase:
     """``case`` with the run length and mesh of the command line: ``hours`` of simulated time
-    (chemistry and coupled cases; a coupled run's must be a whole number of synchronisation
-    intervals), ``cycles`` of activation (mechanics cases), ``mesh_size`` in µm (of the mechanics
-    mesh in a coupled case).  Too long a run or too fine a mesh is refused here, before any work."""
+    (chemistry and coupled cases; a coupled run's rounded up to a whole number of synchronisation
+    intervals, its ``duration`` saying what runs), ``cycles`` of activation (mechanics cases),
+    ``mesh_size`` in µm (of the mechanics mesh in a coupled case).  Too long a run or too fine a
+    mesh is refused here, before any work."""
     kind = kind_of(case)
     _check("hours", hours)
     _check("cycles", cycles, whole=True)

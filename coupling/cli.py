@@ -73,6 +73,9 @@ def _run(args: argparse.Namespace) -> int:
         cases = [llp.configure(llp.load(p, kind="run"), hours=args.hours, mesh_size=args.mesh_size)
                  for p in llp.case_paths(args.cases, "run")]
         for case in cases:
+            if args.hours is not None and abs(case.duration - args.hours * 3600.0) > 1e-6 * case.duration:
+                sys.stderr.write(f"llp: {case.name}: --hours {args.hours:g} runs {case.duration / 3600:.4g} h, rounded up "
+                                 f"to whole synchronisation intervals of {case.coupling.sync_interval:g} s\n")
             result = llp.run(case, out=args.out, progress=not args.no_progress, use_cache=not args.no_cache,
                              checkpoint_every=args.checkpoint_every, resume=args.resume)
             s = result.summary

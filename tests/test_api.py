@@ -150,7 +150,6 @@ def test_a_bad_override_is_one_line_naming_its_key(overrides: dict, says: str) -
     (lambda: llp.configure(llp.load("coordinated", kind="mech"), hours=1.0), "give cycles"),
     (lambda: llp.configure(llp.load("wt"), cycles=3), "give hours"),
     (lambda: llp.configure(llp.load("wt"), hours="3"), "hours = '3': must be a positive"),
-    (lambda: llp.configure(llp.load("wt"), hours=0.01), "whole number of synchronisation intervals"),
     (lambda: llp.configure(llp.load("coordinated", kind="mech"), cycles=2.5), "cycles = 2.5"),
     (lambda: llp.run(llp.load("wt", kind="chem"), out="/dev/null"), "exists and is not a folder"),
     (lambda: llp.open_fields(Path("/")), "holds no fields.xdmf"),
@@ -289,3 +288,29 @@ def test_a_damaged_run_folder_is_the_apis_one_line_error(damage, says: str, coup
         llp.open_fields(folder)
     message = str(caught.value)
     assert message.startswith(str(folder)) and says in message and "\n" not in message, message
+
+
+def test_a_coupled_runs_hours_are_rounded_up_to_whole_synchronisation_intervals() -> None:
+    """Issue 36: ``llp run --hours 0.2`` was refused; a user asks for a time, the loop runs whole windows."""
+    case = llp.load("wt")                                            # 600-s windows of 60-s cycles
+    for hours, seconds in ((0.2, 1200.0), (0.01, 600.0), (0.5, 1800.0), (1 / 6, 600.0), (1.0001, 4200.0)):
+        run = llp.configure(case, hours=hours)
+        assert run.duration == seconds and run.chem.run.duration == seconds, hours
+        assert run.cycles == seconds / run.mech.activation.period
+    assert llp.configure(llp.load("wt", kind="chem"), hours=0.2).run.duration == 720.0     # chemistry: as asked
+
+
+def test_llp_run_says_when_it_rounds_the_hours_up(monkeypatch, capsys) -> None:
+    ran = []
+
+    def stop(case, **_):
+        ran.append(case.duration)
+        raise llp.CaseError("stopped before running")
+
+    monkeypatch.setattr(llp, "run", stop)
+    assert main(["run", "--hours", "0.2", "--no-progress"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert ran == [1200.0]
+    assert err[0] == "llp: wt: --hours 0.2 runs 0.3333 h, rounded up to whole synchronisation intervals of 600 s"
+    assert main(["run", "--hours", "0.5", "--no-progress"]) == 2
+    assert ran[-1] == 1800.0 and capsys.readouterr().err.splitlines() == ["llp: error: stopped before running"]

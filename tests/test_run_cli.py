@@ -122,5 +122,3 @@ def test_hours_shorter_than_a_counterfactual_polarity_is_refused(tmp_path: Path,
     out = tmp_path / "runs"
     assert main(["run", str(CASES / "variants" / "dkk1_polarised.toml"), "--hours", "1", "--out", str(out)]) == 2
     assert "polarity_time" in capsys.readouterr().err and not out.exists()
-    assert main(["run", "wt", "--hours", "0.01", "--out", str(out)]) == 2        # 36 s: not whole cycles
-    assert "whole number" in capsys.readouterr().err and not out.exists()

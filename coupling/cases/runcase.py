@@ -91,13 +91,13 @@ class RunCase:
         return self.coupling.polarity_time is not None
 
     def with_overrides(self, hours: float | None = None, mesh_size: float | None = None) -> RunCase:
-        """The command line's run length (h) and mechanics mesh size (µm)."""
+        """The command line's run length (h), rounded up to a whole number of synchronisation
+        intervals (:func:`rounded_up`), and mechanics mesh size (µm)."""
         case = self
         if hours is not None:
             if not (math.isfinite(hours) and hours > 0):
                 raise CaseError(f"--hours: {hours!r}: must be a positive number of hours")
-            duration = _whole_periods(hours * 3600.0, case.mech.activation.period, case.coupling.sync_interval,
-                                      f"--hours: {hours!r}")
+            duration = rounded_up(hours * 3600.0, case.coupling.sync_interval)
             if case.coupling.polarity_time is not None and case.coupling.polarity_time > duration:
                 raise CaseError(f"--hours: {hours!r}: shorter than {case.source}'s "
                                 f"coupling.polarity_time ({case.coupling.polarity_time / 3600:g} h)")
@@ -123,6 +123,14 @@ class RunCase:
                 "mechanics_keys_not_used": list(UNUSED_MECH_KEYS),
                 # absent, not None, without SDF-1: a four-species run's configuration is as it was
                 **({} if self.sdf1 is None else {"sdf1": self.sdf1.resolved()})}
+
+
+def rounded_up(duration: float, sync: float) -> float:
+    """``duration`` (s) as the smallest whole number of synchronisation intervals ``sync`` (s) that
+    holds it: a user asks for a time, the loop runs whole windows (a sync interval is a whole number
+    of activation periods).  Within 1e-9 of a whole number is that number, not one more."""
+    n = duration / sync
+    return max(1, math.ceil(n - 1e-9 * max(1.0, n))) * sync
 
 
 def _whole_periods(duration: float, period: float, sync: float, where: str) -> float:
