@@ -1,12 +1,16 @@
 """The checkpoints' two faults of issue 23: a run never overwrites or deletes a checkpoint it did not
 write (it refuses in one line, saying what is there and how to resume or discard it), and a damaged
-checkpoint, or one of another format, is refused in one line, never a traceback."""
+checkpoint, or one of another format, is refused in one line, never a traceback; and issue 36's:
+a crafted checkpoint (a copied header over a pickle with its checksum recomputed) ran code when
+resumed, where now it is refused in one line, unread."""
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import json
 import pickle
+import re
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -171,3 +175,105 @@ def test_a_state_a_part_cannot_take_is_refused_as_a_checkpoint_error(tmp_path: P
     write(path, {"format": FORMAT, "key": "k", "case": "c", "step": 1, "t_s": 60.0, "parts": {"part": {"x": 1}}})
     with pytest.raises(CheckpointError, match="state does not fit this run"):
         restore(load(path, "k"), {"part": Refuses()})
+
+
+def touched(marker: str, state):
+    """What unpickling :class:`Touches` calls: code run by loading a file."""
+    Path(marker).touch()
+    return state
+
+
+class Touches:
+    """A pickle that, loaded, writes ``marker`` and gives ``state``: the issue's crafted checkpoint."""
+
+    def __init__(self, marker: Path, state) -> None:
+        self.marker, self.state = marker, state
+
+    def __reduce__(self):
+        return touched, (str(self.marker), self.state)
+
+
+def crafted(good: bytes, payload: bytes, **fields) -> bytes:
+    """``good``'s magic and header lines (``fields`` changed) over ``payload``, its length and SHA-256
+    recomputed: what anyone with a checkpoint and a text editor can make."""
+    magic, header, _ = good.split(b"\n", 2)
+    head = json.loads(header) | fields | {"payload_sha256": hashlib.sha256(payload).hexdigest(),
+                                         "payload_bytes": len(payload)}
+    return magic + b"\n" + json.dumps(head, sort_keys=True, separators=(",", ":")).encode() + b"\n" + payload
+
+
+def test_a_crafted_checkpoint_that_would_run_code_is_refused_unread(real_checkpoint, tmp_path: Path) -> None:
+    """Issue 36, fault 2: with a genuine state inside, the pickle resumed with no sign."""
+    good, key = real_checkpoint
+    path = checkpoint_path(tmp_path, "coordinated")
+    path.write_bytes(good)
+    genuine = {k: v for k, v in load(path, key).items() if k != "path"}
+    marker = tmp_path / "code-ran"
+    path.write_bytes(crafted(good, pickle.dumps(Touches(marker, genuine))))
+    with pytest.raises(CheckpointError) as err:
+        load(path, key)
+    assert str(err.value) == (f"{path}: not a readable checkpoint (its payload is not the arrays and JSON of a "
+                              "checkpoint: it is a pickle, which llp never loads); remove it to start anew")
+    assert not marker.exists()
+
+
+def test_a_crafted_checkpoint_is_refused_in_one_line_by_mech_and_run(real_checkpoint, tmp_path: Path,
+                                                                     capsys) -> None:
+    """The same through ``llp mech --resume`` and ``llp run --resume`` (what ``llp sweep`` and ``llp
+    report`` do unasked): exit 2, one line, no code run, nothing written, the file left."""
+    good, key = real_checkpoint
+    marker = tmp_path / "code-ran"
+    mech = tmp_path / "mech"
+    saved = checkpoint_path(mech, "coordinated")
+    mech.mkdir()
+    saved.write_bytes(good)
+    genuine = {k: v for k, v in load(saved, key).items() if k != "path"}
+    saved.write_bytes(crafted(good, pickle.dumps(Touches(marker, genuine))))
+    assert main([*MECH, "--out", str(mech), "--resume"]) == 2
+    assert not marker.exists()
+    err = one_line(capsys.readouterr().err)
+    assert str(saved) in err and "it is a pickle, which llp never loads" in err
+    assert sorted(p.name for p in mech.iterdir()) == [saved.name]
+    # the coupled run's key, from its own refusal of a checkpoint of another run
+    run = tmp_path / "run"
+    saved = checkpoint_path(run, "wt")
+    write(saved, {"format": FORMAT, "key": "another run", "case": "wt", "step": 32, "t_s": 1200.0, "parts": {}})
+    command = ["run", "wt", "--hours", str(1 / 6), "--mesh-size", "3", "--no-progress", "--no-cache",
+               "--out", str(run), "--resume"]
+    assert main(command) == 2
+    key = re.search(r"this run ([0-9a-f]{20})\)", one_line(capsys.readouterr().err)).group(1)
+    saved.write_bytes(crafted(saved.read_bytes(), pickle.dumps(Touches(marker, {})), key=key))
+    assert main(command) == 2
+    assert not marker.exists()
+    err = one_line(capsys.readouterr().err)
+    assert str(saved) in err and "it is a pickle, which llp never loads" in err
+    assert sorted(p.name for p in run.iterdir()) == [saved.name]
+
+
+def test_a_real_state_comes_back_as_it_was_written(real_checkpoint, tmp_path: Path) -> None:
+    """Every value of a mechanics run's parts, written again and read back: the same types and bits."""
+    from .test_checkpoint_pins import same
+
+    good, key = real_checkpoint
+    path = checkpoint_path(tmp_path, "coordinated")
+    path.write_bytes(good)
+    state = {k: v for k, v in load(path, key).items() if k != "path"}
+    again = tmp_path / "again.checkpoint"
+    write(again, state)
+    assert same({k: v for k, v in load(again, key).items() if k != "path"}, state)
+
+
+def test_nothing_llp_reads_is_unpickled() -> None:
+    """No module of the package imports a pickle (or anything that loads one) or lets NumPy load one."""
+    root = Path(__file__).resolve().parents[1]
+    loaders = {"pickle", "_pickle", "cPickle", "dill", "cloudpickle", "joblib", "shelve", "marshal"}
+    found = []
+    for source in sorted(p for folder in ("chem", "mech", "coupling") for p in (root / folder).rglob("*.py")):
+        for node in ast.walk(ast.parse(source.read_text(), str(source))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            found += [f"{source.name}: import {n}" for n in names if n.split(".")[0] in loaders]
+            if isinstance(node, ast.keyword) and node.arg == "allow_pickle" and not (
+                    isinstance(node.value, ast.Constant) and node.value.value is False):
+                found.append(f"{source.name}:{node.lineno}: allow_pickle other than False")
+    assert found == []

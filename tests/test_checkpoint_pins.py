@@ -5,48 +5,66 @@ refusal of a file that is not an intact checkpoint of this run, and when a run w
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import os
 import pickle
+import re
 import socket
 import subprocess
 import sys
 from pathlib import Path
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
 from llpmodel.coupling.run import checkpoint as K
 from llpmodel.coupling.run.checkpoint import (Attributes, Checkpointer, CheckpointError, Checkpointing, case_of, checkpoint_path,
                                  describe, load, restore, run_key, write)
 
-PAYLOAD = {"format": 2, "key": "k" * 20, "case": "wt", "step": 4, "t_s": 120.0, "parts": {"a": {"x": [1, 2]}}}
+PAYLOAD = {"format": 3, "key": "k" * 20, "case": "wt", "step": 4, "t_s": 120.0, "parts": {"a": {"x": [1, 2]}}}
 
 
-def by_hand(payload, described: dict | None = None, **header) -> bytes:
+def tree(value):
+    """``value`` (dicts, lists, numbers, strings) as the docstring's JSON tree spells it."""
+    if isinstance(value, dict):
+        return {"dict": [[tree(k), tree(v)] for k, v in value.items()]}
+    return [tree(v) for v in value] if isinstance(value, list) else value
+
+
+def npz(spelled, **arrays) -> bytes:
+    """An npz of the JSON ``spelled`` as its tree member and ``arrays``."""
+    buffer = io.BytesIO()
+    np.savez(buffer, tree=np.frombuffer(json.dumps(spelled).encode(), np.uint8), **arrays)
+    return buffer.getvalue()
+
+
+def by_hand(payload, described: dict | None = None, data: bytes | None = None, **header) -> bytes:
     """A checkpoint as the docstring describes it: a magic line, one canonical JSON header line
-    (the fields of ``described``, default the payload's own, and the pickle's length and SHA-256),
-    the pickled payload."""
-    data = pickle.dumps(payload)
+    (the fields of ``described``, default the payload's own, and the payload's length and SHA-256),
+    the payload (``data``, default the npz of ``payload``'s tree)."""
+    data = npz(tree(payload)) if data is None else data
     head = {name: (described or payload)[name] for name in ("format", "key", "case", "step", "t_s")}
     head |= {"payload_sha256": hashlib.sha256(data).hexdigest(), "payload_bytes": len(data)} | header
     return b"LLP-CHECKPOINT\n" + json.dumps(head, sort_keys=True, separators=(",", ":")).encode() + b"\n" + data
 
 
-def test_a_checkpoint_is_a_magic_line_a_header_line_and_the_pickle(tmp_path: Path) -> None:
+def test_a_checkpoint_is_a_magic_line_a_header_line_and_an_npz_of_its_tree(tmp_path: Path) -> None:
     path = tmp_path / "new" / "out" / "wt.checkpoint"          # its folders are made
     write(path, PAYLOAD)
     raw = path.read_bytes()
     magic, header, data = raw.split(b"\n", 2)
     assert magic == b"LLP-CHECKPOINT"
-    assert json.loads(header) == {"format": 2, "key": "k" * 20, "case": "wt", "step": 4, "t_s": 120.0,
+    assert json.loads(header) == {"format": 3, "key": "k" * 20, "case": "wt", "step": 4, "t_s": 120.0,
                                   "payload_sha256": hashlib.sha256(data).hexdigest(), "payload_bytes": len(data)}
     assert header == json.dumps(json.loads(header), sort_keys=True, separators=(",", ":")).encode()
-    assert pickle.loads(data) == PAYLOAD
+    with np.load(io.BytesIO(data), allow_pickle=False) as archive:
+        assert archive.files == ["tree"] and json.loads(archive["tree"].tobytes()) == tree(PAYLOAD)
     assert load(path, "k" * 20) == PAYLOAD | {"path": path}
     assert os.listdir(path.parent) == ["wt.checkpoint"]                 # no temporary left
     hand = tmp_path / "hand.checkpoint"
-    hand.write_bytes(by_hand(PAYLOAD))                                  # one written by another llp of format 2
+    hand.write_bytes(by_hand(PAYLOAD))                                  # one written by another llp of format 3
     assert load(hand, "k" * 20) == PAYLOAD | {"path": hand} and describe(hand)["step"] == 4
 
 
@@ -81,7 +99,7 @@ def test_the_run_key_is_the_configuration_and_the_physics_code() -> None:
     there = {"a": 1, "source": "/two/cases/wt.toml", "chem": {"source": "/two/cases/c.toml", "D": 2}}
     assert run_key(here, "abc") == run_key(there, "abc")
     assert run_key(here, "abc") != run_key(there | {"chem": {"source": "/two/cases/c.toml", "D": 3}}, "abc")
-    text = json.dumps({"config": {"a": 1, "b": "x"}, "physics_code": "abc", "format": 2}, sort_keys=True)
+    text = json.dumps({"config": {"a": 1, "b": "x"}, "physics_code": "abc", "format": 3}, sort_keys=True)
     assert key == hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
@@ -94,7 +112,7 @@ def refusal(tmp_path: Path, raw: bytes, key: str = "k" * 20) -> str:
     return str(err.value)
 
 
-def test_every_damage_to_the_file_is_refused_in_one_line_before_unpickling(tmp_path: Path) -> None:
+def test_every_damage_to_the_file_is_refused_in_one_line_before_its_payload_is_read(tmp_path: Path) -> None:
     good = by_hand(PAYLOAD)
     magic, header, data = good.split(b"\n", 2)
     damaged = "not a readable checkpoint (its header is damaged); remove it to start anew"
@@ -107,7 +125,7 @@ def test_every_damage_to_the_file_is_refused_in_one_line_before_unpickling(tmp_p
     assert refusal(tmp_path, magic + b"\n\xff\xfe\n" + data).endswith(damaged)
     assert refusal(tmp_path, magic + b"\n" + header.replace(b":", b": ", 1) + b"\n" + data).endswith(damaged)
     assert refusal(tmp_path, magic + b"\n" + b" " * 5000 + header + b"\n" + data).endswith(damaged)
-    for change in ({"step": 4.0}, {"t_s": 120}, {"case": 3}, {"extra": 1}, {"key": "k\x07"}, {"format": "2"},
+    for change in ({"step": 4.0}, {"t_s": 120}, {"case": 3}, {"extra": 1}, {"key": "k\x07"}, {"format": "3"},
                    {"format": True}, {"t_s": float("inf")}):
         raw = by_hand(PAYLOAD, **change) if "inf" not in repr(change) else good.replace(b'"t_s":120.0', b'"t_s":1e999')
         assert refusal(tmp_path, raw).endswith(damaged), change
@@ -115,8 +133,11 @@ def test_every_damage_to_the_file_is_refused_in_one_line_before_unpickling(tmp_p
     del missing["case"]
     assert refusal(tmp_path, magic + b"\n" + json.dumps(missing, sort_keys=True, separators=(",", ":")).encode()
                    + b"\n" + data).endswith(damaged)
-    assert "an older llp (format 1, this llp reads 2)" in refusal(tmp_path, by_hand(PAYLOAD, format=1))
-    assert "a newer llp (format 3, this llp reads 2)" in refusal(tmp_path, by_hand(PAYLOAD, format=3))
+    assert "an older llp (format 1, this llp reads 3)" in refusal(tmp_path, by_hand(PAYLOAD, format=1))
+    # format 2: this header and a pickle, refused as an older llp's without reading it
+    pickled = by_hand({**PAYLOAD, "format": 2}, data=pickle.dumps({**PAYLOAD, "format": 2}))
+    assert "an older llp (format 2, this llp reads 3), which this one cannot resume" in refusal(tmp_path, pickled)
+    assert "a newer llp (format 4, this llp reads 3)" in refusal(tmp_path, by_hand(PAYLOAD, format=4))
     assert f"its payload has {len(data) - 1} bytes, its header says {len(data)}" in refusal(tmp_path, good[:-1])
     assert f"its payload has {len(data) + 1} bytes" in refusal(tmp_path, good + b"\0")
     flipped = good[:-1] + bytes([good[-1] ^ 1])
@@ -128,12 +149,9 @@ def test_an_intact_file_that_is_not_this_runs_state_is_refused(tmp_path: Path) -
     other = refusal(tmp_path, by_hand(PAYLOAD), key="other")
     assert "a checkpoint of case wt at t = 120 s (0.03 h simulated, step 4) written by a run with another" in other
     assert f"(key {'k' * 20}, this run other)" in other
-    # a payload whose checksum is right but which is no pickle
-    junk = b"not a pickle"
-    head = {**{n: PAYLOAD[n] for n in ("format", "key", "case", "step", "t_s")},
-            "payload_sha256": hashlib.sha256(junk).hexdigest(), "payload_bytes": len(junk)}
-    raw = b"LLP-CHECKPOINT\n" + json.dumps(head, sort_keys=True, separators=(",", ":")).encode() + b"\n" + junk
-    assert "its payload does not unpickle: UnpicklingError" in refusal(tmp_path, raw)
+    # a payload whose checksum is right but which is no npz
+    unread = "not a readable checkpoint (its payload is not the arrays and JSON of a checkpoint: "
+    assert unread + "it is not an npz archive)" in refusal(tmp_path, by_hand(PAYLOAD, data=b"not an npz"))
     described = "its payload is not the state its header describes"
     # each under PAYLOAD's header (step 4 of wt, ...)
     no_case = {k: v for k, v in PAYLOAD.items() if k != "case"}
@@ -391,3 +409,174 @@ def test_the_cycles_between_checkpoints_come_from_the_command_else_the_case(tmp_
     with pytest.raises(CheckpointError, match="holds the checkpoint of an interrupted run"):
         beside(tmp_path, "wt", 2, 3, False)                     # checked before the run folder opens
     assert beside(tmp_path, "wt", 2, 3, True).resume
+
+
+def same(a, b) -> bool:
+    """``a`` and ``b`` the same values of the same types, bit for bit (arrays' dtypes, shapes, order
+    and bytes; floats' bits, NaN's sign with them)."""
+    import math
+    import struct
+
+    import scipy.sparse as sp
+
+    if type(a) is not type(b):
+        return False
+    if isinstance(a, dict):
+        return list(a) == list(b) and all(same(k, j) and same(a[k], b[j]) for k, j in zip(a, b))
+    if isinstance(a, (list, tuple)):
+        return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b))
+    if isinstance(a, np.ndarray):
+        return (a.dtype == b.dtype and a.shape == b.shape and a.flags.f_contiguous == b.flags.f_contiguous
+                and a.tobytes() == b.tobytes())
+    if isinstance(a, np.generic):
+        return a.dtype == b.dtype and a.tobytes() == b.tobytes()
+    if isinstance(a, sp.csr_matrix):
+        return a.shape == b.shape and all(same(getattr(a, n), getattr(b, n)) for n in ("data", "indices", "indptr"))
+    if isinstance(a, float):
+        return struct.pack("<d", a) == struct.pack("<d", b) and (math.isnan(a) or a == b)
+    return a == b
+
+
+def every_kind() -> dict:
+    """One of every kind of value the runs' parts keep (their ``state()``), and the corners of each."""
+    import scipy.sparse as sp
+
+    rng = np.random.default_rng(36)
+    tangent = sp.random(30, 30, density=0.2, format="csr", random_state=rng) + sp.eye(30, format="csr")
+    wide = tangent.copy()
+    wide.indices, wide.indptr = wide.indices.astype(np.int64), wide.indptr.astype(np.int64)
+    return {"none": None, "flags": [True, False], "int": 3, "big": 2**70, "negative": -7,
+            "floats": [1.5, -0.0, 0.1 + 0.2, 5e-324, 1.7976931348623157e308, float("nan"), -float("nan"),
+                       float("inf"), -float("inf")],
+            "text": "wt ¼ µm \u2028 \"quoted\"", "empty": [[], (), {}],
+            "tuples": (1, (2.0, None), [np.float64(3.0)]),
+            "fields": {0.0: rng.random((4, 7)), 1200.0: rng.random((4, 7))},            # float keys
+            "keys": {1: "one", (2, "b"): "a tuple", None: "none", True: "a bool"},
+            "arrays": [rng.random((3, 2, 2)), rng.random(5).astype(np.float32), np.arange(6, dtype=np.int32),
+                       np.array([True, False]), np.asfortranarray(rng.random((3, 4))), np.empty((0, 3)),
+                       np.array(2.5), np.array([np.nan, -np.inf]), rng.random((4, 4))[::2, 1:]],
+            "numpy": [np.float64(0.1), np.float64("nan"), np.float32(1 / 3), np.int64(-4), np.int32(5),
+                      np.uint8(255), np.bool_(True), np.complex128(1 - 2j)],
+            "records": [(60.0, {"u": rng.random((3, 3))}, {"s": [rng.random(2)]})],
+            "tangent": tangent, "wide": wide,
+            "stats": {"accepted": 12, "dt_smallest": np.float64(0.5), "max_excursion": 0.0}}
+
+
+def test_every_kind_of_value_a_state_holds_comes_back_as_it_was(tmp_path: Path) -> None:
+    state = every_kind()
+    path = tmp_path / "wt.checkpoint"
+    write(path, {**PAYLOAD, "parts": {"p": state}})
+    back = load(path, "k" * 20)["parts"]["p"]
+    assert same(back, state) and not same(back, {**state, "int": 3.0})
+    assert back["arrays"][0] is not state["arrays"][0]
+
+
+@pytest.mark.parametrize("value, named", [({1, 2}, "a set"), (np.array([None, 1]), "a numpy.ndarray of dtype object"),
+                                          (np.str_("x"), "a numpy.str_"), (Path("x"), "a pathlib"),
+                                          (SimpleNamespace(a=1), "a types.SimpleNamespace"),
+                                          (np.datetime64("2026-01-01"), "a numpy.datetime64"),
+                                          (np.ma.masked_array([1.0]), "a numpy.ma.MaskedArray"),
+                                          (b"bytes", "a bytes")])
+def test_a_state_of_another_type_is_a_type_error_naming_it(value, named: str, tmp_path: Path) -> None:
+    with pytest.raises(TypeError, match=r"a checkpoint cannot hold the payload\['parts'\]\['p'\]\['x'\]\[1\], "
+                                        + named):
+        write(tmp_path / "wt.checkpoint", {**PAYLOAD, "parts": {"p": {"x": [0, value]}}})
+    assert os.listdir(tmp_path) == []
+
+
+def spelled(parts_node) -> dict:
+    """PAYLOAD's tree with ``parts_node`` as its parts' node."""
+    return {"dict": [[k, v] for k, v in tree(PAYLOAD)["dict"] if k != "parts"] + [["parts", parts_node]]}
+
+
+def in_part(node) -> dict:
+    """A parts node holding ``{"a": {"x": <node>}}``."""
+    return {"dict": [["a", {"dict": [["x", node]]}]]}
+
+
+def test_a_payload_that_is_not_a_tree_this_llp_writes_is_refused_in_one_line(tmp_path: Path) -> None:
+    """The payload is read, not run: an npz of any other form (each here made by hand, its checksum
+    right) is a CheckpointError, never another exception or a state."""
+    import zipfile
+
+    unread = "not a readable checkpoint (its payload is not the arrays and JSON of a checkpoint: "
+    arr = np.zeros(3)
+    bare = io.BytesIO()
+    with zipfile.ZipFile(bare, "w") as z:
+        z.writestr("tree.npy", json.dumps(spelled(in_part(1))))       # a member that is no .npy
+    oob = {"csr_matrix": [{"array": 0}, {"array": 1}, {"array": 2}, [2, 2]]}
+    cases = {
+        "a pickle": pickle.dumps(PAYLOAD),
+        "no tree": npz_members(**{"0": arr}),
+        "a tree of floats": npz_members(tree=np.zeros(3)),
+        "a tree that is not JSON": npz_members(tree=np.frombuffer(b"{nope", np.uint8)),
+        "a tree that is not UTF-8": npz_members(tree=np.frombuffer(b"\xff\xfe", np.uint8)),
+        "a tree member that is no .npy": bare.getvalue(),
+        "an object array": npz_members(allow_pickle=True, tree=np.frombuffer(
+            json.dumps(spelled(in_part({"array": 0}))).encode(), np.uint8), **{"0": np.array([None])}),
+        "an array it lacks": npz(spelled(in_part({"array": 0}))),
+        "an array used twice": npz(spelled(in_part([{"array": 0}, {"array": 0}])), **{"0": arr}),
+        "an array it does not use": npz(spelled(in_part(1)), **{"0": arr}),
+        "an unknown type": npz(spelled(in_part({"set": [1, 2]}))),
+        "an object of two keys": npz(spelled(in_part({"tuple": [], "dict": []}))),
+        "an object of no key": npz(spelled(in_part({}))),
+        "NaN in the tree": npz(spelled(in_part(float("nan")))),
+        "1e400 in the tree": npz_text(json.dumps(spelled(in_part(12345.5))).replace("12345.5", "1e400")),
+        "a list as a key": npz(spelled(in_part({"dict": [[[1], 2]]}))),
+        "a key given twice": npz(spelled(in_part({"dict": [["k", 1], ["k", 2]]}))),
+        "a dict of triples": npz(spelled(in_part({"dict": [["k", 1, 2]]}))),
+        "an object scalar": npz(spelled(in_part({"numpy": ["|O", "00" * 8]}))),
+        "a scalar of the wrong size": npz(spelled(in_part({"numpy": ["<f8", "00"]}))),
+        "a float of bad bits": npz(spelled(in_part({"float": "zz" * 8}))),
+        "a csr index out of bounds": npz(spelled(in_part(oob)), **{"0": np.ones(1), "1": np.array([5], np.int32),
+                                                                   "2": np.array([0, 1, 1], np.int32)}),
+        "a csr of float indices": npz(spelled(in_part(oob)), **{"0": np.ones(1), "1": np.array([1.0]),
+                                                                "2": np.array([0, 1, 1], np.int32)}),
+        "deep nesting": npz_text(json.dumps(spelled(in_part(0))).replace("0]]}]]}", "[" * 100_000 + "]" * 100_000
+                                                                          + "]]}]]}")),
+    }
+    for what, data in cases.items():
+        assert unread in refusal(tmp_path, by_hand(PAYLOAD, data=data)), what
+    good = npz(spelled(in_part([{"array": 0}, {"tuple": [1]}])), **{"0": arr})
+    (tmp_path / "ok.checkpoint").write_bytes(by_hand(PAYLOAD, data=good))
+    assert same(load(tmp_path / "ok.checkpoint", "k" * 20)["parts"], {"a": {"x": [arr, (1,)]}})
+
+
+def npz_members(allow_pickle: bool = False, **members) -> bytes:
+    """An npz of exactly ``members``."""
+    buffer = io.BytesIO()
+    np.savez(buffer, allow_pickle=allow_pickle, **members)
+    return buffer.getvalue()
+
+
+def npz_text(text: str) -> bytes:
+    """An npz whose tree member is ``text`` (JSON or not)."""
+    return npz_members(tree=np.frombuffer(text.encode(), np.uint8))
+
+
+class Sized(Attributes):
+    CHECKPOINTED = ("u", "history")
+
+    def __init__(self, n: int) -> None:
+        self.u, self.history = np.zeros(n), []
+
+
+def test_a_state_whose_arrays_do_not_fit_this_run_is_refused_before_any_part_takes_it(tmp_path: Path) -> None:
+    """Compiled kernels index the mechanics' arrays unchecked: a hand-made state with another size must
+    not reach them (the growing series, here ``history``, are the run's own to check)."""
+    path = tmp_path / "wt.checkpoint"
+    write(path, {**PAYLOAD, "parts": {"p": Sized(3).state() | {"history": [np.ones(9)]}}})
+    saved = load(path, "k" * 20)
+    taker = Sized(3)
+    assert restore(saved, {"p": taker}) == 4 and taker.history[0].shape == (9,)
+    first, other = Sized(3), Sized(4)
+    with pytest.raises(CheckpointError, match=re.escape("the checkpoint's q.u is a float64 array of shape (3,), "
+                                                        "this run's a float64 array of shape (4,); remove it")):
+        restore({**saved, "parts": {"p": saved["parts"]["p"], "q": saved["parts"]["p"]}}, {"p": first, "q": other})
+    assert first.history == [] and other.u.shape == (4,)           # no part took its state
+    write(path, {**PAYLOAD, "parts": {"p": {"u": [0.0, 0.0, 0.0], "history": []}}})
+    with pytest.raises(CheckpointError, match=r"p.u is a list, this run's a float64 array of shape \(3,\)"):
+        restore(load(path, "k" * 20), {"p": Sized(3)})
+    write(path, {**PAYLOAD, "parts": {"p": {"u": np.zeros(3, np.float32), "history": []}}})
+    with pytest.raises(CheckpointError, match=r"p.u is a float32 array of shape \(3,\)"):
+        restore(load(path, "k" * 20), {"p": Sized(3)})
