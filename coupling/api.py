@@ -45,7 +45,8 @@ from llpmodel.coupling.cases.case import Case, CaseError, load_case, read_toml
 from llpmodel.coupling.cases.mechcase import MechCase, load_mech_case
 from llpmodel.coupling.cases.runcase import CASES_DIR, RunCase, load_run_case
 from llpmodel.coupling.cases.sweepspec import KINDS, Sweep, load_sweep, with_overrides
-from llpmodel.coupling.files import WriteError, remove_orphans_under
+from llpmodel.coupling.files import WriteError, remove_orphans_under, unwritable as unwritable_folder
+from llpmodel.coupling.llp.mesh import unusable_cache
 
 __all__ = ["CaseError", "Fields", "Result", "Sweep", "calibrate", "case_path", "case_paths", "compare_chem",
            "configure", "dask_client", "kind_of", "load", "load_calibration", "load_sweep", "open_fields", "report", "robustness", "run", "sdf1_report", "sweep",
@@ -255,6 +256,8 @@ def run(case: AnyCase, *, hours: float | None = None, cycles: int | None = None,
     root = None if out is None else Path(out)
     if root is not None and (why := unwritable(root)) is not None:
         raise CaseError(f"out = {str(root)!r}: {why}")
+    if (why := unusable_cache()) is not None:
+        raise CaseError(why)
     # the run modules load the solvers (FiPy, numba, PARDISO): imported when a run starts, so that
     # loading cases and reading results stays quick
     from llpmodel.coupling.run.checkpoint import CheckpointError
@@ -320,17 +323,7 @@ def compare_chem(results: Sequence[Result], out: str | Path) -> Path:
 
 def unwritable(out: str | Path) -> str | None:
     """Why ``out`` cannot hold run folders (None if it can): checked before any work."""
-    out = Path(out)
-    if out.exists():
-        if not out.is_dir():
-            return "exists and is not a folder"
-        return None if os.access(out, os.W_OK | os.X_OK) else "is not writable"
-    parent = out.parent
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        return f"cannot be created ({parent} is not a writable folder)"
-    return None
+    return unwritable_folder(Path(out))
 
 
 # --- fields --------------------------------------------------------------------------------------

@@ -44,6 +44,7 @@ import llpmodel.coupling.api as llp
 from llpmodel.coupling import DOCS
 from llpmodel.coupling.cases.case import CaseError
 from llpmodel.coupling.files import WriteError
+from llpmodel.coupling.llp.mesh import unusable_cache
 from llpmodel.coupling.run.output import RunFailed
 from llpmodel.coupling.studies.pool import interruption
 
@@ -295,6 +296,9 @@ def main(argv: list[str] | None = None) -> int:
     out = getattr(args, "out", None) or getattr(args, "runs", None)
     if out is not None and (why := llp.unwritable(out)) is not None:
         sys.stderr.write(f"llp: error: {'--out' if hasattr(args, 'out') else '--runs'}: {out}: {why}\n")
+        return 2
+    if (why := unusable_cache()) is not None:       # a setting that cannot work: refused before any command
+        sys.stderr.write(f"llp: error: {why}\n")
         return 2
     # SIGTERM (a scheduler's or a worker's stop) ends a run as Ctrl-C does: its temporary folder removed,
     # its checkpoint kept for --resume

@@ -17,6 +17,7 @@ import fcntl
 import os
 import shutil
 import socket
+import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -81,6 +82,21 @@ def remove_orphans_under(root: Path, suffix: str = ".partial") -> None:
             remove_orphans(tmp.with_name(name), suffix)
 
 
+def unwritable(folder: Path) -> str | None:
+    """Why ``folder`` cannot hold what llp writes (None if it can): it must be a writable folder, or one
+    that can be made under a writable folder."""
+    if folder.exists():
+        if not folder.is_dir():
+            return "exists and is not a folder"
+        return None if os.access(folder, os.W_OK | os.X_OK) else "is not writable"
+    parent = folder.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        return f"cannot be created ({parent} is not a writable folder)"
+    return None
+
+
 class WriteError(OSError):
     """A file or folder llp needs that it cannot have: a full disk, a read-only or missing folder, an I/O
     error, a run folder another run is writing.  Its text is the one line the command prints; it is an
@@ -88,6 +104,22 @@ class WriteError(OSError):
 
     def __str__(self) -> str:
         return self.strerror
+
+
+def write_error(err: OSError, where: Path | str, outcome: str) -> WriteError:
+    """``err`` (with an errno) as one line: ``where`` it happened, the errno's text and name, the path
+    the system named if another, and ``outcome`` (what was kept and what was not)."""
+    code = errno.errorcode.get(err.errno, str(err.errno))
+    at = f" at {err.filename}" if err.filename is not None and str(err.filename) != str(where) else ""
+    return WriteError(err.errno, f"{where}: {os.strerror(err.errno)} ({code}{at}); {outcome}")
+
+
+def uncached(err: OSError, path: Path) -> None:
+    """Say in one line on stderr that ``path`` (a cache entry) could not be written, for ``err``: a cache
+    only saves time, so a run never fails for it (its temporary is removed, no torn entry is left)."""
+    code = errno.errorcode.get(err.errno, str(err.errno))
+    at = f" at {err.filename}" if err.filename is not None and str(err.filename) != str(path) else ""
+    sys.stderr.write(f"llp: {path}: not cached: {os.strerror(err.errno)} ({code}{at}); the run goes on without it\n")
 
 
 @contextmanager

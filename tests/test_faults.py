@@ -3,6 +3,7 @@ complete run, a step the mechanics cannot take."""
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import signal
@@ -407,3 +408,150 @@ def test_a_second_run_into_a_folder_being_written_refuses_and_the_first_complete
     assert stdout.strip() == str(out / "coordinated")
     assert sorted(p.name for p in out.iterdir()) == ["coordinated"]        # checkpoint and claim gone
     assert json.loads((out / "coordinated" / "summary.json").read_text())["cycles"] == 3
+
+
+def no_space(*_args, **_kwargs):
+    """A write to a full disk, as the system reports it on a file already open (no file named)."""
+    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+
+def leftovers(folder: Path) -> list[str]:
+    """What a run left in ``folder``: temporaries, claims, folders, files (recursively)."""
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*")) if folder.exists() else []
+
+
+@pytest.mark.parametrize("site", ["figure", "fields", "checkpoint"])
+def test_a_full_disk_under_a_run_is_one_line_and_leaves_nothing(site: str, monkeypatch, tmp_path: Path,
+                                                                  capsys) -> None:
+    """A 3 MB tmpfs as --out ended llp mech and llp run in an ``OSError: [Errno 28]`` traceback. The write
+    sites of a run folder: its figures, its fields (HDF5, through h5py) and its checkpoints."""
+    import llpmodel.coupling.figures.mech as figures_mech
+    import llpmodel.coupling.run.steptrackers as steptrackers
+
+    out = tmp_path / "out"
+    saved = out / "coordinated.checkpoint"
+    # the figures and fields are written at the end, after the checkpoint of cycle 1: kept for --resume
+    where, kept = (saved, "") if site == "checkpoint" else (out / "coordinated", f"; {saved} keeps its last checkpoint")
+    if site == "figure":
+        monkeypatch.setattr(figures_mech, "bow_png", no_space)
+    elif site == "fields":
+        monkeypatch.setattr(steptrackers, "open_time_series", no_space)
+    else:
+        monkeypatch.setattr(os, "fsync", no_space)
+    assert main([*FAST_MECH, "--checkpoint-every", "1", "--cycles", "2", "--out", str(out)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err == f"llp: error: {where}: No space left on device (ENOSPC); the run was not written{kept}\n"
+    # no .partial folder, no checkpoint temporary, no claim
+    assert leftovers(out) == ([] if site == "checkpoint" else [saved.name])
+
+
+def test_a_full_disk_under_a_page_or_the_comparison_is_one_line(monkeypatch, tmp_path: Path, capsys) -> None:
+    """A study's page (replaced_together) and llp chem's comparison figure: their temporaries removed."""
+    import llpmodel.coupling.figures.chem as figures_chem
+    from llpmodel.coupling.files import WriteError
+    from llpmodel.coupling.run.output import replaced_together
+
+    page = tmp_path / "docs" / "page.md"
+    with pytest.raises(WriteError) as refused:
+        with replaced_together(page) as (tmp,):
+            tmp.write_text("half")
+            no_space()
+    assert str(refused.value) == (f"{page}: No space left on device (ENOSPC); it was not written, and what it "
+                                  "would replace is as it was")
+    assert refused.value.errno == errno.ENOSPC and leftovers(tmp_path) == ["docs"]
+
+    def half_written(path: Path, *_args) -> None:
+        path.write_text("half")
+        no_space()
+
+    monkeypatch.setattr(figures_chem, "comparison_png", half_written)
+    out = tmp_path / "out"
+    assert main(["chem", "wt", "apc", "--hours", "0.1", "--mesh-size", "5", "--no-progress", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"llp: error: {out / 'comparison-chem.png'}: No space left on device (ENOSPC); the comparison "
+                   "was not written; the runs' folders are\n")
+    assert sorted(p.name for p in out.iterdir()) == ["apc", "wt"]
+
+
+def test_a_cache_that_cannot_be_written_costs_the_run_nothing(monkeypatch, tmp_path: Path, capsys) -> None:
+    """A full disk under LLP_CACHE_DIR ended the run in a traceback after its meshing or its day's
+    chemistry.  A cache only saves time: each entry not written is one line, and the run completes."""
+    import numpy as np
+
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("LLP_CACHE_DIR", str(cache))
+    savez = np.savez
+
+    def full_under_the_cache(file, *args, **kwargs):
+        if str(getattr(file, "name", file)).startswith(str(cache)):
+            no_space()
+        return savez(file, *args, **kwargs)
+
+    monkeypatch.setattr(np, "savez", full_under_the_cache)
+    case = tmp_path / "wt.toml"       # the shipped wild type, meeting every cycle so that 3 cycles are whole
+    case.write_text((CASES / "run" / "wt.toml").read_text()
+                    .replace('chemistry = "wt"', f'chemistry = "{CASES / "wt.toml"}"')
+                    .replace('mechanics = "coordinated"', f'mechanics = "{CASES / "mech" / "coordinated.toml"}"')
+                    .replace('sync_interval = "600 s"', 'sync_interval = "60 s"'))
+    out = tmp_path / "out"
+    assert main(["run", str(case), "--hours", "0.05", "--mesh-size", "2", "--no-progress", "--out", str(out)]) == 0
+    lines = capsys.readouterr().err.splitlines()
+    entries = [line.split(": ")[1] for line in lines]
+    assert lines == [f"llp: {entry}: not cached: No space left on device (ENOSPC); the run goes on without it"
+                     for entry in entries]
+    assert [Path(e).parent for e in entries] == [cache, cache, cache / "chemistry"]    # two meshes, the chemistry
+    assert leftovers(cache) == ["chemistry"]                                           # no temporary left
+    assert json.loads((out / "wt" / "summary.json").read_text())["status"] == "complete"
+
+
+@pytest.mark.parametrize("command", [FAST_MECH, ["run", "--hours", "0.5", "--no-progress"],
+                                     ["chem", "--hours", "0.1", "--no-progress"]])
+def test_an_unusable_cache_setting_is_refused_before_any_work(command: list[str], monkeypatch, tmp_path: Path,
+                                                               capsys) -> None:
+    """An LLP_CACHE_DIR that is a file, lies under one, or holds a file where the chemistry's folder goes
+    ended in a FileExistsError or NotADirectoryError traceback after the meshing or the day's chemistry."""
+    import llpmodel.coupling.api as llp
+
+    def no_run(*_args, **_kwargs):
+        raise AssertionError("a run started")
+
+    monkeypatch.setattr(llp, "run", no_run)
+    blocker = tmp_path / "taken"
+    blocker.write_text("")
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    (cache / "chemistry").write_text("")
+    out = tmp_path / "out"
+    for setting, why in ((blocker, f"{blocker} exists and is not a folder"),
+                         (blocker / "cache", f"{blocker / 'cache'} cannot be created ({blocker} is not a writable "
+                                             "folder)"),
+                         (cache, f"{cache / 'chemistry'} exists and is not a folder")):
+        monkeypatch.setenv("LLP_CACHE_DIR", str(setting))
+        assert main([*command, "--out", str(out)]) == 2
+        assert capsys.readouterr().err == (f"llp: error: LLP_CACHE_DIR = {setting}: {why}; set LLP_CACHE_DIR to a "
+                                           "folder llp can write\n")
+    assert not out.exists()
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into any folder")
+def test_a_read_only_cache_is_refused_by_the_api_before_any_work(monkeypatch, tmp_path: Path) -> None:
+    import llpmodel.coupling.api as llp
+
+    locked = tmp_path / "locked"
+    locked.mkdir(mode=0o500)
+    monkeypatch.setenv("LLP_CACHE_DIR", str(locked))
+    case = llp.load("coordinated", kind="mech")
+    with pytest.raises(llp.CaseError, match=f"^LLP_CACHE_DIR = {locked}: {locked} is not writable; "):
+        llp.run(case, cycles=1, out=tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_unusable_cache_is_refused_by_the_api_before_any_work(monkeypatch, tmp_path: Path) -> None:
+    import llpmodel.coupling.api as llp
+
+    blocker = tmp_path / "taken"
+    blocker.write_text("")
+    monkeypatch.setenv("LLP_CACHE_DIR", str(blocker))
+    with pytest.raises(llp.CaseError, match=f"^LLP_CACHE_DIR = {blocker}: {blocker} exists and is not a folder; "):
+        llp.run(llp.load("coordinated", kind="mech"), cycles=1)

@@ -22,6 +22,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -157,6 +158,21 @@ def cache_dir() -> Path:
     return Path(env) if env else Path.home() / ".cache" / "llp" / "meshes"
 
 
+def unusable_cache() -> str | None:
+    """Why the cache (:func:`cache_dir`, its meshes and the chemistry recordings in its ``chemistry``
+    folder) cannot be used, in one line naming LLP_CACHE_DIR and the path (None if it can): checked
+    before any work, so that a setting that cannot work is refused whatever the cache already holds."""
+    from llpmodel.coupling.files import unwritable
+
+    folder = cache_dir()
+    setting = (f"LLP_CACHE_DIR = {folder}" if os.environ.get("LLP_CACHE_DIR")
+               else f"the cache {folder} (LLP_CACHE_DIR unset)")
+    for path in (folder, folder / "chemistry"):
+        if (why := unwritable(path)) is not None:
+            return f"{setting}: {path} {why}; set LLP_CACHE_DIR to a folder llp can write"
+    return None
+
+
 def mesh_key(layout: LLPLayout, mesh_size: float, resolve_cells: bool = True) -> str:
     import gmsh
 
@@ -186,10 +202,13 @@ def llp_mesh(layout: LLPLayout, mesh_size: float, cache: Path | None = None,
     if path.exists():
         with np.load(path) as data:
             return LLPMesh(mesh_size=float(mesh_size), **{k: data[k] for k in data.files})
-    folder.mkdir(parents=True, exist_ok=True)
-    from llpmodel.coupling.files import remove_orphans
+    from llpmodel.coupling.files import remove_orphans, uncached, write_error
 
-    remove_orphans(path, ".part")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        remove_orphans(path, ".part")
+    except OSError as err:        # a cache that is a file or read-only: refused before a run (unusable_cache)
+        raise write_error(err, folder, "no mesh was made: set LLP_CACHE_DIR to a folder llp can write") from None
     small = estimate <= IN_PROCESS_TRIANGLES
     # only the main thread can put back the SIGTERM handler gmsh resets (_start_gmsh): a sweep's
     # worker thread meshes in a child
@@ -198,12 +217,18 @@ def llp_mesh(layout: LLPLayout, mesh_size: float, cache: Path | None = None,
     else:
         points, triangles, surface = _upper_half_in_child(layout, mesh_size, resolve_cells, path)
     mesh = _finish(layout, points, triangles, surface, float(mesh_size))
-    # Written under a temporary name and renamed, so a crash never leaves a torn cache entry.
-    with _temporary(path) as tmp:
-        with tmp.open("wb") as fh:
-            np.savez(fh, points=mesh.points, triangles=mesh.triangles,
-                     cell_id=mesh.cell_id, cap=mesh.cap, front=mesh.front)
-        os.replace(tmp, path)
+    # Written under a temporary name and renamed, so a crash never leaves a torn cache entry; a write
+    # that fails (a full disk) costs the next run the meshing, never this run
+    try:
+        with _temporary(path) as tmp:
+            with tmp.open("wb") as fh:
+                np.savez(fh, points=mesh.points, triangles=mesh.triangles,
+                         cell_id=mesh.cell_id, cap=mesh.cap, front=mesh.front)
+            os.replace(tmp, path)
+    except OSError as err:
+        if err.errno is None:
+            raise
+        uncached(err, path)
     return mesh
 
 
@@ -233,30 +258,42 @@ def _upper_half_in_child(layout: LLPLayout, mesh_size: float, resolve_cells: boo
     The parent waits in the kernel (``communicate``), where a signal interrupts it and its
     Python handler runs at once; gmsh in this process would hold the thread until it ended.
     The child gets the layout's numbers, not the layout (building one takes seconds), and
-    returns the arrays through a temporary file beside ``target``.
+    returns the arrays through a temporary file beside ``target`` (a failure to write it, in either
+    process, is one line: :class:`llpmodel.coupling.files.WriteError`).
     """
     outline = {"L": layout.L, "l": layout.l, "rc": layout.rc, "lf": layout.lf, "lr": layout.lr,
                "px0": layout.px0, "centres": layout.centres.tolist()}
-    with _temporary(target) as tmp:
-        job = json.dumps({"outline": outline, "h": float(mesh_size), "cells": bool(resolve_cells),
-                          "out": str(tmp), "parent": os.getpid(), "path": sys.path})
-        # the parent's path first, so that the child imports the same numpy and gmsh; site runs too,
-        # since an editable install finds the package through a hook that site installs
-        proc = subprocess.Popen([sys.executable, "-c", _CHILD, job],
-                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        try:
-            _, err = proc.communicate()
-        except BaseException:
-            proc.kill()
-            proc.wait()
+    from llpmodel.coupling.files import write_error
+
+    try:
+        with _temporary(target) as tmp:
+            job = json.dumps({"outline": outline, "h": float(mesh_size), "cells": bool(resolve_cells),
+                              "out": str(tmp), "parent": os.getpid(), "path": sys.path})
+            # the parent's path first, so that the child imports the same numpy and gmsh; site runs too,
+            # since an editable install finds the package through a hook that site installs
+            proc = subprocess.Popen([sys.executable, "-c", _CHILD, job],
+                                    stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+            try:
+                _, err = proc.communicate()
+            except BaseException:
+                proc.kill()
+                proc.wait()
+                raise
+            if proc.returncode != 0:
+                why = (err.decode(errors="replace").strip().splitlines() or [""])[-1]
+                if (failed := re.match(r"\w+Error: \[Errno (\d+)\]", why)) is not None:
+                    code = int(failed.group(1))
+                    raise OSError(code, os.strerror(code), str(tmp))
+                if proc.returncode < 0:
+                    why = f"killed by {signal.Signals(-proc.returncode).name}"
+                raise RuntimeError(f"meshing the LLP at h = {float(mesh_size):g} µm failed: {why}")
+            with np.load(tmp) as data:
+                return data["points"], data["triangles"], data["surface"]
+    except OSError as err:       # the child's arrays come through the cache folder: no room, no mesh
+        if err.errno is None:
             raise
-        if proc.returncode != 0:
-            why = (err.decode(errors="replace").strip().splitlines() or [""])[-1]
-            if proc.returncode < 0:
-                why = f"killed by {signal.Signals(-proc.returncode).name}"
-            raise RuntimeError(f"meshing the LLP at h = {float(mesh_size):g} µm failed: {why}")
-        with np.load(tmp) as data:
-            return data["points"], data["triangles"], data["surface"]
+        raise write_error(err, target, "no mesh was made: the mesher's arrays pass through its cache "
+                                       "folder (LLP_CACHE_DIR)") from None
 
 
 #: The child's program: the parent's path, then :func:`_child`.

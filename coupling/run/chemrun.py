@@ -22,6 +22,7 @@ from llpmodel.chem.solver import ReactionDiffusion
 from llpmodel.chem.stepping import StepStats, integrate
 from llpmodel.coupling.figures import chem as figures
 from llpmodel.coupling.cases.case import Case
+from llpmodel.coupling.files import write_error
 from llpmodel.coupling.llp.geometry import LLPLayout
 from llpmodel.coupling.llp.mesh import LLPMesh, llp_mesh
 from llpmodel.coupling.run.output import claimed, open_run, write_json
@@ -141,7 +142,14 @@ def write_comparison(results: list[ChemResult], out_root: Path) -> Path:
     tmp = path.with_name(".comparison-chem.partial.png")
     rows = [(r.case.name, r.state, r.summary["polarity"]["time_h"]) for r in results]
     hours = max(r.case.run.duration for r in results) / 3600.0
-    figures.comparison_png(tmp, first.mesh.points, first.mesh.triangles, rows,
-                           first.layout.px0, hours)
-    tmp.replace(path)
+    try:
+        figures.comparison_png(tmp, first.mesh.points, first.mesh.triangles, rows,
+                               first.layout.px0, hours)
+        tmp.replace(path)
+    except OSError as err:
+        if err.errno is None:
+            raise
+        raise write_error(err, path, "the comparison was not written; the runs' folders are") from None
+    finally:
+        tmp.unlink(missing_ok=True)
     return path

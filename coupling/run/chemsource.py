@@ -31,7 +31,7 @@ from llpmodel.chem.solver import ReactionDiffusion
 from llpmodel.chem.stepping import Stepper
 from llpmodel.coupling.cases.case import Case
 from llpmodel.coupling.llp.mesh import LLPMesh, cache_dir
-from llpmodel.coupling.files import shared
+from llpmodel.coupling.files import shared, uncached
 from llpmodel.coupling.run.output import source_version
 from llpmodel.coupling.llp.polarity import Regions
 from llpmodel.coupling.run.trackers import PolarityTimes, RegionMeans
@@ -92,6 +92,16 @@ class Recording:
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
             raise
+
+    def cache(self, path: Path) -> None:
+        """:meth:`save` into the cache: a write that fails (a full disk) is said in one line on stderr
+        (:func:`llpmodel.coupling.files.uncached`) and the run goes on, as the cache only saves time."""
+        try:
+            self.save(path)
+        except OSError as err:
+            if err.errno is None:
+                raise
+            uncached(err, path)
 
     @classmethod
     def load(cls, path: Path) -> Recording:

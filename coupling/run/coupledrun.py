@@ -25,13 +25,14 @@ from llpmodel.coupling.figures import run as figures_run
 from llpmodel.coupling.figures import sdf1 as figures_sdf1
 from llpmodel.coupling.llp.activation import ActiveStrain
 from llpmodel.coupling.llp.c4reading import C4_READINGS
-from llpmodel.coupling.run.checkpoint import Checkpointing, restore, run_key
+from llpmodel.coupling.run.checkpoint import Checkpointing, checkpoint_path, restore, run_key
 from llpmodel.coupling.run.chemsource import LiveChemistry, Recording, Replay, code_version, recording_path
 from llpmodel.coupling.run.coupled import C4, CellWeights, Schedule, StepTracker, co_simulate
 from llpmodel.coupling.llp.mesh import llp_mesh
 from llpmodel.coupling.run.sdf1gradient import Series as SDF1Series, gradient, row_means
 from llpmodel.coupling.run.sdf1source import with_sdf1
-from llpmodel.coupling.run.output import claimed, failure_line, open_run, raise_if_failed, source_version, write_json
+from llpmodel.coupling.run.output import (NamedWrites, claimed, failure_line, open_run, raise_if_failed, source_version,
+                                         write_json)
 from llpmodel.coupling.cases.runcase import RunCase
 from llpmodel.coupling.run.steptrackers import MovieFrames, Progress, Series, Snapshots, StressReadings
 from llpmodel.coupling.llp.transfer import P0Transfer
@@ -60,7 +61,8 @@ def output_times(case: RunCase) -> tuple[np.ndarray, np.ndarray, set[int]]:
 
 
 def prepare_chemistry(case: RunCase) -> Path:
-    """Compute and cache the case's chemistry recording unless cached already; its path."""
+    """Compute and cache the case's chemistry recording unless cached already; its path (where no file
+    is when the cache could not be written: the runs then compute it)."""
     layout = case.mech.geometry.layout()
     mesh = llp_mesh(layout, case.chem.geometry.mesh_size)
     sync_times, snap_times, _ = output_times(case)
@@ -69,7 +71,7 @@ def prepare_chemistry(case: RunCase) -> Path:
         live = LiveChemistry(case.chem, mesh, layout.n_cells, sync_times, snap_times)
         for t in sync_times:
             live.advance_to(float(t))
-        live.recording().save(path)
+        live.recording().cache(path)
     return path
 
 
@@ -93,7 +95,8 @@ def run_coupled(case: RunCase, out_root: Path | None, progress: bool = True, use
     if out_root is None:
         return RunResult(case, _simulate(case, None, progress, use_cache, Checkpointing(), trackers), None)
     target = Path(out_root) / case.name
-    with claimed(target):          # before any work and before the checkpoint is read: two runs shared it
+    # claimed before any work and before the checkpoint is read: two runs of one folder shared it
+    with claimed(target, checkpoint_path(Path(out_root), case.name)):
         plan = Checkpointing.beside(Path(out_root), case.name, checkpoint_every, case.checkpoint_every, resume)
         with open_run(target, case.source, case.resolved(), {"chemistry_code": code_version()}) as folder:
             summary = _simulate(case, folder, progress, use_cache, plan, trackers)
@@ -146,7 +149,8 @@ def _simulate(case: RunCase, folder: Path | None, progress: bool, use_cache: boo
     first = 0 if saved is None else restore(saved, parts)
     total = case.cycles * n
     writer = plan.tracker(key, parts, n, total, first)
-    trackers = [series, stress, snapshots, movie, bar, *([writer] if writer else []), *extra]
+    trackers = [series, stress, snapshots, movie, bar, *([NamedWrites(writer, writer.path)] if writer else []),
+                *extra]
     # BLAS on one thread for the whole loop: the trackers' products would otherwise leave
     # OpenBLAS's workers spinning between steps, on the core the mechanics needs (QuasiStatic.step)
     failure = None
@@ -158,7 +162,7 @@ def _simulate(case: RunCase, folder: Path | None, progress: bool, use_cache: boo
     if not replayed:
         recording = species.recording()
         if use_cache and failure is None:
-            recording.save(cached)
+            recording.cache(cached)
     else:
         recording = species.recording
     # the c4 of the first step's start, as co_simulate reads it: the reading of the means at t = 0

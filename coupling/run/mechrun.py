@@ -19,12 +19,13 @@ from threadpoolctl import threadpool_limits
 
 from llpmodel.coupling.figures import mech as figures_mech
 from llpmodel.coupling.llp.activation import ActiveStrain
-from llpmodel.coupling.run.checkpoint import Attributes, Checkpointing, restore, run_key
+from llpmodel.coupling.run.checkpoint import Attributes, Checkpointing, checkpoint_path, restore, run_key
 from llpmodel.coupling.run.chemsource import FixedChemistry
 from llpmodel.coupling.run.coupled import C4, CellWeights, Schedule, StepTracker, StepView, co_simulate
 from llpmodel.coupling.cases.mechcase import MechCase
 from llpmodel.coupling.llp.mesh import LLPMesh, llp_mesh
-from llpmodel.coupling.run.output import claimed, failure_line, open_run, raise_if_failed, source_version, write_json
+from llpmodel.coupling.run.output import (NamedWrites, claimed, failure_line, open_run, raise_if_failed, source_version,
+                                         write_json)
 from llpmodel.coupling.run.steptrackers import Progress, Series, Snapshots
 from llpmodel.mech.quasistatic import QuasiStatic, StepFailed
 
@@ -48,7 +49,7 @@ def run_mech(case: MechCase, out_root: Path | None, progress: bool = True, check
         return MechResult(case, summary, None)
     target = Path(out_root) / case.name
     # claimed before any work and before the checkpoint is read: two runs of one folder shared it
-    with claimed(target):
+    with claimed(target, checkpoint_path(Path(out_root), case.name)):
         layout = case.geometry.layout()
         mesh = llp_mesh(layout, case.geometry.mesh_size)
         plan = Checkpointing.beside(Path(out_root), case.name, checkpoint_every, case.run.checkpoint_every, resume)
@@ -120,7 +121,8 @@ def _simulate(case: MechCase, layout, mesh: LLPMesh, folder: Path | None, progre
     with threadpool_limits(limits=1, user_api="blas"):
         try:
             co_simulate(clock, chemistry, qs, act, weights,
-                        [series, snapshots, inertia, bar, *([writer] if writer else []), *extra], start=first)
+                        [series, snapshots, inertia, bar, *([NamedWrites(writer, writer.path)] if writer else []),
+                         *extra], start=first)
         except StepFailed as err:
             failure = failure_line(err)
     snapshots.write(chemistry.latest()[C4], failure)      # prescribed activation: the case's c4 from t = 0

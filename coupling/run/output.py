@@ -15,6 +15,7 @@ import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
+from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -23,7 +24,7 @@ import meshio
 import numpy as np
 
 from llpmodel.coupling import ROOT
-from llpmodel.coupling.files import claim, owned_prefix, remove_orphans, shared
+from llpmodel.coupling.files import WriteError, claim, owned_prefix, remove_orphans, shared, write_error
 
 PACKAGES = ("llpmodel", "fipy", "numpy", "scipy", "gmsh", "meshio", "h5py", "matplotlib", "scikit-fem")
 #: the modules whose source decides a run's numbers (figures and reports do not; every module a run
@@ -165,19 +166,52 @@ def run_folder(target: Path) -> Iterator[Path]:
 
 
 @contextmanager
-def claimed(target: Path) -> Iterator[None]:
+def claimed(target: Path, checkpoint: Path | None = None) -> Iterator[None]:
     """A run of the folder ``target``, from before its checkpoint is read to after its folder is in place
     and the checkpoint removed: claimed for this run alone (:func:`llpmodel.coupling.files.claim`), so
-    that a second run of it meanwhile is refused in one line before it reads or writes anything."""
-    with claim(target):
-        yield
+    that a second run of it meanwhile is refused in one line before it reads or writes anything.  What
+    fails of the disk meanwhile (a full disk, a read-only folder, an I/O error: an OSError with an
+    errno) is one line too, a :class:`~llpmodel.coupling.files.WriteError` naming the path, once
+    :func:`run_folder` has removed the run's temporaries; the ``checkpoint``, if one was written, is kept."""
+    try:
+        with claim(target):
+            yield
+    except OSError as err:
+        if err.errno is None or isinstance(err, WriteError):
+            raise
+        raise write_error(err, target, f"the run was not written{_kept(checkpoint)}") from None
+
+
+def _kept(checkpoint: Path | None) -> str:
+    return f"; {checkpoint} keeps its last checkpoint" if checkpoint is not None and checkpoint.exists() else ""
+
+
+@dataclass
+class NamedWrites:
+    """A step tracker whose failed writes name ``path``: a checkpoint's writer, whose writes to its open
+    file fail with no file named (as :func:`claimed` names a run folder's)."""
+
+    tracker: Any
+    path: Path
+
+    def handle(self, view: Any) -> None:
+        try:
+            self.tracker.handle(view)
+        except OSError as err:
+            if err.errno is None or isinstance(err, WriteError):
+                raise
+            raise write_error(err, self.path, f"the run was not written{_kept(self.path)}") from None
+
+    def finalize(self) -> None:
+        self.tracker.finalize()
 
 
 @contextmanager
 def replaced_together(*targets: Path) -> Iterator[list[Path]]:
     """Temporaries for ``targets`` (beside each, with its suffix, so writers that go by the suffix
     still work), which replace the targets only once all have been written: a study's page and its
-    figures are never left half old, half new, and a failure leaves the old ones untouched."""
+    figures are never left half old, half new, and a failure leaves the old ones untouched (one of the
+    disk: one line, :class:`~llpmodel.coupling.files.WriteError`, naming the first target)."""
     tmps = [t.with_name(f".{t.stem}.partial{t.suffix}") for t in targets]
     try:
         for t in targets:
@@ -185,6 +219,10 @@ def replaced_together(*targets: Path) -> Iterator[list[Path]]:
         yield tmps
         for tmp, target in zip(tmps, targets):
             tmp.replace(target)
+    except OSError as err:
+        if err.errno is None or isinstance(err, WriteError):
+            raise
+        raise write_error(err, targets[0], "it was not written, and what it would replace is as it was") from None
     finally:
         for tmp in tmps:
             tmp.unlink(missing_ok=True)
