@@ -24,6 +24,14 @@ from the environment at each check:
   bytes; the largest shipped is a few kB. A case file that was a link to
   /dev/zero used to end in MemoryError, and a 44-MB file of 3.5 million keys was
   parsed whole before it was refused.
+- ``LLP_MAX_DESIGN_POINTS`` (default 1,000): the design points of a calibration
+  (``llp calibrate``) over all its waves, checked on loading its file and
+  for ``--waves``.  Each point is a run of every experiment (7 in the shipped
+  file: 7,000 screening runs at the default), and each wave's emulators are
+  Gaussian processes fitted to every run so far, whose likelihood's gradient
+  holds n² floats per kernel parameter: 120 MB at 1,000 points for the shipped
+  file's 15 parameters, 12 GB at 10,000.  A design of 10⁹ points used to be
+  drawn in compiled code that neither ended nor heeded Ctrl-C.
 
 Each is a whole number >= 1, written as digits or in exponent form ("5e6").
 """
@@ -36,7 +44,7 @@ import os
 #: the settings and their defaults; the triangles' is about 10x the h = 0.5 µm mesh (94,480
 #: triangles), where the finest mesh a shipped case or benchmark uses is h = 0.75 (44,620)
 LIMITS = {"LLP_MAX_STEPS": 10_000_000, "LLP_MAX_SNAPSHOTS": 1_000, "LLP_MAX_TRIANGLES": 1_000_000,
-          "LLP_MAX_CASE_BYTES": 1_000_000}
+          "LLP_MAX_CASE_BYTES": 1_000_000, "LLP_MAX_DESIGN_POINTS": 1_000}
 
 
 class LimitError(ValueError):
@@ -61,14 +69,15 @@ def limit(setting: str) -> int:
     return int(value)
 
 
-def excess(count: float, noun: str, setting: str) -> str | None:
+def excess(count: float, noun: str, setting: str,
+           why: str = "the series of a longer run may not fit in memory") -> str | None:
     """Why ``count`` ``noun`` cannot run (past the limit ``setting``, or the setting is not a
-    number), for the caller's one-line error naming its file and key; None when they can."""
+    number), for the caller's one-line error naming its file and key; None when they can.
+    ``why``: what the limit protects."""
     try:
         most = limit(setting)
     except LimitError as e:
         return str(e)
     if count <= most:
         return None
-    return (f"{count:.3g} {noun}, past the limit of {most:,} ({setting}: the series of a longer run "
-            "may not fit in memory; set it higher to run this)")
+    return f"{count:.3g} {noun}, past the limit of {most:,} ({setting}: {why}; set it higher to run this)"

@@ -110,3 +110,72 @@ def test_llp_calibrate_refuses_a_bad_file_with_exit_2(tmp_path, capsys):
 def test_llp_calibrate_names_an_unknown_calibration(tmp_path, capsys):
     assert main(["calibrate", "no_such_calibration", "--no-run", "--docs", str(tmp_path)]) == 2
     assert "no_such_calibration" in capsys.readouterr().err
+
+
+#: faults refused by the key the file spells (not blamed on the first input, nor on a sweep's key): the
+#: message begins with the file and this
+NAMED = [
+    ('keys = ["chem.polarity.contrast"]', 'keys = ["mech.activation.alpha_c"]',
+     "inputs.contrast.keys = ['mech.activation.alpha_c']: sets mech.activation.alpha_c, which inputs.alpha_c "
+     "sets too"),
+    ('keys = ["mech.mechanics.mu_f", "mech.mechanics.mu_r"]', 'keys = ["mech.mechanics.mu_f", "mech.mechanics.mu_f"]',
+     "inputs.friction.keys = ['mech.mechanics.mu_f', 'mech.mechanics.mu_f']: lists mech.mechanics.mu_f twice"),
+    ("range = [1, 5]", "range = [1, 1.000001]",
+     "inputs.alpha_c.range = [1.0, 1.000001]: makes the same case of every experiment at both ends"),
+    ("replicate_seeds = [1, 2]", "replicate_seeds = []",
+     "calibration.replicate_seeds = []: replicates = 2 reruns wave 1's first points at these seeds"),
+    ("replicate_seeds = [1, 2]", "", "calibration.replicate_seeds: missing: replicates = 2"),
+    ("replicates = 2 ", "replicates = 0 ", "calibration.replicate_seeds = [1, 2]: unused"),
+    ("points = [32, 20]", "points = [1000000000]",
+     "calibration.points = [1000000000]: 1e+09 design points, past the limit of 1,000 (LLP_MAX_DESIGN_POINTS: "),
+    ("points = [32, 20]", "points = [600, 500]", "calibration.points = [600, 500]: 1.1e+03 design points"),
+    ('case = "apc"\nhours = 3', 'case = "apc"\nhours = 0.5',
+     "experiments.apc.hours = 0.5: must be 1-24 h: a run's day (24 h, the targets') is extrapolated"),
+    ('case = "apc"\nhours = 3', 'case = "apc"\nhours = 1e9', "experiments.apc.hours = 1000000000.0: must be 1-24 h"),
+    ('dkk1_polarised.toml"\nhours = 5', 'dkk1_polarised.toml"\nhours = 2',
+     "experiments.dkk1.hours = 2.0: case ../variants/dkk1_polarised.toml: shorter than "),
+    ('"run.snapshots" = 1', '"run.snapshots" = -1', "fidelity.run.snapshots = -1 on experiments.wt (wt): "),
+    ('"run.snapshots" = 1', '"run.snapshots" = 1\n"run.nope" = 1', "fidelity.run.nope = 1 on experiments.wt (wt): "),
+]
+
+
+@pytest.mark.parametrize("old, new, says", NAMED, ids=[n[2][:40] for n in NAMED])
+def test_a_fault_is_named_as_the_file_spells_it(tmp_path, old, new, says):
+    path = _bad_file(tmp_path, old, new)
+    with pytest.raises(CaseError) as err:
+        load_calibration(path)
+    message = str(err.value)
+    assert "\n" not in message and message.startswith(f"{path}: {says}"), message
+
+
+def test_the_design_points_limit_is_a_setting(tmp_path, monkeypatch):
+    path = _bad_file(tmp_path, "points = [32, 20]", "points = [600, 500]")
+    monkeypatch.setenv("LLP_MAX_DESIGN_POINTS", "1100")
+    cal = load_calibration(path)
+    assert cal.design_points(1) == 600 and cal.design_points(3) == 1600
+    cal.check_waves(2)
+    with pytest.raises(CaseError, match=r"^waves = 3: 1\.6e\+03 design points, past the limit of 1,100 "
+                                        r"\(LLP_MAX_DESIGN_POINTS: .*\), of .*bad\.toml \(calibration\.points = "
+                                        r"\[600, 500\]\)$"):
+        cal.check_waves(3)
+
+
+def test_a_full_fidelity_check_of_a_case_shorter_than_an_hour_is_refused(tmp_path):
+    path = _bad_file(tmp_path, "hours = 5\ncounterfactual", "hours = 5\ncounterfactual")
+    variant = tmp_path / "cases" / "variants" / "dkk1_polarised.toml"
+    text = variant.read_text().replace('duration = "24 h"', 'duration = "30 min"')
+    variant.write_text(text.replace('polarity_time = "3 h"', ""))
+    with pytest.raises(CaseError) as err:
+        load_calibration(path)
+    assert str(err.value) == (f"{path}: experiments.dkk1.case = '../variants/dkk1_polarised.toml': its day of 0.5 h "
+                              "is shorter than the hour a day is extrapolated from, and calibration.checks = 2 runs "
+                              "it whole")
+
+
+def test_llp_calibrate_refuses_more_waves_than_the_design_limit_before_anything(tmp_path, capsys):
+    assert main(["calibrate", str(SHIPPED), "--waves", "1000", "--no-run", "--docs", str(tmp_path / "docs"),
+                 "--out", str(tmp_path / "runs")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("llp: error: waves = 1000: 2e+04 design points, past the limit of 1,000") and \
+        err.count("\n") == 1, err
+    assert not (tmp_path / "docs").exists() and not (tmp_path / "runs").exists()

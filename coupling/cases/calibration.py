@@ -35,11 +35,19 @@
 Every input's keys and every level are tried on every experiment's case
 when the file is loaded (a design point at the range's corners), so a key
 the cases do not have, or a value they refuse, is one line naming the file,
-the input and the key before anything runs.
+the input and the key before anything runs; [fidelity] and each experiment's
+hours are tried first, alone, so that their faults are named as the file
+spells them.  What the study could not use is refused there too: two inputs
+that set one key (the later would win, and the other would enter the
+emulators and the Sobol' indices while changing nothing), an input that
+changes no experiment's case, hours outside 1-24 (a run's day is extrapolated
+from its last simulated hour), replicates without seeds, and designs past
+``LLP_MAX_DESIGN_POINTS`` (coupling/limits.py).
 """
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,7 +56,10 @@ from typing import Any
 import numpy as np
 
 from llpmodel.coupling.cases.case import CaseError, read_toml
-from llpmodel.coupling.cases.sweepspec import KINDS, Sweep, sweep_from
+from llpmodel.coupling.cases.runcase import load_run_case
+from llpmodel.coupling.cases.sweepspec import KINDS, Sweep, sweep_from, with_overrides
+from llpmodel.coupling.limits import excess
+from llpmodel.coupling.studies.robustness import DAY_H
 
 CALIBRATION_DIR = Path(__file__).resolve().parents[2] / "cases" / "calibration"
 OUTPUTS = {"distance": "µm", "stress": "Pa", "polarity": "h"}
@@ -59,6 +70,12 @@ _HEAD = {"description", "seed", "points", "holdout", "cutoff", "replicates", "re
 _EXPERIMENT = {"case", "hours", "counterfactual"}
 _INPUT = {"keys", "range", "unit", "scale", "ledger", "levels", "note"}
 _TARGET = {"experiment", "output", "value", "observation", "discrepancy", "note"}
+#: the fewest simulated hours of an experiment: a run's day is extrapolated from its last hour
+#: (coupling/studies/robustness.py: day_estimate)
+MIN_HOURS = 1.0
+#: why the design's points are bounded (LLP_MAX_DESIGN_POINTS), for the refusal's line
+_DESIGN_WHY = ("each is a run of every experiment, and each wave's emulators are fitted to every run so far: "
+               "their likelihood's gradient holds points² floats per kernel parameter")
 
 
 @dataclass(frozen=True)
@@ -165,6 +182,16 @@ class Calibration:
     def points_of(self, wave: int) -> int:
         """Design points of wave ``wave`` (1-based)."""
         return self.points[min(wave, len(self.points)) - 1]
+
+    def design_points(self, waves: int) -> int:
+        """The design points of waves 1 .. ``waves`` together (the last number of points serves the
+        waves past the listed ones)."""
+        return sum(self.points[:waves]) + max(waves - len(self.points), 0) * self.points[-1]
+
+    def check_waves(self, waves: int) -> None:
+        """Refuse ``waves`` waves whose design points together pass ``LLP_MAX_DESIGN_POINTS``."""
+        if why := excess(self.design_points(waves), "design points", "LLP_MAX_DESIGN_POINTS", _DESIGN_WHY):
+            raise CaseError(f"waves = {waves}: {why}, of {self.source} (calibration.points = {list(self.points)})")
 
     def overrides(self, u: np.ndarray) -> dict[str, Any]:
         """The case overrides of one design point (unit coordinates, one per input)."""
@@ -303,7 +330,12 @@ def load_calibration(path: str | Path) -> Calibration:
         points = [points]
     if not isinstance(points, list) or not points:
         raise _fail(path, "calibration.points", points, "must be the design points of each wave, e.g. [32, 20]")
+    raw_points = points
     points = tuple(_count(path, "calibration.points", p, low=4) for p in points)
+    # bounded before anything is designed: a design of 1e9 points was drawn in compiled code that
+    # neither ended nor heeded Ctrl-C
+    if why := excess(sum(points), "design points", "LLP_MAX_DESIGN_POINTS", _DESIGN_WHY):
+        raise _fail(path, "calibration.points", raw_points, why)
     seeds = head.get("replicate_seeds", [])
     if not isinstance(seeds, list) or not all(isinstance(s, int) and not isinstance(s, bool) and s > 0
                                               for s in seeds) or len(set(seeds)) < len(seeds):
@@ -311,6 +343,15 @@ def load_calibration(path: str | Path) -> Calibration:
     replicates = _count(path, "calibration.replicates", head.get("replicates", 0), low=0)
     if replicates > points[0]:
         raise _fail(path, "calibration.replicates", replicates, f"more than wave 1's {points[0]} points")
+    if replicates and not seeds:
+        if "replicate_seeds" not in head:
+            raise CaseError(f"{path}: calibration.replicate_seeds: missing: replicates = {replicates} reruns wave 1's "
+                            "first points at these seeds; list at least one, e.g. [1, 2]")
+        raise _fail(path, "calibration.replicate_seeds", seeds, f"replicates = {replicates} reruns wave 1's first "
+                    "points at these seeds: list at least one, e.g. [1, 2]")
+    if seeds and not replicates:
+        raise _fail(path, "calibration.replicate_seeds", seeds, "unused: no point is rerun (replicates = 0); "
+                    "give replicates = N or leave the seeds out")
     holdout = _count(path, "calibration.holdout", head.get("holdout", 5), low=2)
     fidelity = doc.get("fidelity", {})
     if not isinstance(fidelity, dict):
@@ -321,22 +362,73 @@ def load_calibration(path: str | Path) -> Calibration:
         case = t.get("case")
         if not isinstance(case, str) or not case:
             raise _fail(path, f"experiments.{name}.case", case, "must name a coupled case")
-        found = (path.parent / case) if case.endswith(".toml") else KINDS["run"] / f"{case}.toml"
+        found = _case_file(path, case)
         if not found.is_file():
             known = ", ".join(sorted(p.stem for p in KINDS["run"].glob("*.toml")))
             raise _fail(path, f"experiments.{name}.case", case, f"no such coupled case ({found}; known: {known})")
-        experiments[name] = Experiment(name, case, _number(path, f"experiments.{name}.hours", t.get("hours")),
+        hours = _number(path, f"experiments.{name}.hours", t.get("hours"))
+        if not MIN_HOURS <= hours <= DAY_H:
+            raise _fail(path, f"experiments.{name}.hours", t["hours"],
+                        f"must be {MIN_HOURS:g}-{DAY_H:g} h: a run's day ({DAY_H:g} h, the targets') is extrapolated "
+                        f"from its last simulated hour" if hours < MIN_HOURS else
+                        f"must be {MIN_HOURS:g}-{DAY_H:g} h: the targets are of one day ({DAY_H:g} h)")
+        experiments[name] = Experiment(name, case, hours,
                                        _text(path, f"experiments.{name}.counterfactual", t.get("counterfactual", "")))
     inputs = tuple(_input(path, name, t) for name, t in _table(path, doc, "inputs").items())
     for key in set(fidelity) & {k for i in inputs for k in i.keys}:
         raise _fail(path, f"fidelity.{key}", fidelity[key], "is an input too: give it in [fidelity] or [inputs]")
+    setter: dict[str, str] = {}
+    for inp in inputs:
+        for key in inp.keys:
+            if key in setter:
+                # the later input's value would win: the other would enter the emulators and the
+                # Sobol' indices while changing nothing
+                raise _fail(path, f"inputs.{inp.name}.keys", list(inp.keys),
+                            f"sets {key}, which inputs.{setter[key]} sets too" if setter[key] != inp.name
+                            else f"lists {key} twice")
+            setter[key] = inp.name
     targets = tuple(_target(path, name, t, experiments) for name, t in _table(path, doc, "targets").items())
     cal = Calibration(path.stem, path, _text(path, "calibration.description", head.get("description", "")),
                       _count(path, "calibration.seed", head.get("seed", 0), low=0), points, holdout,
                       _number(path, "calibration.cutoff", head.get("cutoff", 3.0)), replicates, tuple(seeds),
                       _count(path, "calibration.checks", head.get("checks", 0), low=0), dict(fidelity), tuple(experiments.values()), inputs, targets)
+    _check_experiments(cal)
     _check_corners(cal)
     return cal
+
+
+def _case_file(path: Path, case: str) -> Path:
+    """The coupled case file an experiment names: a path beside the calibration file, or a case of cases/run."""
+    return (path.parent / case) if case.endswith(".toml") else KINDS["run"] / f"{case}.toml"
+
+
+def _check_experiments(cal: Calibration) -> None:
+    """Build every experiment's case with the file's [fidelity], then over its hours, before any input is
+    tried: a fault of either is named as the file spells it (it was blamed on the first input).  With
+    ``checks``, the case's own duration is run too, whose day is extrapolated like the screening's."""
+    for e in cal.experiments:
+        where = f"experiments.{e.name} ({e.case})"
+        base = _case_file(cal.source, e.case)
+        raw = read_toml(base)
+        try:
+            case = load_run_case(base, data=with_overrides(raw, cal.fidelity))
+        except CaseError as together:
+            for key, value in cal.fidelity.items():
+                try:
+                    load_run_case(base, data=with_overrides(raw, {key: value}))
+                except CaseError as err:
+                    raise CaseError(f"{cal.source}: fidelity.{key} = {value!r} on {where}: {err}") from None
+            raise CaseError(f"{cal.source}: [fidelity] on {where}: {together}") from None
+        try:
+            case.with_overrides(hours=e.hours)
+        except CaseError as err:
+            # the case's message names the command line's flag; here the hours are the file's
+            why = str(err).removeprefix(f"--hours: {e.hours!r}: ")
+            raise _fail(cal.source, f"experiments.{e.name}.hours", e.hours, f"case {e.case}: {why}") from None
+        if cal.checks and case.duration < MIN_HOURS * 3600.0:
+            raise _fail(cal.source, f"experiments.{e.name}.case", e.case,
+                        f"its day of {case.duration / 3600.0:g} h is shorter than the hour a day is extrapolated "
+                        f"from, and calibration.checks = {cal.checks} runs it whole")
 
 
 def _corners(cal: Calibration, only: int | None = None) -> np.ndarray:
@@ -357,10 +449,15 @@ def _corners(cal: Calibration, only: int | None = None) -> np.ndarray:
 
 def _check_corners(cal: Calibration) -> None:
     """Build every experiment at each input's ends and levels: a key a case lacks or a value it
-    refuses fails here, before any run, naming the input, the experiment and the key."""
+    refuses fails here, before any run, naming the input, the experiment and the key; and an input
+    whose ends and levels make the same case of every experiment (a range narrower than the six
+    digits its value is written with, a key no case reads) changes nothing the runs could show."""
+    corners = _corners(cal)
+    owner = np.concatenate([np.full(len(_corners(cal, only=i)), i) for i in range(len(cal.inputs))])
+    changes = np.zeros(len(cal.inputs), dtype=bool)
     for experiment in cal.experiments:
         try:
-            cal.sweep("check", experiment, _corners(cal))
+            runs = cal.sweep("check", experiment, corners).runs
         except CaseError:
             for i, inp in enumerate(cal.inputs):
                 try:
@@ -369,3 +466,11 @@ def _check_corners(cal: Calibration) -> None:
                     raise CaseError(f"{cal.source}: inputs.{inp.name} on experiments.{experiment.name} "
                                     f"({experiment.case}): {err}") from None
             raise
+        configs = [json.dumps({**run.case.resolved(), "name": ""}, sort_keys=True, default=str) for run in runs]
+        for i in range(len(cal.inputs)):
+            changes[i] |= len({c for c, o in zip(configs, owner) if o == i}) > 1
+    for inp in (inp for inp, changed in zip(cal.inputs, changes) if not changed):
+        key, value, where = (("levels", list(inp.levels), "at every level") if inp.categorical else
+                             ("range", [inp.low, inp.high], "at both ends (its value is written with 6 digits)"))
+        raise _fail(cal.source, f"inputs.{inp.name}.{key}", value, f"makes the same case of every experiment {where}: "
+                    "the input would enter the emulators and the Sobol' indices while changing nothing")
