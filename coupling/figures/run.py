@@ -189,8 +189,12 @@ def movie(path: Path, mesh: LLPMesh, frames: list[tuple[float, np.ndarray, np.nd
         images.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
     plt.close(fig)
     try:
-        imageio.mimwrite(path, images, fps=12, macro_block_size=1)
+        # ffmpeg's own lines would reach the user's terminal beside llp's one line (a full disk
+        # printed two); a failure still raises here
+        imageio.mimwrite(path, images, fps=12, macro_block_size=1, ffmpeg_log_level="quiet")
         return path.name
+    except OSError:
+        raise              # the disk, not the backend: no GIF to try
     except Exception:      # no ffmpeg backend on this machine: a GIF instead
         gif = path.with_suffix(".gif")
         imageio.mimwrite(gif, images, duration=1 / 12)
