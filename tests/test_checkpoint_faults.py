@@ -277,3 +277,23 @@ def test_nothing_llp_reads_is_unpickled() -> None:
                     isinstance(node.value, ast.Constant) and node.value.value is False):
                 found.append(f"{source.name}:{node.lineno}: allow_pickle other than False")
     assert found == []
+
+
+@pytest.mark.parametrize("parts", [{}, {"chemistry": {}}, {"chemistry": {"kind": "sdf1"}},
+                                   {"chemistry": {"kind": "sdf1", "inner": {}}}],
+                         ids=["no-parts", "no-kind", "sdf1-without-inner", "inner-without-kind"])
+def test_a_data_checkpoint_with_the_right_key_and_no_chemistry_is_one_line(parts, tmp_path: Path, capsys) -> None:
+    """A hand-made checkpoint of this llp's own format, with the run's key: the coupled run read its
+    chemistry part before any part was built and ended in a KeyError traceback."""
+    run = tmp_path / "run"
+    saved = checkpoint_path(run, "wt")
+    command = ["run", "wt", "--hours", str(1 / 6), "--mesh-size", "3", "--no-progress", "--no-cache",
+               "--out", str(run), "--resume"]
+    write(saved, {"format": FORMAT, "key": "another run", "case": "wt", "step": 32, "t_s": 1200.0, "parts": {}})
+    assert main(command) == 2
+    key = re.search(r"this run ([0-9a-f]{20})\)", one_line(capsys.readouterr().err)).group(1)
+    write(saved, {"format": FORMAT, "key": key, "case": "wt", "step": 32, "t_s": 1200.0, "parts": parts})
+    assert main(command) == 2
+    err = one_line(capsys.readouterr().err)
+    assert str(saved) in err and "holds no chemistry state of a coupled run" in err
+    assert sorted(p.name for p in run.iterdir()) == [saved.name]

@@ -25,7 +25,7 @@ from llpmodel.coupling.figures import run as figures_run
 from llpmodel.coupling.figures import sdf1 as figures_sdf1
 from llpmodel.coupling.llp.activation import ActiveStrain
 from llpmodel.coupling.llp.c4reading import C4_READINGS
-from llpmodel.coupling.run.checkpoint import Checkpointing, checkpoint_path, restore, run_key
+from llpmodel.coupling.run.checkpoint import CheckpointError, Checkpointing, checkpoint_path, restore, run_key
 from llpmodel.coupling.run.chemsource import LiveChemistry, Recording, Replay, code_version, recording_path
 from llpmodel.coupling.run.coupled import C4, CellWeights, Schedule, StepTracker, co_simulate
 from llpmodel.coupling.llp.mesh import llp_mesh
@@ -106,6 +106,18 @@ def run_coupled(case: RunCase, out_root: Path | None, progress: bool = True, use
     return RunResult(case, summary, target)
 
 
+def _replayed(saved: dict[str, Any]) -> bool:
+    """Whether the checkpoint's run replayed a recorded chemistry: read before the parts are built, so
+    a payload without a chemistry part of a coupled run (made by hand: the header fits) is refused in
+    one line here, not met as a KeyError."""
+    try:
+        kept = saved["parts"]["chemistry"]
+        return (kept["inner"] if kept["kind"] == "sdf1" else kept)["kind"] == "replay"
+    except (KeyError, TypeError) as err:
+        raise CheckpointError(f"{saved['path']}: the checkpoint holds no chemistry state of a coupled run "
+                              f"({type(err).__name__}: {err}); remove it to start anew") from None
+
+
 def _simulate(case: RunCase, folder: Path | None, progress: bool, use_cache: bool, plan: Checkpointing,
               extra: Sequence[StepTracker]) -> dict[str, Any]:
     start = time.perf_counter()
@@ -118,8 +130,7 @@ def _simulate(case: RunCase, folder: Path | None, progress: bool, use_cache: boo
     cached = recording_path(case.chem, chem_mesh, sync_times, snap_times)
     # a resumed run keeps the chemistry source it started with (both give the same numbers)
     if saved is not None:
-        kept = saved["parts"]["chemistry"]
-        replayed = (kept["inner"] if kept["kind"] == "sdf1" else kept)["kind"] == "replay"
+        replayed = _replayed(saved)
     else:
         replayed = use_cache and cached.exists()
     if replayed:
