@@ -12,7 +12,6 @@ solution as the tolerance is tightened.
 
 from __future__ import annotations
 
-import pickle
 
 import numpy as np
 import pytest
@@ -199,9 +198,11 @@ def test_many_stops_do_not_inflate_the_proposed_step() -> None:
     assert np.allclose(system.u, exact(12.0, np.array((1e-3, 1e-3))), atol=0.02)
 
 
-def test_the_stepper_resumes_from_its_state_with_the_same_steps() -> None:
-    """The controller's state, pickled as a checkpoint is, continues on another system holding the
-    same fields with exactly the steps, fields and counts of the uninterrupted run."""
+def test_the_stepper_resumes_from_its_state_with_the_same_steps(tmp_path) -> None:
+    """The controller's state, written to a checkpoint file and read back, continues on another system
+    holding the same fields with exactly the steps, fields and counts of the uninterrupted run."""
+    from llpmodel.coupling.run.checkpoint import FORMAT, load, write
+
     control = StepControl(dt_initial=0.01, dt_max=5.0, tolerance=1e-3)
     whole, times = Logistic(np.array((1e-3, 1e-3))), []
     stepper = Stepper(whole, 0.0, control, on_step=lambda t, s: times.append(t))
@@ -210,7 +211,10 @@ def test_the_stepper_resumes_from_its_state_with_the_same_steps() -> None:
     first = Logistic(np.array((1e-3, 1e-3)))
     early = Stepper(first, 0.0, control)
     early.advance_to(2.0)
-    saved, fields = pickle.loads(pickle.dumps(early.state())), first.state()
+    path = tmp_path / "stepper.checkpoint"
+    write(path, {"format": FORMAT, "key": "k", "case": "stepper", "step": 0, "t_s": 2.0,
+                 "parts": {"stepper": early.state()}})
+    saved, fields = load(path, "k")["parts"]["stepper"], first.state()
     second, later = Logistic(np.array((0.5, 0.5))), []
     second.set_state(fields)
     resumed = Stepper(second, 0.0, control, on_step=lambda t, s: later.append(t))
