@@ -206,6 +206,25 @@ def test_conflicting_targets_are_named(calibration, tmp_path):
     assert row.split(" | ")[1].endswith("%**") and row.split(" | ")[2].startswith("none (")
     # why: apc goes an eighth of wt at every input (day_um), the paper's 400 / 1800 = 0.22 of it
     assert re.search(r"apc / wt distance 0\.1[23]-0\.1[23] over \d+ points \(paper 0\.22\)", page)
+    assert "The waves stop" not in page
+
+
+def test_the_waves_stop_when_nothing_is_left_and_the_study_ends_there(calibration, tmp_path):
+    """100 waves asked where nothing is left (apc's target and wt's cannot hold together): after the
+    wave in the least implausible part, the study stops designing waves, and is done: the region's
+    checks are read (none made yet here) and the page says why it ends at wave 2."""
+    cal = calibration(400.0, checks=2)
+    out, docs = tmp_path / "runs", tmp_path / "docs"
+    fake_wave(cal, out, 1, latin_hypercube(space_of(cal), cal.points_of(1), cal.seed))
+    study = api.calibrate(cal, out, waves=2, run_missing=False, docs=None, log=lambda _: None)
+    fake_wave(cal, out, 2, study.match.waves[1].design)
+    lines: list[str] = []
+    study = api.calibrate(cal, out, waves=100, run_missing=False, docs=docs, log=lines.append)
+    assert [w.complete for w in study.match.waves] == [True, True] and study.match.exhausted
+    assert lines[-1].endswith("stopping after 2 of 100 waves") and not (out / cal.name / "wave3").exists()
+    assert len(study.checks) == 2 and study.checks[0]["wt"]["made"] == (False, False)
+    page = (docs / "calibration.md").read_text()
+    assert "The waves stop after wave 2: nothing was left" in page and "| 1 | wt | not made yet |" in page
 
 
 def test_screening_checked_at_full_fidelity_in_the_region(calibration, tmp_path):

@@ -146,13 +146,35 @@ def test_history_matching_with_no_region_refocuses_on_the_least_implausible():
         assert np.any(np.all(np.isclose(SPACE.snapped(pool), point), axis=1))
 
 
+def test_the_waves_stop_when_nothing_is_left_after_the_least_implausible_part_too():
+    """``--waves 1000`` went on designing and running waves after nothing was left: a point ruled
+    out stays ruled out, so after the wave that checks the least implausible part, no wave can
+    leave anything."""
+    far = (Observation("t1", "f1", 5.0, SD ** 2),)                # f1 never exceeds 1.4
+    calls, lines = [], []
+
+    def simulate(wave: int, u: np.ndarray):
+        calls.append(wave)
+        assert wave <= 3, "a wave designed after nothing was left twice"     # fails fast, not in 1000 waves
+        return analytic(u), True
+
+    match = history_match(simulate, SPACE, far, lambda k: 12, waves=1000, seed=1, sample_m=11, log=lines.append)
+    assert calls == [1, 2] and match.exhausted
+    assert [w.fraction for w in match.waves] == [0, 0] and match.waves[1].focus.startswith("nothing is left")
+    assert lines[-1] == ("wave 2: nothing is left after a wave in the least implausible part of the space either, "
+                         "and no later wave can bring a point back: stopping after 2 of 1000 waves")
+    # the waves asked for, all made: no early stop to report
+    assert not history_match(lambda k, u: (analytic(u), True), SPACE, far, lambda k: 12, waves=2, seed=1,
+                             sample_m=11, log=lambda _: None).exhausted
+
+
 def test_missing_runs_stop_the_waves_and_unemulated_outputs_rule_nothing_out():
     def simulate(wave: int, u: np.ndarray):
         f = analytic(u)
         return {"f1": f["f1"], "f2": np.full(len(u), np.nan)}, False
 
     match = history_match(simulate, SPACE, OBS, lambda k: 10, waves=3, seed=0, sample_m=10, log=lambda _: None)
-    assert len(match.waves) == 1 and not match.waves[0].complete
+    assert len(match.waves) == 1 and not match.waves[0].complete and not match.exhausted
     assert match.waves[0].unemulated == ["f2"]
     i = implausibility(match.waves[0].emulators, OBS, {}, match.sample)
     assert np.isnan(i[:, 1]).all() and np.array_equal(worst(i), i[:, 0])

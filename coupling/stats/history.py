@@ -17,7 +17,10 @@ in the region not ruled out by waves 1 .. k-1, fits emulators to every run so
 far, and rules out more; the region's share of the cube is estimated on a
 fixed Sobol' sample of it.  When nothing is left, the next wave is designed in
 the least implausible part of the sample instead (said in its ``focus``), which
-checks whether the emulators' error, not the model, ruled everything out.
+checks whether the emulators' error, not the model, ruled everything out.  A
+point ruled out stays ruled out (the score is the largest implausibility of
+any wave), so when nothing is left after that wave too, no later wave can
+leave anything: the waves stop there, and say so.
 """
 
 from __future__ import annotations
@@ -79,6 +82,9 @@ class Match:
     u: np.ndarray
     y: dict[str, np.ndarray]
     noise: dict[str, float]
+    #: the waves stopped before the number asked for because nothing was left (a wave with missing
+    #: runs, which also stops them, is not complete instead)
+    exhausted: bool = False
 
 
 def implausibility(emulators: Mapping[str, Emulator], observations: tuple[Observation, ...],
@@ -116,12 +122,14 @@ def history_match(simulate: Callable[[int, np.ndarray], tuple[dict[str, np.ndarr
     """Run ``waves`` waves.  ``simulate(wave, u)`` returns the outputs at the design ``u`` (NaN where a
     run failed) and whether every run exists; ``points(wave)`` the wave's design size; ``noise()``
     the simulator's variance per output, asked after each wave's runs.  Stops early after a wave
-    whose runs are not all there."""
+    whose runs are not all there, and after a wave designed where nothing was left that leaves
+    nothing either (:attr:`Match.exhausted`)."""
     sample = cube_sample(space, sample_m, seed)
     u_all = np.empty((0, space.d))
     y_all: dict[str, np.ndarray] = {}
     done: list[Wave] = []
     score = np.zeros(len(sample))
+    exhausted = False
     for k in range(1, waves + 1):
         n = points(k)
         if k == 1:
@@ -149,7 +157,12 @@ def history_match(simulate: Callable[[int, np.ndarray], tuple[dict[str, np.ndarr
         if not complete:
             log(f"wave {k}: some runs are missing; later waves wait for them")
             break
-    return Match(space, observations, cutoff, sample, done, u_all, y_all, dict(noise()))
+        if k < waves and not wave.kept.any() and len(done) > 1 and not done[-2].kept.any():
+            log(f"wave {k}: nothing is left after a wave in the least implausible part of the space either, "
+                f"and no later wave can bring a point back: stopping after {k} of {waves} waves")
+            exhausted = True
+            break
+    return Match(space, observations, cutoff, sample, done, u_all, y_all, dict(noise()), exhausted)
 
 
 def _refocused(space: Space, sample: np.ndarray, score: np.ndarray, cutoff: float, n: int, k: int) -> Wave:

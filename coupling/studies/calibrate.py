@@ -372,6 +372,7 @@ def calibrate(cal: Calibration, out: Path, waves: int, client=None, log: Callabl
     """Run (``client``; None: read what exists) and analyse ``waves`` waves of ``cal``; with ``variants``,
     a surviving region's best point is written there as a variant and the twelve experiments run
     under it."""
+    cal.check_waves(waves)
     start = time.perf_counter()
     runs = Runs(cal, out, client, log)
     match = history_match(runs, space_of(cal), observations(printed(cal)), cal.points_of, waves, cal.cutoff,
@@ -379,7 +380,7 @@ def calibrate(cal: Calibration, out: Path, waves: int, client=None, log: Callabl
     if not match.waves[0].emulators:
         raise CaseError(f"--out {out}: holds no complete run of {cal.source}'s wave 1 "
                         f"({runs.folder(1)}); nothing written (run llp calibrate without --no-run)")
-    done = len(match.waves) == waves and match.waves[-1].complete
+    done = (len(match.waves) == waves or match.exhausted) and match.waves[-1].complete
     checks = runs.check(check_points(match, cal.checks)) if done and cal.checks else []
     variant = run_variant(cal, match, runs, variants) if done and variants is not None else {}
     return analyse(cal, match, runs, time.perf_counter() - start, checks, variant)

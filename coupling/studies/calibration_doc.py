@@ -333,6 +333,10 @@ def markdown(study: Study, out: Path, figs: dict[str, str]) -> str:
         lines.append(f"| {wave.number} | {len(wave.design)}{state} | {wave.focus} | {len(failed)} | "
                      f"{wave.fraction:.3%} | {share:.3%} |")
     lines.append("")
+    if match.exhausted:
+        lines += [f"The waves stop after wave {match.waves[-1].number}: nothing was left after a wave designed in the "
+                  "least implausible part of the space either, and a point ruled out stays ruled out, so no later "
+                  "wave could leave one.", ""]
     for wave in match.waves:
         if study.runs.failed.get(wave.number):
             lines += [f"Failed runs of wave {wave.number} (outputs left out of the emulators): "
