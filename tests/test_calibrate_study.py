@@ -283,3 +283,24 @@ def test_a_failed_run_is_kept_not_made_again(calibration, tmp_path):
     # a failed run of another physics code is made again
     (parent / runs[1].name / "versions.json").write_text(json.dumps({"physics_code": "0" * 16}))
     assert calibrate.to_make(runs, parent) == runs
+
+
+def test_a_calibration_of_one_input_gets_its_page(calibration, tmp_path):
+    """One input: the projections are one panel (it ended after all the runs in "TypeError: 'Axes'
+    object is not subscriptable")."""
+    text = CALIBRATION.format(apc=225.0, checks=0).replace(
+        '[inputs.c4_reading]\nkeys = ["coupling.c4_reading"]\nlevels = ["per_cell", "none"]\n', "")
+    path = tmp_path / "one.toml"
+    path.write_text(text)
+    cal = load_calibration(path)
+    assert [i.name for i in cal.inputs] == ["alpha_c"]
+    out, docs = tmp_path / "runs", tmp_path / "docs"
+    fake_wave(cal, out, 1, latin_hypercube(space_of(cal), cal.points_of(1), cal.seed))
+    study = api.calibrate(cal, out, waves=2, run_missing=False, docs=None, log=lambda _: None)
+    fake_wave(cal, out, 2, study.match.waves[1].design)
+    study = api.calibrate(cal, out, waves=2, run_missing=False, docs=docs, log=lambda _: None)
+    # per_cell: wt's 1800 um at alpha_c = 4.5 um (day_um)
+    assert study.best["printed"]["inputs"]["alpha_c"] == pytest.approx(4.5, abs=0.2)
+    assert "![wave 2](calibration_wave2.png)" in (docs / "calibration.md").read_text()
+    for name in ("calibration_wave1.png", "calibration_wave2.png", "calibration_sobol.png"):
+        assert (docs / name).stat().st_size > 1000

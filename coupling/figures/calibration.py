@@ -58,7 +58,8 @@ def projections_png(path: Path, sample: np.ndarray, score: np.ndarray, names: Se
     top = max([cutoff * 1.5] + [float(np.nanmax(g)) for g in pairs.values() if np.isfinite(g).any()])
     norm = TwoSlopeNorm(vmin=0.0, vcenter=cutoff, vmax=top)
     cmap = plt.get_cmap("RdYlGn_r")
-    fig, axes = plt.subplots(d, d, figsize=(1.7 * d, 1.7 * d))
+    # squeeze=False: a calibration of one input is one panel, still indexed [i, j]
+    fig, axes = plt.subplots(d, d, figsize=(1.7 * max(d, 2), 1.7 * max(d, 2)), squeeze=False)
     for i in range(d):
         bi, ki = cells[i]
         for j in range(d):
