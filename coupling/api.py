@@ -32,7 +32,7 @@ import math
 import numbers
 import os
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -426,12 +426,9 @@ def dask_client(scheduler: str | None = None, workers: int | None = None,
         from distributed import Client
     except ImportError:
         raise CaseError("this needs dask.distributed (pip install 'dask[distributed]')") from None
-    from llpmodel.coupling.studies.sweep import hurry, local_cluster
+    from llpmodel.coupling.studies.sweep import hurry, local_cluster, scheduler_client, silenced
 
-    try:
-        client = Client(scheduler, timeout="10s") if scheduler else Client(local_cluster(workers))
-    except (OSError, TimeoutError, ValueError) as err:
-        raise CaseError(f"--scheduler {scheduler}: cannot connect ({err})") from None
+    client = scheduler_client(scheduler) if scheduler else Client(local_cluster(workers))
     cluster = None if scheduler else client.cluster
     stopped = False
     try:
@@ -442,11 +439,13 @@ def dask_client(scheduler: str | None = None, workers: int | None = None,
             hurry(cluster)           # a stop or an error: the runs in progress are abandoned
         raise
     finally:
-        client.close()               # the client first: closed after its cluster, it would retry it
-        if cluster is not None:
-            cluster.close()
-            if stopped and folder is not None:
-                remove_orphans_under(Path(folder))
+        # a stop's close is quiet: the command's one line says what happened
+        with silenced() if stopped else nullcontext():
+            client.close()           # the client first: closed after its cluster, it would retry it
+            if cluster is not None:
+                cluster.close()
+        if cluster is not None and stopped and folder is not None:
+            remove_orphans_under(Path(folder))
 
 
 def sweep(spec: str | Path | Sweep, out: str | Path = Path("runs/sweeps"), workers: int | None = None,

@@ -32,6 +32,10 @@ from the environment at each check:
   holds n² floats per kernel parameter: 120 MB at 1,000 points for the shipped
   file's 15 parameters, 12 GB at 10,000.  A design of 10⁹ points used to be
   drawn in compiled code that neither ended nor heeded Ctrl-C.
+- ``LLP_SCHEDULER_TIMEOUT`` (default 10): the seconds a study's ``--scheduler``
+  has to answer as a dask scheduler (:func:`llpmodel.coupling.studies.sweep.scheduler_client`)
+  before it is refused; a server that accepted and stayed silent hung the
+  command for ever.
 
 Each is a whole number >= 1, written as digits or in exponent form ("5e6").
 """
@@ -44,7 +48,7 @@ import os
 #: the settings and their defaults; the triangles' is about 10x the h = 0.5 µm mesh (94,480
 #: triangles), where the finest mesh a shipped case or benchmark uses is h = 0.75 (44,620)
 LIMITS = {"LLP_MAX_STEPS": 10_000_000, "LLP_MAX_SNAPSHOTS": 1_000, "LLP_MAX_TRIANGLES": 1_000_000,
-          "LLP_MAX_CASE_BYTES": 1_000_000, "LLP_MAX_DESIGN_POINTS": 1_000}
+          "LLP_MAX_CASE_BYTES": 1_000_000, "LLP_MAX_DESIGN_POINTS": 1_000, "LLP_SCHEDULER_TIMEOUT": 10}
 
 
 class LimitError(ValueError):

@@ -102,6 +102,80 @@ def test_an_unreachable_scheduler_is_one_line(tmp_path: Path, capsys) -> None:
     assert "--scheduler tcp://127.0.0.1:9: cannot connect" in err and "\n" not in err
 
 
+@contextlib.contextmanager
+def not_a_scheduler(kind: str):
+    """The address of a port that is no dask scheduler: ``silent`` accepts and never says a word (dask's
+    handshake waited for ever), ``http`` is an HTTP server (its reply was read as a frame of exabytes),
+    ``nothing`` has nothing listening."""
+    import http.server
+
+    if kind == "http":
+        server = http.server.HTTPServer(("127.0.0.1", 0), http.server.BaseHTTPRequestHandler)
+        thread = threading.Thread(target=server.serve_forever, daemon=True)
+        thread.start()
+        try:
+            yield f"tcp://127.0.0.1:{server.server_address[1]}"
+        finally:
+            server.shutdown()
+            server.server_close()
+        return
+    listener = socket.socket()
+    listener.bind(("127.0.0.1", 0))
+    port = listener.getsockname()[1]
+    if kind == "nothing":
+        listener.close()
+        yield f"tcp://127.0.0.1:{port}"
+        return
+    listener.listen()
+    held: list[socket.socket] = []
+
+    def accept() -> None:
+        with contextlib.suppress(OSError):             # closed at the end of the test
+            while True:
+                held.append(listener.accept()[0])      # held open, never answered
+
+    threading.Thread(target=accept, daemon=True).start()
+    try:
+        yield f"tcp://127.0.0.1:{port}"
+    finally:
+        listener.close()
+        for conn in held:
+            conn.close()
+
+
+#: each study's command line, its folders under a test's tmp_path (SPEC: a sweep file there)
+STUDIES = {"sweep": ["sweep", "SPEC", "--out", "out"],
+           "robustness": ["robustness", "--runs", "out", "--docs", "docs"],
+           "calibrate": ["calibrate", "sec32", "--out", "out", "--docs", "docs"]}
+
+
+@pytest.mark.parametrize("command, kind", [("sweep", "silent"), ("sweep", "http"), ("sweep", "nothing"),
+                                           ("robustness", "silent"), ("calibrate", "silent")])
+def test_a_scheduler_address_that_is_no_scheduler_is_one_line_within_the_timeout(command: str, kind: str,
+                                                                                 tmp_path: Path) -> None:
+    """Issue 36: a --scheduler that answers but is no dask scheduler hung the studies silently, or
+    ended in an _ArrayMemoryError traceback (3.07 EiB).  With LLP_SCHEDULER_TIMEOUT = 1 s the command
+    ends in a second or so; the subprocess's timeout is only a safety net."""
+    spec = sweep_file(tmp_path, '[grid]\n"mechanics.E_ecm" = ["1 kPa"]\n')
+    args = [str(spec) if a == "SPEC" else str(tmp_path / a) if a in ("out", "docs") else a for a in STUDIES[command]]
+    with not_a_scheduler(kind) as address:
+        done = subprocess.run([sys.executable, "-m", "llpmodel.coupling.cli", *args, "--scheduler", address],
+                              capture_output=True, text=True, timeout=120,
+                              env=dict(os.environ, PYTHONPATH=str(ROOT), LLP_SCHEDULER_TIMEOUT="1"))
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.startswith(f"llp: error: --scheduler {address}: cannot connect to a dask scheduler there")
+    assert done.stderr.count("\n") == 1, done.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+def test_a_bad_scheduler_timeout_setting_is_one_line(tmp_path: Path, capsys, monkeypatch) -> None:
+    spec = sweep_file(tmp_path, '[grid]\n"mechanics.E_ecm" = ["1 kPa"]\n')
+    monkeypatch.setenv("LLP_SCHEDULER_TIMEOUT", "soon")
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    assert capsys.readouterr().err == ("llp: error: $LLP_SCHEDULER_TIMEOUT = 'soon': must be a whole number >= 1, "
+                                       "such as 5000000 or 5e6 (default 10)\n")
+
+
 def test_a_grid_is_the_product_of_its_values_times_the_seeds(tmp_path: Path) -> None:
     spec = sweep_file(tmp_path, 'seeds = [3, 5]\n[grid]\n"mechanics.E_ecm" = ["100 Pa", "1 kPa", "10 kPa"]\n'
                                 '"activation.alpha_uc_max" = ["0.5 um", "1 um"]\n')

@@ -23,17 +23,23 @@ error) and the figures are written when all runs have ended.
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import csv
 import functools
 import json
+import logging
 import os
+import signal
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+from llpmodel.coupling.cases.case import CaseError
 from llpmodel.coupling.figures import sweep as figures_sweep
+from llpmodel.coupling.limits import LimitError, limit
 from llpmodel.coupling.run.output import RunFailed, complete_run
 from llpmodel.coupling.studies.report import distinct_chemistries
 from llpmodel.coupling.run.threads import single_threaded
@@ -142,6 +148,38 @@ def hurry(cluster) -> None:
         nanny.exit_s = STOPPED_EXIT_S
 
 
+def dask_setup(worker) -> None:
+    """dask's preload hook, run in each worker process of :func:`local_cluster` as it starts, in its
+    main thread.  The command stops its workers itself (it closes the cluster on a Ctrl-C or a
+    SIGTERM), and a Ctrl-C at the terminal reaches the whole process group: so a worker ignores
+    SIGINT, which ended it in a KeyboardInterrupt traceback on the command's stderr; and it logs
+    nothing of dask's, whose lines at a stop were a task that "ended with CancelledError" and, the
+    scheduler gone first, a failed heartbeat's traceback (each run's outcome is the command's own
+    line, and a worker lost is logged by its nanny, in the command)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    logging.getLogger("distributed").setLevel(logging.CRITICAL + 1)
+
+
+#: the loggers of dask and of the event loops under it, silenced while a stopped command's cluster closes
+_NOISY = ("distributed", "tornado", "asyncio")
+
+
+@contextlib.contextmanager
+def silenced() -> Iterator[None]:
+    """dask's loggers in this process silenced, then restored: while a stopped command closes its
+    client and cluster, whose nannies and comms log the workers they kill and the tasks they cancel
+    (a Ctrl-C of llp calibrate added up to 48 lines and three CancelledError tracebacks to its one)."""
+    loggers = [logging.getLogger(name) for name in _NOISY]
+    levels = [logger.level for logger in loggers]
+    for logger in loggers:
+        logger.setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        for logger, level in zip(loggers, levels):
+            logger.setLevel(level)
+
+
 def local_cluster(workers: int | None = None, processes: bool = True):
     """One worker per core (or ``workers``), one task at a time, as processes unless told otherwise
     (each task holds its libraries to one thread: :func:`llpmodel.coupling.run.threads.single_threaded`)."""
@@ -153,14 +191,83 @@ def local_cluster(workers: int | None = None, processes: bool = True):
     # MALLOC_TRIM_THRESHOLD_ turns off glibc's adaptive mmap threshold, so every large numpy
     # temporary is mapped and page-faulted afresh; and its sampling profiler takes the GIL
     # every 10 ms from a loop of short compiled calls.
+    # each worker process readied by :func:`dask_setup` (not threads: it sets a process's signals)
+    preload = {"distributed.worker.preload": [__name__]} if processes else {}
     with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
-                          "distributed.worker.profile.enabled": False}):
+                          "distributed.worker.profile.enabled": False, **preload}):
         # no dashboard; the scheduler's HTTP server (its health routes, always started) on a free
         # port of this machine: on dask's 8787, taken by any other cluster here, it warned "Port 8787
         # is already in use ... Hosting the HTTP server on port ... instead"
         return LocalCluster(n_workers=n, threads_per_worker=1, processes=processes, dashboard_address=None,
                             scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                             **({"worker_class": _patient_nanny()} if processes else {}))
+
+
+async def _identity(address: str, security) -> dict[str, Any]:
+    """What ``address`` says it is, asked as dask asks (its handshake, then the identity call)."""
+    from distributed.comm import connect
+
+    comm = await connect(address, **security.get_connection_args("client"))
+    try:
+        await comm.write({"op": "identity", "reply": True})
+        return await comm.read()
+    finally:
+        comm.abort()
+
+
+def _answer(address: str, seconds: float) -> dict[str, Any] | BaseException | None:
+    """The identity ``address`` gives within ``seconds``, the error asking it raised, or None for no
+    answer in time.  Asked from a thread of its own, on an event loop of its own, so that no answer
+    (a server that accepts and stays silent: dask's handshake waits for ever) is abandoned at the
+    deadline, and a caller's running loop (a notebook's) is not in the way."""
+    from distributed.security import Security
+
+    security = Security()
+    reply: list[dict[str, Any] | BaseException] = []
+
+    def ask() -> None:
+        try:
+            reply.append(asyncio.run(asyncio.wait_for(_identity(address, security), seconds)))
+        except TimeoutError:
+            pass
+        except BaseException as err:     # whatever a stranger's bytes make of the reader (MemoryError)
+            reply.append(err)
+
+    thread = threading.Thread(target=ask, name="llp scheduler check", daemon=True)
+    thread.start()
+    thread.join(seconds + 1.0)           # the loop's own deadline ends it first: this is a backstop
+    return reply[0] if reply else None
+
+
+def scheduler_client(address: str):
+    """A client of the dask scheduler at ``address``; a one-line CaseError unless something there answers
+    as a dask scheduler within ``LLP_SCHEDULER_TIMEOUT`` seconds.  ``distributed.Client(address,
+    timeout=...)`` alone hung for ever on a server that accepts and stays silent (the handshake has
+    no deadline) and ended in a MemoryError traceback on an HTTP server, whose reply it read as a
+    frame length of exabytes."""
+    from distributed import Client
+
+    try:
+        seconds = limit("LLP_SCHEDULER_TIMEOUT")
+    except LimitError as err:
+        raise CaseError(str(err)) from None
+    where = f"--scheduler {address}: cannot connect to a dask scheduler there"
+    answer = _answer(address, seconds)
+    if answer is None:
+        raise CaseError(f"{where}: no answer as one within {seconds} s (LLP_SCHEDULER_TIMEOUT)")
+    if isinstance(answer, BaseException):
+        why = " ".join(f"{type(answer).__name__}: {answer}".split())[:200]
+        if isinstance(answer, (OSError, TimeoutError)):
+            raise CaseError(f"{where} ({why})")
+        raise CaseError(f"{where}: what answers is not one ({why})")
+    kind = answer.get("type") if isinstance(answer, dict) else None
+    if kind != "Scheduler":
+        raise CaseError(f"{where}: what answers is {'a dask ' + kind if isinstance(kind, str) else 'not one'}"
+                        f"{', not a scheduler' if isinstance(kind, str) else ''}")
+    try:
+        return Client(address, timeout=seconds)
+    except (OSError, TimeoutError, ValueError) as err:
+        raise CaseError(f"{where} ({' '.join(str(err).split())[:200]})") from None
 
 
 def run_sweep(sweep: Sweep, out: Path, client, log: Callable[[str], None] = print) -> list[dict[str, Any]]:
