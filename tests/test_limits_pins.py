@@ -15,9 +15,11 @@ def _no_settings(monkeypatch) -> None:
 
 
 def test_the_defaults_are_the_documented_ones() -> None:
-    # README "Limits": 10,000,000 steps, 1,000 snapshots, 1,000,000 triangles, 1,000,000 bytes of a file
+    # README "Limits": 10,000,000 steps, 1,000 snapshots, 1,000,000 triangles, 1,000,000 bytes of a file,
+    # 1,000 design points of a calibration, 10 s for a scheduler to answer
     assert {s: limit(s) for s in LIMITS} == {"LLP_MAX_STEPS": 10_000_000, "LLP_MAX_SNAPSHOTS": 1_000,
-                                             "LLP_MAX_TRIANGLES": 1_000_000, "LLP_MAX_CASE_BYTES": 1_000_000}
+                                             "LLP_MAX_TRIANGLES": 1_000_000, "LLP_MAX_CASE_BYTES": 1_000_000,
+                                             "LLP_MAX_DESIGN_POINTS": 1_000, "LLP_SCHEDULER_TIMEOUT": 10}
 
 
 @pytest.mark.parametrize("raw, value", [("1", 1), ("1e0", 1), ("2", 2), ("5e6", 5_000_000), ("1000", 1000)])

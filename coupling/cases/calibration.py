@@ -59,7 +59,7 @@ from llpmodel.coupling.cases.case import CaseError, read_toml
 from llpmodel.coupling.cases.runcase import load_run_case
 from llpmodel.coupling.cases.sweepspec import KINDS, Sweep, sweep_from, with_overrides
 from llpmodel.coupling.limits import excess
-from llpmodel.coupling.studies.robustness import DAY_H
+from llpmodel.coupling.llp.units import DAY_H
 
 CALIBRATION_DIR = Path(__file__).resolve().parents[2] / "cases" / "calibration"
 OUTPUTS = {"distance": "µm", "stress": "Pa", "polarity": "h"}

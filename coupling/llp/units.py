@@ -21,6 +21,9 @@ UNITS: dict[str, dict[str, float]] = {
     "density": {"kg/m^3": 1.0},
 }
 
+#: the day the paper's distances are over (h): the LLP's migration from 20 to 44 hpf (Sec. 3.2)
+DAY_H = 24.0
+
 INTERNAL = {"length": "um", "diffusivity": "um^2/s", "rate": "1/s", "time": "s",
             "stress": "kPa", "viscosity": "kPa s", "friction": "kPa s/um^2", "density": "kg/m^3"}
 

@@ -35,13 +35,12 @@ from llpmodel.coupling.studies.robustness_doc import summary_path
 from llpmodel.coupling.studies.conclusions import CONCLUSIONS, Estimate, Verdict, stress_order
 from llpmodel.coupling.run.output import complete_run, replaced_together, same_numbers
 from llpmodel.coupling.cases.runcase import CASES_DIR
+from llpmodel.coupling.llp.units import DAY_H
 from llpmodel.coupling.cases.sweepspec import Sweep, load_sweep
 
 SHEETS = CASES_DIR / "sweeps" / "robustness"
 FULL = SHEETS / "full_fidelity" / "default_full.toml"
 DEFAULT = "default"
-#: the day the paper's distances are over (h)
-DAY_H = 24.0
 #: the mean-stress readings of ledger S1 besides the default (von_mises_llp), as run means
 STRESS_READINGS = ("von_mises_cells", "von_mises_ecm", "pressure_llp")
 EXPERIMENTS = ("wt", "apc", "su5402", "dkk1", "leaders_r18", "leaders_r17_r18", "leaders_r16_r18",
