@@ -92,6 +92,6 @@ def test_a_stopped_sweep_ends_its_workers_and_leaves_no_temporary(sig: signal.Si
     finally:
         proc.kill()
     assert proc.returncode == 130, err
-    assert f"llp: stopped by {sig.name}" in err.splitlines()[-1]
+    assert err.count("\n") == 1 and f"llp: stopped by {sig.name}" in err
     assert [pid for pid in workers if Path(f"/proc/{pid}").exists()] == []
     assert list(runs.glob(".*.partial")) == [] and not (out / "stop" / "sweep.csv").exists()
