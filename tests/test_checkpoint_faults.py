@@ -217,6 +217,17 @@ def test_a_crafted_checkpoint_that_would_run_code_is_refused_unread(real_checkpo
     assert not marker.exists()
 
 
+def coupled_key(run: Path, capsys) -> tuple[Path, list[str], str]:
+    """A short coupled wild type's checkpoint path in ``run``, its ``--resume`` command and its run key,
+    read from llp's own refusal of a checkpoint of another run."""
+    saved = checkpoint_path(run, "wt")
+    write(saved, {"format": FORMAT, "key": "another run", "case": "wt", "step": 32, "t_s": 1200.0, "parts": {}})
+    command = ["run", "wt", "--hours", str(1 / 6), "--mesh-size", "3", "--no-progress", "--no-cache",
+               "--out", str(run), "--resume"]
+    assert main(command) == 2
+    return saved, command, re.search(r"this run ([0-9a-f]{20})\)", one_line(capsys.readouterr().err)).group(1)
+
+
 def test_a_crafted_checkpoint_is_refused_in_one_line_by_mech_and_run(real_checkpoint, tmp_path: Path,
                                                                      capsys) -> None:
     """The same through ``llp mech --resume`` and ``llp run --resume`` (what ``llp sweep`` and ``llp
@@ -234,14 +245,8 @@ def test_a_crafted_checkpoint_is_refused_in_one_line_by_mech_and_run(real_checkp
     err = one_line(capsys.readouterr().err)
     assert str(saved) in err and "it is a pickle, which llp never loads" in err
     assert sorted(p.name for p in mech.iterdir()) == [saved.name]
-    # the coupled run's key, from its own refusal of a checkpoint of another run
     run = tmp_path / "run"
-    saved = checkpoint_path(run, "wt")
-    write(saved, {"format": FORMAT, "key": "another run", "case": "wt", "step": 32, "t_s": 1200.0, "parts": {}})
-    command = ["run", "wt", "--hours", str(1 / 6), "--mesh-size", "3", "--no-progress", "--no-cache",
-               "--out", str(run), "--resume"]
-    assert main(command) == 2
-    key = re.search(r"this run ([0-9a-f]{20})\)", one_line(capsys.readouterr().err)).group(1)
+    saved, command, key = coupled_key(run, capsys)
     saved.write_bytes(crafted(saved.read_bytes(), pickle.dumps(Touches(marker, {})), key=key))
     assert main(command) == 2
     assert not marker.exists()
@@ -286,12 +291,7 @@ def test_a_data_checkpoint_with_the_right_key_and_no_chemistry_is_one_line(parts
     """A hand-made checkpoint of this llp's own format, with the run's key: the coupled run read its
     chemistry part before any part was built and ended in a KeyError traceback."""
     run = tmp_path / "run"
-    saved = checkpoint_path(run, "wt")
-    command = ["run", "wt", "--hours", str(1 / 6), "--mesh-size", "3", "--no-progress", "--no-cache",
-               "--out", str(run), "--resume"]
-    write(saved, {"format": FORMAT, "key": "another run", "case": "wt", "step": 32, "t_s": 1200.0, "parts": {}})
-    assert main(command) == 2
-    key = re.search(r"this run ([0-9a-f]{20})\)", one_line(capsys.readouterr().err)).group(1)
+    saved, command, key = coupled_key(run, capsys)
     write(saved, {"format": FORMAT, "key": key, "case": "wt", "step": 32, "t_s": 1200.0, "parts": parts})
     assert main(command) == 2
     err = one_line(capsys.readouterr().err)
