@@ -216,3 +216,79 @@ def test_the_loop_gives_each_step_all_three_halvings() -> None:
     with pytest.raises(StepFailed, match=r"^step 1: Newton failed; also in 8 steps of 3.75 s$") as err:
         co_simulate(CLOCK, Chem(), Mech(longest=1.875), Act(), WEIGHTS, [Seen()])
     assert err.value.t == 30.0
+
+
+class Leaders:
+    """Two cells in rows 1 and 2, coordinated both; records which are coordinated at each step."""
+
+    def __init__(self, used: list[list[bool]] | None = None, coordinated=(True, True)) -> None:
+        self.coordinated, self.rows, self.used = np.array(coordinated), np.array([1, 2]), [] if used is None else used
+
+    def strain(self, t1, c, t0):
+        self.used.append(self.coordinated.tolist())
+        return np.zeros(1)
+
+    def rate(self, t, c, t0):
+        return np.zeros(1)
+
+    def anchored(self, t1, t0):
+        return None
+
+    def reached(self, t1, t0):
+        return np.ones(2, bool)
+
+    def led_by(self, passes, lead):
+        return Leaders(self.used, self.coordinated & passes)
+
+
+class Signal:
+    """c4 = 1 and the SDF-1 signal ``s`` in both cells; polarised at ``t_p`` (None: never)."""
+
+    def __init__(self, s, t_p=None) -> None:
+        from llpmodel.coupling.run.sdf1source import CHANNELS, SIGNAL
+
+        self.cells = np.zeros((len(CHANNELS), 2))
+        self.cells[CHANNELS.index("c4")], self.cells[SIGNAL], self.t_p = 1.0, s, t_p
+
+    def advance_to(self, t):
+        return self.cells
+
+    def latest(self):
+        return self.cells
+
+    def polarity_time(self):
+        return self.t_p
+
+    def signal_at(self, t0):
+        from llpmodel.coupling.run.sdf1source import SIGNAL
+
+        return self.cells[SIGNAL]
+
+
+def led(clock: Schedule, chemistry: Signal) -> list[list[bool]]:
+    act = Leaders()
+    co_simulate(clock, chemistry, Mech(), act, CellWeights(np.ones(2), np.ones(2, bool)),
+                [SimpleNamespace(handle=lambda v: None, finalize=lambda: None)])
+    return act.used
+
+
+def test_a_cell_with_the_signal_at_the_threshold_leads_and_the_threshold_is_one_half_by_default() -> None:
+    # s = 0.5 in cell 1 (at the default threshold, 1/2: it leads), 0.49 in cell 2 (below: it does not)
+    clock = Schedule(60.0, 2, 2, 60.0, sdf1_reading="leaders")
+    assert clock.threshold == 0.5
+    assert led(clock, Signal([0.5, 0.49], t_p=0.0)) == [[True, False]] * 4
+    # a threshold of 0.45 lets both lead
+    assert led(Schedule(60.0, 2, 2, 60.0, sdf1_reading="leaders", threshold=0.45), Signal([0.5, 0.49], 0.0)) == \
+        [[True, True]] * 4
+
+
+def test_the_leaders_are_chosen_in_the_window_a_counterfactual_polarity_time_ends() -> None:
+    # windows of 60 s (two steps of 30 s); t0 = 60 s is the end of the first: the leaders lead from
+    # its first step; t0 = 61 s, from the second window's
+    clock = Schedule(60.0, 2, 2, 60.0, polarity_time=60.0, sdf1_reading="leaders")
+    assert led(clock, Signal([0.8, 0.3])) == [[True, False]] * 4
+    later = Schedule(60.0, 2, 2, 60.0, polarity_time=61.0, sdf1_reading="leaders")
+    assert led(later, Signal([0.8, 0.3])) == [[True, True]] * 2 + [[True, False]] * 2
+    # never polarised: no leaders are chosen; no SDF-1 reading: none either
+    assert led(Schedule(60.0, 2, 2, 60.0, sdf1_reading="leaders"), Signal([0.8, 0.3])) == [[True, True]] * 4
+    assert led(Schedule(60.0, 2, 2, 60.0, polarity_time=0.0), Signal([0.8, 0.3])) == [[True, True]] * 4

@@ -90,6 +90,14 @@ TESTS = {
                            "test_faults.py::test_a_run_too_long_for_its_series_is_refused_up_front",
                            "test_mesh_faults.py::test_an_enormous_mesh_is_refused_in_one_line_"
                            "before_anything_is_written"],
+    # the calibration (issue 36): the statistics, the calibration file and study, their page
+    "coupling/stats/design.py": ["test_stats_pins.py"],
+    "coupling/stats/emulator.py": ["test_stats_pins.py"],
+    "coupling/stats/history.py": ["test_stats_pins.py"],
+    "coupling/stats/sensitivity.py": ["test_stats_pins.py"],
+    "coupling/cases/calibration.py": ["test_calibration_file_pins.py", "test_calibration_file.py"],
+    "coupling/studies/calibrate.py": ["test_calibrate_pins.py"],
+    "coupling/studies/calibration_doc.py": ["test_calibration_doc_pins.py"],
 }
 
 #: modules whose compiled functions inline another module's (mutating the key invalidates these too)
