@@ -98,6 +98,7 @@ TESTS = {
     "coupling/cases/calibration.py": ["test_calibration_file_pins.py", "test_calibration_file.py"],
     "coupling/studies/calibrate.py": ["test_calibrate_pins.py"],
     "coupling/studies/calibration_doc.py": ["test_calibration_doc_pins.py"],
+    "coupling/api.py": ["test_api_pins.py"],
 }
 
 #: modules whose compiled functions inline another module's (mutating the key invalidates these too)
