@@ -283,9 +283,9 @@ def test_the_check_points_by_hand():
     # x = 10/12, 5/12 away both: the first of the region in sample order, x = 0
     score = [1, 1, 1, 1, 1, 0, 1, 1, 1, 5, 0.5, 5]
     assert check_points(match_of(score), 2).tolist() == [[5 / 12, 0.25, 0.0], [0.0, 0.25, 0.0]]
-    # two left (0 and 3; 10 at the cut-off is out): the ten least implausible, 3, 0, 10, 1, 2, 4, ..., 8;
-    # from x = 3/12 the farthest of them is x = 10/12
-    score = [1, 4, 4, 0.5, 6, 6, 6, 6, 6, 6, 3, 9]
+    # three left (0, 1 and 3; 10 at the cut-off is out), fewer than ten: the ten least implausible, 3,
+    # 0, 1, 10, 2, 4, ..., 8; from x = 3/12 the farthest of them is x = 10/12
+    score = [1, 2, 4, 0.5, 6, 6, 6, 6, 6, 6, 3, 9]
     assert check_points(match_of(score), 2).tolist() == [[0.25, 0.25, 0.0], [10 / 12, 0.25, 0.0]]
     # none left: the same ten
     assert check_points(match_of(np.add(score, 3)), 2).tolist() == [[0.25, 0.25, 0.0], [10 / 12, 0.25, 0.0]]

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from llpmodel.coupling.cases.calibration import Input, Target, _corners, load_calibration
+from llpmodel.coupling.cases.calibration import Experiment, Input, Target, _corners, load_calibration
 from llpmodel.coupling.cases.case import CaseError
 
 SMALL = """
@@ -73,6 +73,23 @@ def test_an_inputs_values_by_hand():
     assert levels.override(0.5) == {"k": "y"} and levels.label("y") == "y"
 
 
+def test_the_defaults_of_an_input_a_target_and_an_experiment():
+    # a continuous input on [0, 1], linear, of no unit; no levels, ledger entry or note
+    bare = Input("x", ("k",))
+    assert bare == Input("x", ("k",), 0.0, 1.0, "", "linear", (), "", "") and bare.value(0.5) == 0.5
+    assert Target("t", "wt", "distance", 1.0, 0.1, 0.1) == Target("t", "wt", "distance", 1.0, 0.1, 0.1, False, "")
+    assert Experiment("wt", "wt", 1.0) == Experiment("wt", "wt", 1.0, "")
+
+
+def test_a_loaded_calibration_does_not_change(tmp_path):
+    import dataclasses
+
+    cal = load_calibration(small(tmp_path))
+    for thing, name in ((cal, "seed"), (cal.inputs[0], "low"), (cal.targets[0], "value"), (cal.experiments[0], "hours")):
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            setattr(thing, name, 2)
+
+
 def test_a_targets_scale_and_variance_by_hand():
     distance = Target("t", "wt", "distance", 1800.0, 0.05, 0.1)
     # in log, a relative sd s as log(1 + s)
@@ -93,8 +110,13 @@ def test_the_waves_design_sizes(tmp_path, monkeypatch):
     assert one.points == (12,) and one.design_points(3) == 36 and one.points_of(2) == 12
     monkeypatch.setenv("LLP_MAX_DESIGN_POINTS", "30")
     cal.check_waves(4)                                              # 30: at the limit
-    with pytest.raises(CaseError, match=r"^waves = 5: 36 design points, past the limit of 30 "):
+    with pytest.raises(CaseError) as err:
         cal.check_waves(5)
+    assert str(err.value) == (
+        "waves = 5: 36 design points, past the limit of 30 (LLP_MAX_DESIGN_POINTS: each is a run of every "
+        "experiment, and each wave's emulators are fitted to every run so far: their likelihood's gradient holds "
+        f"points² floats per kernel parameter; set it higher to run this), of {cal.source} "
+        "(calibration.points = [10, 8, 6])")
 
 
 def test_the_defaults_of_the_head(tmp_path):
@@ -124,9 +146,13 @@ def test_a_design_points_runs(tmp_path):
     assert first.mech.activation.strain_c == pytest.approx(0.2) and first.coupling.c4_reading == "none"
     assert first.duration == 2 * 3600.0
     assert sorted({r.case.mech.seed for r in runs}) == [0, 4]
+    # seed 0 unless told: the design's own runs
+    assert [r.case.mech.seed for r in cal.sweep("wave1", cal.experiments[0], u).runs] == [0, 0]
+    assert first.snapshots == 1
     full = list(cal.sweep("check-full", cal.experiments[0], u[:1], full=True).runs)
     # at the case's own fidelity over its whole day
     assert len(full) == 1 and full[0].case.duration == 24 * 3600.0 and full[0].name.startswith("check-full-wt")
+    assert full[0].case.snapshots == 1                          # one snapshot, not the case's eight
 
 
 def test_the_corners_by_hand(tmp_path):
@@ -148,6 +174,10 @@ def test_the_corners_by_hand(tmp_path):
     (dict(head="points = [10]\nholdout = 1"), "calibration.holdout = 1: must be a whole number >= 2"),
     (dict(head="points = [10]\nseed = 0"), None),
     (dict(head="points = [10]\nseed = -1"), "calibration.seed = -1: must be a whole number >= 0"),
+    (dict(head="points = [10]\nseed = true"), "calibration.seed = True: must be a whole number >= 0"),
+    (dict(head="points = [10]\nholdout = 2.5"), "calibration.holdout = 2.5: must be a whole number >= 2"),
+    (dict(head="points = [10]\nreplicates = true\nreplicate_seeds = [1]"),
+     "calibration.replicates = True: must be a whole number >= 0"),
     (dict(head="points = [10]\ncutoff = 0"), "calibration.cutoff = 0: must be a finite number > 0"),
     (dict(head="points = [10]\ncutoff = nan"), "calibration.cutoff = nan: must be a finite number > 0"),
     (dict(head="points = [10]\ncutoff = true"), "calibration.cutoff = True: must be a finite number > 0"),

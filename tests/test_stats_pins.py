@@ -283,7 +283,8 @@ def test_the_waves_hold_out_every_fifth_run_of_their_own_design_and_rule_out_for
     assert np.flatnonzero(validations[1][1]).tolist() == [10, 15]
     assert w1.validation == {"f": "validated"} and validations[0][2] == 2
     # the simulator's variance is asked after each wave's runs and once for the match
-    assert len(asked) == 3 and match.noise == {"f": 0.0} and not match.exhausted
+    assert len(asked) == 3 and match.noise == {"f": 0.0} and match.exhausted is False
+    assert w1.complete is True and w2.complete is True
 
 
 def test_the_simulators_variance_widens_the_region(monkeypatch):
@@ -316,11 +317,11 @@ def test_an_output_is_emulated_from_three_finite_runs_and_validated_from_three_i
     fits, validations = fake_emulators(monkeypatch, lambda rows, x: x[:, 0])
     nan = np.nan
     outputs = {                                  # held out: runs 0 and 5 of 10
+        "two": np.array([nan, 1, 2, nan, nan, nan, nan, nan, nan, nan]),     # first: the others are still fitted
         "f": np.arange(10.0),
         "three_in_training": np.array([nan, 1, 2, 3, nan, nan, nan, nan, nan, nan]),     # no held-out finite
         "two_in_training": np.array([0, 1, 2, nan, nan, nan, nan, nan, nan, nan]),
         "three_and_one_held_out": np.array([0, 1, 2, 3, nan, nan, nan, nan, nan, nan]),
-        "two": np.array([nan, 1, 2, nan, nan, nan, nan, nan, nan, nan]),
     }
     match = history_match(lambda k, u: (outputs, True), LINE, (Observation("t", "f", 0.5, 0.01),), lambda k: 10,
                           waves=1, sample_m=4, log=lambda _: None)
@@ -346,10 +347,10 @@ def test_the_waves_stop_after_two_that_leave_nothing_and_after_missing_runs(monk
     assert lines[-1].startswith("wave 2: nothing is left after a wave in the least implausible part")
     for waves in (1, 2):          # the waves asked for, all made: not stopped early
         match = history_match(simulate, LINE, far, lambda k: 4, waves=waves, sample_m=5, log=lambda _: None)
-        assert len(match.waves) == waves and not match.exhausted
+        assert len(match.waves) == waves and match.exhausted is False
     missing = history_match(lambda k, u: ({"f": u[:, 0]}, False), LINE, far, lambda k: 4, waves=3, sample_m=5,
                             log=lines.append)
-    assert len(missing.waves) == 1 and not missing.waves[0].complete and not missing.exhausted
+    assert len(missing.waves) == 1 and missing.waves[0].complete is False and missing.exhausted is False
     assert lines[-1] == "wave 1: some runs are missing; later waves wait for them"
 
 
@@ -365,11 +366,12 @@ def test_a_refocused_wave_by_hand():
     wave = history._refocused(TWO, SAMPLE, score, 3.0, 2, 4)
     assert wave.number == 4 and wave.focus == "the region not ruled out"
     assert wave.design.tolist() == [[0.25, 0.25], [0.75, 0.25]]
-    # two left (0 and 3; 10 is at the cut-off, ruled out): the ten least implausible, 3, 0, 10, 1, 2,
-    # 4, ..., 8 (ties in sample order), 10/12 of the sample; from x = 3/12 the farthest is x = 10/12
-    score = np.array([1, 4, 4, 0.5, 6, 6, 6, 6, 6, 6, 3, 9], dtype=float)
+    # three left (0, 1 and 3; 10 is at the cut-off, ruled out), fewer than ten: the ten least
+    # implausible, 3, 0, 1, 10, 2, 4, ..., 8 (ties in sample order), 10/12 of the sample; from x = 3/12
+    # the farthest is x = 10/12
+    score = np.array([1, 2, 4, 0.5, 6, 6, 6, 6, 6, 6, 3, 9], dtype=float)
     wave = history._refocused(TWO, SAMPLE, score, 3.0, 2, 2)
-    assert wave.focus == "the 2 sample points not ruled out and the least implausible others, 83.33% of the space"
+    assert wave.focus == "the 3 sample points not ruled out and the least implausible others, 83.33% of the space"
     assert wave.design.tolist() == [[0.25, 0.25], [10 / 12, 0.25]]
     # none left: the same ten
     wave = history._refocused(TWO, SAMPLE, score + 3, 3.0, 2, 2)
@@ -393,7 +395,8 @@ def test_the_sobol_wrapper_passes_its_problem_and_reads_salibs_answer(monkeypatc
 
     monkeypatch.setattr(sensitivity.sobol_sample, "sample", sample)
     monkeypatch.setattr(sensitivity.sobol_analyze, "analyze", analyze)
-    got = sensitivity.sobol_indices(lambda x: {"y": (3 * x[:, 0]).astype(int), "flat": np.ones(len(x))},
+    # the constant output first: the outputs after it are still analysed
+    got = sensitivity.sobol_indices(lambda x: {"flat": np.ones(len(x)), "y": (3 * x[:, 0]).astype(int)},
                                     ("a", "b"), m=3, seed=5, resamples=7)
     problem = {"num_vars": 2, "names": ["a", "b"], "bounds": [[0.0, 1.0], [0.0, 1.0]]}
     assert seen["sample"] == (problem, 8, False, 5)                 # 2**3 base samples
@@ -407,5 +410,7 @@ def test_the_sobol_wrapper_passes_its_problem_and_reads_salibs_answer(monkeypatc
     # a constant output: nothing to apportion, NaN everywhere (SALib is not asked)
     flat = got["flat"]
     assert all(np.isnan(a).all() and len(a) == 2 for a in (flat.first, flat.first_conf, flat.total, flat.total_conf))
+    with pytest.raises(dataclasses.FrozenInstanceError):          # indices once computed do not change
+        y.first = np.zeros(2)
     sensitivity.sobol_indices(lambda x: {"y": x[:, 0]}, ("a", "b"))
     assert seen["sample"][1:] == (4096, False, 0) and seen["analyze"][3:] == (200, 0.95, 0)
