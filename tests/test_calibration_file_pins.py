@@ -5,12 +5,14 @@ refusal (what is accepted exactly at a bound and refused just past it), each wor
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from llpmodel.coupling.cases.calibration import Experiment, Input, Target, _corners, load_calibration
 from llpmodel.coupling.cases.case import CaseError
+from llpmodel.coupling.cases.runcase import CASES_DIR
 
 SMALL = """
 [calibration]
@@ -250,6 +252,8 @@ def test_the_corners_by_hand(tmp_path):
      "experiments.a.counterfactual = 3: must be text"),
     (dict(extra='[experiments.a]\ncase = "wt"\nhours = 1\nseeds = 3'), "experiments.a.seeds = 3: unknown key"),
     (dict(extra='[experiments.a]\ncase = "nope.toml"\nhours = 1'), "experiments.a.case = 'nope.toml': no such coupled case"),
+    (dict(extra='[experiments.a]\ncase = "nope"\nhours = 1'),
+     f"experiments.a.case = 'nope': no such coupled case ({CASES_DIR / 'run' / 'nope.toml'}; known: apc, dkk1, "),
     (dict(extra="[fidelity2]\n"), "fidelity2 = {}: unknown table"),
 ])
 def test_every_bound_accepts_its_edge_and_refuses_past_it(tmp_path, kw, says):
@@ -285,3 +289,40 @@ def test_a_missing_or_empty_table_and_a_fidelity_that_is_no_table(tmp_path):
     # no [fidelity] at all: none
     path.write_text(_without(text, "fidelity"))
     assert load_calibration(path).fidelity == {}
+
+
+def test_a_check_of_a_case_an_hour_long_is_accepted_and_shorter_refused(tmp_path):
+    for duration, ok in (('"1 h"', True), ('"50 min"', False)):
+        case = tmp_path / "short.toml"
+        case.write_text((CASES_DIR / "run" / "wt.toml").read_text().replace('duration = "24 h"', f"duration = {duration}"))
+        path = small(tmp_path, head="points = [10]\nchecks = 1")
+        path.write_text(path.read_text().replace('case = "wt"', 'case = "short.toml"'))
+        if ok:
+            assert load_calibration(path).checks == 1
+        else:
+            refused(path, "experiments.wt.case = 'short.toml': its day of 0.833333 h is shorter than the hour")
+
+
+def fake_corners_cal(configs_by_experiment):
+    """A calibration of one continuous input whose corner runs of each experiment resolve to the
+    given configurations (low end, high end)."""
+    from types import SimpleNamespace
+
+    def sweep(label, experiment, corners):
+        resolved = configs_by_experiment[experiment.name]
+        return SimpleNamespace(runs=[SimpleNamespace(case=SimpleNamespace(resolved=lambda c=c: dict(c)))
+                                     for c in resolved[:len(corners)]])
+
+    return SimpleNamespace(inputs=(Input("a", ("k",), 1.0, 2.0),), source=Path("cal.toml"), sweep=sweep,
+                           experiments=tuple(SimpleNamespace(name=n, case=n) for n in configs_by_experiment))
+
+
+def test_an_input_that_changes_one_experiment_is_kept_and_one_that_changes_none_refused():
+    from llpmodel.coupling.cases.calibration import _check_corners
+
+    # the first experiment's two ends differ, the second's do not: the input changes a case
+    _check_corners(fake_corners_cal({"wt": [{"k": 1}, {"k": 2}], "apc": [{"k": 1}, {"k": 1}]}))
+    # the same keys and values in another order are the same case
+    with pytest.raises(CaseError, match=r"^cal.toml: inputs.a.range = \[1.0, 2.0\]: makes the same case of every "
+                                        r"experiment at both ends"):
+        _check_corners(fake_corners_cal({"wt": [{"k": 1, "j": 2}, {"j": 2, "k": 1}]}))
