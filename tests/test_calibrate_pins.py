@@ -86,6 +86,12 @@ def replicated(tmp_path):
     return load_calibration(path)
 
 
+def test_the_shares_and_the_indices_are_measured_on_the_documented_samples():
+    # docs/calibration.md: the shares on 2**14 Sobol' points of the cube, the indices from 2**12 base points
+    assert (calibrate.SAMPLE_M, calibrate.SOBOL_M) == (14, 12)
+    assert calibrate.DISCREPANCY_FACTORS == (0.5, 1.0, 2.0, 4.0)
+
+
 def test_the_space_the_outputs_and_the_targets_that_enter(cal):
     space = space_of(cal)
     assert space == Space(("alpha_c", "c4_reading", "contrast"), (0, 2, 0))
@@ -121,6 +127,9 @@ def test_a_runs_outputs_by_hand():
     assert math.isnan(still["distance"]) and still["stress"] == pytest.approx(math.log(250.0))
     back = run_outputs(summary(per_cycle_bow_um=[-1.0] * 60, bow_displacement_um=-60.0))
     assert math.isnan(back["distance"])
+    # under a micrometre a day is still a distance: 0.5 / 24 µm in the hour + (0.5 / 1440) x 1380 = 0.5 µm
+    short = run_outputs(summary(per_cycle_bow_um=[0.5 / 1440] * 60, bow_displacement_um=0.5 / 24))
+    assert short["distance"] == pytest.approx(math.log(0.5), rel=1e-9)
     assert math.isnan(run_outputs(summary(polarity={"time_h": None}))["polarity"])
     assert math.isnan(run_outputs({k: v for k, v in summary().items() if k != "polarity"})["polarity"])
     for missing in (None, summary(status="failed"), {k: v for k, v in summary().items() if k != "status"}):
@@ -163,6 +172,10 @@ def test_a_waves_outputs_failures_and_counts(cal, tmp_path):
     # every run there: complete
     fake_run(wave_runs(cal, "wave1", dkk1)[2], parent)
     assert runs(1, U)[1] and runs.made[1] == (6, 6)
+    # one missing that is not the last: still incomplete
+    for name in ("summary.json", "config.json", "versions.json"):
+        (parent / wave_runs(cal, "wave1", wt)[1].name / name).unlink()
+    assert not runs(1, U)[1] and runs.made[1] == (5, 6)
 
 
 def test_runs_are_made_on_the_client_except_those_that_failed(cal, tmp_path, monkeypatch):
