@@ -7,7 +7,10 @@ from __future__ import annotations
 
 import json
 import math
+import os
+from dataclasses import replace
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -260,7 +263,7 @@ def test_the_full_fidelity_check_of_a_point_by_hand(cal, tmp_path):
     full = list(cal.sweep("check-full", dkk1, points, full=True).runs)[1]
     path = parent / full.name / "summary.json"
     path.write_text(json.dumps({**json.loads(path.read_text()), "status": "failed", "error": "x",
-                                "t_s": [0.0, 5400.0], "bow_displacement_um": 42.0}))
+                                "t_s": [0.0, 1800.0, 5400.0], "bow_displacement_um": 42.0}))
     missing = list(cal.sweep("check-screen", wt, points).runs)[1]
     for name in ("summary.json", "config.json", "versions.json"):
         (parent / missing.name / name).unlink()
@@ -302,6 +305,10 @@ def test_the_check_points_by_hand():
     assert check_points(match_of(score), 2).tolist() == [[0.25, 0.25, 0.0], [10 / 12, 0.25, 0.0]]
     # none left: the same ten
     assert check_points(match_of(np.add(score, 3)), 2).tolist() == [[0.25, 0.25, 0.0], [10 / 12, 0.25, 0.0]]
+    # nine left and x = 0 at the cut-off (out): the ten least implausible in their order, 5, 10, 1, ...,
+    # 8, 0; from x = 5/12 the first of the two farthest (x = 0 and 10/12) in that order is x = 10/12
+    score = [3, 1, 1, 1, 1, 0, 1, 1, 1, 5, 0.5, 5]
+    assert check_points(match_of(score), 2).tolist() == [[5 / 12, 0.25, 0.0], [10 / 12, 0.25, 0.0]]
 
 
 class FakeEm:
@@ -349,6 +356,14 @@ def test_conclusion_ratios_from_emulated_logs_by_hand():
     assert list(conclusion_ratios(None, means)) == ["C4: reversed r1-r5 / r14-r18 distance"]
     del means["reversed_r1_r5.distance"]
     assert conclusion_ratios(None, means) == {}
+    # exactly the experiments a conclusion needs, no others
+    for names, wanted in (
+            (("wt", "dkk1", "apc", "su5402"), ["C1: min(wt, dkk1) / max(apc, SU5402) distance",
+                                               "C2: min(apc, SU5402) / max(wt, dkk1) stress"]),
+            (("wt", "leaders_r18", "leaders_front"), ["C3: r18 / wt distance", "C3: r14-r18 / wt distance"]),
+            (("leaders_front", "reversed_r1_r5"), ["C4: reversed r1-r5 / r14-r18 distance"])):
+        exact = {f"{n}.{o}": np.array([logs.get(f"{n}.{o}", 0.0)]) for n in names for o in ("distance", "stress")}
+        assert list(conclusion_ratios(None, exact)) == wanted
     only = {"leaders_front.distance": means["leaders_front.distance"], "wt.distance": means["wt.distance"]}
     assert list(conclusion_ratios(None, only)) == []
 
@@ -447,6 +462,8 @@ def test_calibrate_runs_the_match_of_the_printed_targets_then_checks_only_when_d
     monkeypatch.setattr(calibrate.Runs, "check", lambda self, points: ["checked", points.tolist()])
     monkeypatch.setattr(calibrate, "run_variant", lambda cal, match, runs, variants: {"variant": variants})
     monkeypatch.setattr(calibrate, "analyse", lambda cal, match, runs, wall_s, checks, variant: (checks, variant))
+    clock = iter(np.arange(100.0, 200.0, 2.5))
+    monkeypatch.setattr(calibrate, "time", SimpleNamespace(perf_counter=lambda: float(next(clock))))
     score = [1, 1, 1, 1, 1, 0, 1, 1, 1, 5, 0.5, 5]
     em = {"wt.distance": FakeEm(lambda u: np.zeros(len(u)))}
 
@@ -472,6 +489,14 @@ def test_calibrate_runs_the_match_of_the_printed_targets_then_checks_only_when_d
     # stopped early because nothing was left: done
     seen["match"] = match_of(score, waves=waves(True, True), exhausted=True)
     assert calibrate.calibrate(cal, tmp_path, 5, log=log, variants=tmp_path)[1] == {"variant": tmp_path}
+    # three waves, the last incomplete: not done
+    seen["match"] = match_of(score, waves=waves(True, True, False))
+    assert calibrate.calibrate(cal, tmp_path, 3, log=log, variants=tmp_path) == ([], {})
+    # the study's wall time: from before the match to after the checks and the variant, 2.5 s here
+    monkeypatch.setattr(calibrate, "analyse", lambda cal, match, runs, wall_s, checks, variant: wall_s)
+    seen["match"] = match_of(score, waves=waves(True, True))
+    assert calibrate.calibrate(cal, tmp_path, 2, log=log) == 2.5
+    monkeypatch.setattr(calibrate, "analyse", lambda cal, match, runs, wall_s, checks, variant: (checks, variant))
     # no checks asked: none made
     seen["match"] = match_of(score, waves=waves(True, True))
     nochecks = cal.__class__(**{**cal.__dict__, "checks": 0})
@@ -486,3 +511,54 @@ def test_calibrate_runs_the_match_of_the_printed_targets_then_checks_only_when_d
     with pytest.raises(CaseError, match="^waves = 1000: "):
         calibrate.calibrate(cal, tmp_path, 1000, log=log)
     assert seen == {}
+
+
+def test_the_variant_is_written_once_run_and_judged(cal, tmp_path, monkeypatch):
+    from llpmodel.coupling.studies import robustness
+
+    made = []
+    monkeypatch.setattr(sweep, "run_sweep", lambda plan, parent, client, log: made.append((plan.name, parent, client)))
+    monkeypatch.setattr(robustness, "estimates", lambda plan, parent, over: {"read": (plan.name, parent, over)})
+    monkeypatch.setattr(robustness, "verdicts", lambda e: {"judged": e})
+    em = {"wt.polarity": FakeEm(lambda u: 2.0 + u[:, 0])}
+    # the second of two waves leaves x = 4/12 .. 6/12; the least implausible of them for the printed
+    # targets (wt_polarity: 2x) is x = 4/12
+    kept = np.isin(np.arange(12), [4, 5, 6])
+    first = Wave(1, SAMPLE[:4], "", {}, {}, np.ones(12, dtype=bool), np.zeros(12))
+    second = Wave(2, SAMPLE[:4], "", em, {}, kept, np.where(kept, 1.0, 5.0))
+    match = match_of(np.zeros(12), waves=[first, second])
+    runs = Runs(cal, tmp_path / "out", "a client", print)
+    variants = tmp_path / "cases" / "variants"                       # neither folder there yet
+    got = calibrate.run_variant(cal, match, runs, variants)
+    path = variants / "calibrated_pins.toml"
+    u = np.array([4 / 12, 0.25, 0.0])
+    assert got["path"] == path and got["u"].tolist() == u.tolist()
+    assert path.read_text() == variant_text(cal, u, 2 * 4 / 12, 2) and sorted(os.listdir(variants)) == [path.name]
+    assert got["inputs"] == {"alpha_c": pytest.approx(1 + 4 * 4 / 12), "c4_reading": "per_cell", "contrast": 0.2}
+    # the twelve experiments under it, in <out>/<calibration>, on the client; then read and judged
+    parent = tmp_path / "out" / "pins"
+    assert made == [("calibrated_pins", parent, "a client")]
+    assert got["estimates"] == {"read": ("calibrated_pins", parent, {})}
+    assert got["verdicts"] == {"judged": got["estimates"]}
+    # the same text: the file is left as it is; another: replaced
+    os.utime(path, (1000.0, 1000.0))
+    calibrate.run_variant(cal, match, Runs(cal, tmp_path / "out", None, print), variants)
+    assert path.stat().st_mtime == 1000.0 and len(made) == 1          # no client: nothing run
+    path.write_text("# an older variant\n")
+    calibrate.run_variant(cal, match, runs, variants)
+    assert path.read_text() == variant_text(cal, u, 2 * 4 / 12, 2) and sorted(os.listdir(variants)) == [path.name]
+    # nothing left: no variant
+    gone = match_of(np.zeros(12), waves=[first, replace(second, kept=np.zeros(12, dtype=bool))])
+    assert calibrate.run_variant(cal, gone, runs, tmp_path / "elsewhere") == {}
+    assert not (tmp_path / "elsewhere").exists()
+
+
+def test_a_point_at_the_cut_off_is_ruled_out_in_every_share_of_the_study(cal, monkeypatch):
+    monkeypatch.setattr(calibrate, "sobol_indices", lambda *a: {})
+    # sd 1 h exactly (observation 0, discrepancy 1 h): emulated 3 h from the target everywhere, I = 3
+    targets = tuple(replace(t, observation=0.0, discrepancy=1.0) for t in cal.targets if t.output == "polarity")
+    cal = replace(cal, targets=targets)
+    ems = {"wt.polarity": FakeEm(lambda u: np.full(len(u), 5.0)), "dkk1.polarity": FakeEm(lambda u: np.full(len(u), 6.0))}
+    study = calibrate.analyse(cal, match_of(np.full(12, 3.0), ems), None, 0.0, [], {})
+    assert study.with_counterfactual == [0.0] and study.alone == {"wt_polarity": 0.0, "dkk1_polarity": 0.0}
+    assert study.pairs == {("wt_polarity", "dkk1_polarity"): 0.0} and study.discrepancy_scaled[1.0] == 0.0
