@@ -75,6 +75,8 @@ def test_values_are_printed_in_their_units_and_emulated_ones_turned_back():
     # distances and stresses are emulated in log: exp; polarity as it is
     assert doc._emulated("wt.distance", math.log(2000.0)) == pytest.approx(2000.0, rel=1e-12)
     assert doc._emulated("dkk1.stress", 0.0) == 1.0 and doc._emulated("wt.polarity", 2.5) == 2.5
+    # an experiment named with a dot (a quoted TOML key): the output is the last part
+    assert doc._emulated("a.b.distance", 0.0) == 1.0 and doc._emulated("a.distance.polarity", 0.0) == 0.0
 
 
 def test_the_inputs_and_targets_tables_by_hand(cal):
@@ -145,6 +147,37 @@ def test_the_answer_names_the_targets_that_conflict(cal, tmp_path):
     assert "- Every target is met somewhere, and every pair of targets together." in doc.answer(every)
 
 
+def test_the_answer_reads_the_last_of_three_waves_and_only_real_conflicts(cal, tmp_path):
+    study = study_of(cal, tmp_path)
+    w1, w2 = study.match.waves
+    # a third wave, complete, leaving 3 of 4; the shares with every target 1/2, 1/8, 1/4
+    three = replace(study, match=replace(study.match, waves=[w1, replace(w2, complete=True),
+                                                              replace(w2, number=3, kept=np.array([1, 1, 1, 0], bool),
+                                                                      complete=True)]),
+                    with_counterfactual=[0.5, 0.125, 0.25])
+    lines = doc.answer(three)
+    assert lines[0].startswith("- **The printed model's targets can hold together**: after wave 3, 75.000% of")
+    assert lines[1].startswith("- With the counterfactual targets too (dkk1_polarity): 25.000% of the space")
+    # a target never met alone is no conflict of its pairs: only wt_polarity with dkk1_polarity is
+    lonely = replace(three, alone={"wt_distance": 0.0, "wt_polarity": 0.75, "dkk1_polarity": 0.25},
+                     pairs=dict.fromkeys(three.pairs, 0.0))
+    conflict = next(line for line in doc.answer(lonely) if "never together" in line)
+    assert conflict.endswith("how far apart they are): wt_polarity with dkk1_polarity (3.4).")
+    # no counterfactual target: no line for them
+    printed = replace(three, cal=replace(cal, targets=cal.targets[:2]))
+    assert not any("counterfactual targets too" in line for line in doc.answer(printed))
+
+
+def test_the_wall_times_of_the_runs_on_disk(cal, tmp_path):
+    study = study_of(cal, tmp_path)
+    runs = list(cal.sweep("wave1", cal.experiments[0], DESIGN).runs)
+    for run, summary in zip(runs, ({"wall_s": 100.0}, {})):
+        (tmp_path / "runs" / "wave1" / run.name).mkdir(parents=True)
+        (tmp_path / "runs" / "wave1" / run.name / "summary.json").write_text(json.dumps(summary))
+    # a summary without its wall time counts 0 s
+    assert doc._walls(study) == [100.0, 0.0]
+
+
 def test_ratios_the_runs_never_give(cal, tmp_path):
     two = replace(cal, targets=(cal.targets[0], replace(cal.targets[0], name="dkk1_distance", experiment="dkk1",
                                                          value=900.0, counterfactual=True)))
@@ -161,6 +194,27 @@ def test_ratios_the_runs_never_give(cal, tmp_path):
     assert doc._ratios(inside) == []
     one = replace(study, match=replace(study.match, y={**y, "dkk1.distance": np.log([300.0, np.nan, np.nan])}))
     assert doc._ratios(one) == []
+    # the paper's ratio at an end of the runs' range (1 = exp(0) exactly): given
+    same = {"wt.distance": np.log([1000.0, 1000.0]), "dkk1.distance": np.log([1000.0, 2000.0])}
+    at = replace(two, targets=(two.targets[0], replace(two.targets[1], value=1800.0)))
+    for y_ in (same, {**same, "dkk1.distance": np.log([1000.0, 500.0])}):
+        assert doc._ratios(replace(study, cal=at, match=replace(study.match, y=y_))) == []
+
+
+def test_ratios_skip_the_pairs_they_cannot_compare_and_go_on(cal, tmp_path):
+    wt_d = cal.targets[0]
+    targets = (wt_d, replace(wt_d, name="wt_stress", output="stress", value=500.0),
+               replace(wt_d, name="apc_distance", experiment="apc", value=200.0),
+               replace(wt_d, name="dkk1_distance", experiment="dkk1", value=900.0))
+    # wt's distance and stress are not compared (other outputs; stress / distance here 0.5, paper 0.28);
+    # apc ran once with wt: too few; dkk1 / wt 0.3-0.4 against the paper's 0.5: said
+    y = {"wt.distance": np.log([1000.0, 1000.0]), "wt.stress": np.log([500.0, 500.0]),
+         "apc.distance": np.log([100.0, np.nan]), "dkk1.distance": np.log([300.0, 400.0])}
+    study = study_of(cal, tmp_path)
+    study = replace(study, cal=replace(cal, targets=targets), match=replace(study.match, y=y))
+    assert doc._ratios(study) == [
+        "- **Ratios the runs never give** (two experiments at the same inputs, every run of every wave where both "
+        "ran): dkk1 / wt distance 0.30-0.40 over 2 points (paper 0.50)."]
 
 
 def test_the_best_point_table_turns_the_emulated_means_back(cal, tmp_path):
