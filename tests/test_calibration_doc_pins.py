@@ -318,9 +318,18 @@ def test_the_page_seed_spread_waves_emulators_sobol_and_cost(cal, tmp_path, monk
     # max(300, 300) and max(100, 300): 300 s = 0.08 h
     assert "| workers | wave 1 (4 runs), h | wave 2 (4 runs), h |" in page
     assert "| 2 | 0.33 | 0.11 |" in page and "| 8 | 0.08 | 0.08 |" in page and "| 128 | 0.08 | 0.08 |" in page
+    assert "| 32 | 0.08 | 0.08 |" in page and len([line for line in page if line.startswith("| 32 |")]) == 1
     assert "A wave's runs are independent" in "\n".join(page) and "(8 runs):" in "\n".join(page)
     # the least implausible point with the counterfactual targets too: its own table
     assert page.count("| target | paper | emulated there | implausibility |") == 2
+    # eight failed runs are all listed; the three largest of four indices
+    names = ("a", "b", "c", "d")
+    four = Indices(names, np.zeros(4), np.zeros(4), np.array([0.1, 0.4, 0.3, 0.2]), np.zeros(4))
+    eight = replace(study, runs=FakeRuns(tmp_path / "runs", failed={1: failed[:8]}), sobol={"wt.stress": four})
+    page = doc.markdown(eight, tmp_path / "out", figs).splitlines()
+    assert "Failed runs of wave 1 (outputs left out of the emulators): " + "; ".join(failed[:8]) in page
+    assert ("| wt.stress | b 0.40 ± 0.00 (0.00 ± 0.00); c 0.30 ± 0.00 (0.00 ± 0.00); d 0.20 ± 0.00 (0.00 ± 0.00) |"
+            in page)
     quiet = replace(study, match=replace(match, noise={}, exhausted=False), runs=FakeRuns(tmp_path / "none"))
     page = doc.markdown(quiet, tmp_path / "out", figs)
     assert "The seed spread" not in page and "The waves stop" not in page and "0 runs of the waves on disk; none yet." in page
