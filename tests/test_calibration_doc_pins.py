@@ -9,6 +9,7 @@ import json
 import math
 from dataclasses import replace
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -259,6 +260,11 @@ def test_the_checks_by_hand(cal, tmp_path):
     lines = doc._checks(replace(study, checks=checks))
     assert lines[0].endswith("(one snapshot):")
     assert any(line.startswith("2 full days failed where") for line in lines)
+    # a first experiment without both days does not end its point's rows
+    first = [{**checks[0], "wt": check_row(None, None, made=(False, False)), "dkk1": check_row((2000.0, 400.0), (1800.0, 400.0))}]
+    lines = doc._checks(replace(study, checks=first))
+    assert "| 1 | wt | not made yet | not made yet | n/a | | | |" in lines
+    assert "| 1 | dkk1 | 2000 | 1800 | 0.900 | 400 | 400 | 1.000 |" in lines
 
 
 def test_the_variant_table_by_hand(cal, tmp_path):
@@ -266,6 +272,10 @@ def test_the_variant_table_by_hand(cal, tmp_path):
     assert doc._variant(study)[2] == "None: the waves are not all complete yet, so no setting is proposed and nothing is run under one."
     gone = replace(study, match=replace(study.match, waves=[replace(w, kept=np.zeros(4, dtype=bool)) for w in study.match.waves]))
     assert doc._variant(gone)[2].startswith("None: no region survives the printed targets")
+    # the last of three waves decides: wave 2 left 1 of 4, wave 3 nothing
+    w1, w2 = study.match.waves
+    three = replace(study, match=replace(study.match, waves=[w1, w2, replace(w2, number=3, kept=np.zeros(4, dtype=bool))]))
+    assert doc._variant(three)[2].startswith("None: no region survives the printed targets")
     variant = {"path": tmp_path / "calibrated_pins.toml", "inputs": {"alpha_c": 3.0, "c4_reading": "none", "contrast": 0.3},
                "estimates": {"wt": Estimate(2500.4, None, 600.0, 1.256, 1), "apc": Estimate(None, None, None, None, 1),
                              "leaders_r18": Estimate(3000.0, None, 700.0, None, 1)},
@@ -281,12 +291,20 @@ def test_the_variant_table_by_hand(cal, tmp_path):
 
 
 def test_the_page_seed_spread_waves_emulators_sobol_and_cost(cal, tmp_path, monkeypatch):
+    import datetime
+
+    from llpmodel.coupling.cases.calibration import Experiment
+
     monkeypatch.setattr(doc, "versions", lambda: {"git_commit": "abc"})
     monkeypatch.setattr(doc, "source_version", lambda: "physics")
+    monkeypatch.setattr(doc, "datetime", SimpleNamespace(date=SimpleNamespace(today=lambda: datetime.date(2026, 12, 24))))
+    # three replicate seeds; an experiment no target reads
+    cal = replace(cal, replicate_seeds=(1, 2, 3), experiments=(*cal.experiments, Experiment("apc", "apc", 1.0)))
     failed = [f"run{k}" for k in range(9)]
     study = study_of(cal, tmp_path, runs=FakeRuns(tmp_path / "runs", failed={1: failed}, made={2: (3, 8)}))
     # the seed spread: sd sqrt(0.0004) = 2.0 % in log; sqrt(0.01) = 0.10 h
-    match = replace(study.match, noise={"wt.polarity": 0.01, "wt.distance": 0.0004}, exhausted=True)
+    match = replace(study.match, noise={"wt.polarity": 0.01, "wt.distance": 0.0004, "a.b.distance": 0.0009},
+                    exhausted=True)
     study = replace(study, match=match)
     # wall times of the runs on disk: wave 1's wt runs took 100 s and 300 s
     for run, wall in zip(cal.sweep("wave1", cal.experiments[0], DESIGN).runs, (100.0, 300.0)):
@@ -294,8 +312,14 @@ def test_the_page_seed_spread_waves_emulators_sobol_and_cost(cal, tmp_path, monk
         (tmp_path / "runs" / "wave1" / run.name / "summary.json").write_text(json.dumps({"wall_s": wall}))
     figs = {"wave1": "w1.png", "wave2": "w2.png", "sobol": "s.png", "validation": "v.png"}
     page = doc.markdown(study, tmp_path / "out", figs).splitlines()
-    assert ("**The seed spread** (simulator variance, ledger K2): at wave 1's first 2 points, seeds 0, 1 and 2; the "
-            "standard deviation over seeds, per output: wt.distance 2.0%, wt.polarity 0.10 h.") in page
+    assert page[0] == "# What would it take? History matching the printed model to the paper's Sec. 3.2"
+    assert page[2].startswith("Made by `llp calibrate pins.toml` on 2026-12-24 (")
+    # an experiment named with a dot: its output is the last part (a distance: in %)
+    assert ("**The seed spread** (simulator variance, ledger K2): at wave 1's first 2 points, seeds 0, 1, 2 and 3; "
+            "the standard deviation over seeds, per output: a.b.distance 3.0%, wt.distance 2.0%, wt.polarity 0.10 h."
+            ) in page
+    assert "| wt | `wt` | 1 |  |" in page and "| dkk1 | `dkk1` | 1 | a labelled counterfactual |" in page
+    assert "| apc | `apc` | 1 | outputs only, never a target |" in page
     # wave 1: all 2 points, 50 % left of the printed targets, 50 % with the counterfactual; wave 2: 3 of 8
     assert "| 1 | 2 | the whole input space | 9 | 50.000% | 50.000% |" in page
     assert "| 2 | 2 (3 of 8 runs made so far) | the region not ruled out | 0 | 25.000% | 12.500% |" in page
@@ -313,13 +337,13 @@ def test_the_page_seed_spread_waves_emulators_sobol_and_cost(cal, tmp_path, monk
     assert cost == ("2 runs of the waves on disk; mean wall time a run 200 s, longest 300 s, 0.11 core-hours in all "
                     "(each run on one thread, two workers sharing this machine's 2 cores, so these are upper bounds). "
                     "This call took 1.5 min.")
-    # per wave 2 points x 2 experiments = 4 runs; wave 1 adds 2 x 2 x 2 = 8 replicates: on 2 workers
-    # max(12 x 200 / 2, 300) = 1200 s = 0.33 h and max(4 x 200 / 2, 300) = 400 s = 0.11 h; on 8,
-    # max(300, 300) and max(100, 300): 300 s = 0.08 h
-    assert "| workers | wave 1 (4 runs), h | wave 2 (4 runs), h |" in page
-    assert "| 2 | 0.33 | 0.11 |" in page and "| 8 | 0.08 | 0.08 |" in page and "| 128 | 0.08 | 0.08 |" in page
+    # per wave 2 points x 3 experiments = 6 runs; wave 1 adds 2 x 3 x 3 = 18 replicates: on 2 workers
+    # max(24 x 200 / 2, 300) = 2400 s = 0.67 h and max(6 x 200 / 2, 300) = 600 s = 0.17 h; on 8,
+    # max(600, 300) = 0.17 h and max(150, 300) = 300 s = 0.08 h; on 32 and 128, 300 s both
+    assert "| workers | wave 1 (6 runs), h | wave 2 (6 runs), h |" in page
+    assert "| 2 | 0.67 | 0.17 |" in page and "| 8 | 0.17 | 0.08 |" in page and "| 128 | 0.08 | 0.08 |" in page
     assert "| 32 | 0.08 | 0.08 |" in page and len([line for line in page if line.startswith("| 32 |")]) == 1
-    assert "A wave's runs are independent" in "\n".join(page) and "(8 runs):" in "\n".join(page)
+    assert "A wave's runs are independent" in "\n".join(page) and "(18 runs):" in "\n".join(page)
     # the least implausible point with the counterfactual targets too: its own table
     assert page.count("| target | paper | emulated there | implausibility |") == 2
     # eight failed runs are all listed; the three largest of four indices
