@@ -22,6 +22,11 @@ from llpmodel.coupling.cases.runcase import CASES_DIR, RunCase
 from .test_calibrate_study import CALIBRATION
 
 
+def test_the_api_names_what_it_offers():
+    assert {"load", "run", "open_fields", "calibrate", "load_calibration", "dask_client", "CaseError"} <= set(llp.__all__)
+    assert all(hasattr(llp, name) for name in llp.__all__)
+
+
 def test_case_paths_by_name_folder_and_default(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert llp.case_path("wt") == CASES_DIR / "run" / "wt.toml"
@@ -145,6 +150,14 @@ def test_a_run_hands_its_arguments_on_and_its_summary_becomes_a_result(tmp_path,
     assert res.summary["per_cycle"]["c4_mean"] == [0.25, 0.5]
     llp.run(llp.load())
     assert calls["run"][1:] == (None, False, True, None, False)
+    # a Result is itself, compared and hashed by identity (its arrays have no one truth value); its
+    # run module's own result is left out of its repr
+    import dataclasses
+
+    assert res == res and res != dataclasses.replace(res) and hash(res) == hash(res)
+    assert "run_result" not in repr(res) and "summary=" in repr(res)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        res.folder = None
     mech = llp.run(llp.load(kind="mech"), cycles=2, checkpoint_every=3)
     assert calls["mech"][0].name == "coordinated" and calls["mech"][1:] == (None, False, 3, False)
     assert mech.kind == "mech" and list(mech.stress_pa) == ["von_mises"] and mech.per_cycle is None
@@ -231,6 +244,11 @@ def test_open_fields_by_hand(tmp_path):
     assert fields.step(-1)["cell_id"].tolist() == [1.0, 2.0] and fields.step(0)["cell_id"].tolist() == [0.0, 1.0]
     assert fields.deformed(1).tolist() == [[1.0, 1.0], [2.0, 1.0], [1.0, 2.0], [2.0, 2.0]]
     assert fields.deformed(-2).tolist() == fields.points.tolist()
+    import dataclasses
+
+    assert fields != dataclasses.replace(fields) and hash(fields) == hash(fields)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        fields.times = None
     for k in (2, -3, True, 1.0):
         with pytest.raises(llp.CaseError, match=rf"fields.xdmf: step {k!r}: the file holds snapshots 0..1$"):
             fields.step(k)
