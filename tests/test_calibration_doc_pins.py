@@ -393,3 +393,24 @@ def test_the_page_and_its_figures_are_written_together(cal, tmp_path, monkeypatc
     # every wave's held-out errors of an output, together
     assert drawn["validation"] == ({"wt.distance": [0.5, -2.5, 1.0]}, "pins: held-out runs, every wave")
     assert "# What would it take?" in (docs / "calibration.md").read_text()
+
+
+def test_the_cost_in_hours_and_minutes_and_where_the_waves_stop(cal, tmp_path, monkeypatch):
+    monkeypatch.setattr(doc, "versions", lambda: {"git_commit": "abc"})
+    study = study_of(cal, tmp_path, wall_s=603.6)
+    w1, w2 = study.match.waves
+    # stopped after a third wave, nothing left
+    three = [w1, replace(w2, complete=True), replace(w2, number=3, kept=np.zeros(4, dtype=bool), complete=True)]
+    study = replace(study, match=replace(study.match, waves=three, exhausted=True), with_counterfactual=[0.5, 0.25, 0.0])
+    for run, wall in zip(cal.sweep("wave1", cal.experiments[0], DESIGN).runs, (18000.0, 18021.6)):
+        (tmp_path / "runs" / "wave1" / run.name).mkdir(parents=True)
+        (tmp_path / "runs" / "wave1" / run.name / "summary.json").write_text(json.dumps({"wall_s": wall}))
+    figs = {"wave1": "1", "wave2": "2", "wave3": "3", "sobol": "s", "validation": "v"}
+    page = doc.markdown(study, tmp_path / "out", figs).splitlines()
+    assert any(line.startswith("The waves stop after wave 3: nothing was left") for line in page)
+    # 36021.6 s = 10.006 core-hours; 603.6 s = 10.06 min
+    cost = next(line for line in page if line.startswith("2 runs of the waves on disk"))
+    assert "mean wall time a run 18011 s, longest 18022 s, 10.01 core-hours in all" in cost
+    assert cost.endswith("This call took 10.1 min.")
+    # on 128 workers every wave takes its longest run, 18021.6 s = 5.006 h
+    assert "| 128 | 5.01 | 5.01 | 5.01 |" in page
