@@ -221,8 +221,9 @@ def test_the_loop_gives_each_step_all_three_halvings() -> None:
 class Leaders:
     """Two cells in rows 1 and 2, coordinated both; records which are coordinated at each step."""
 
-    def __init__(self, used: list[list[bool]] | None = None, coordinated=(True, True)) -> None:
+    def __init__(self, used: list[list[bool]] | None = None, coordinated=(True, True), leads=None) -> None:
         self.coordinated, self.rows, self.used = np.array(coordinated), np.array([1, 2]), [] if used is None else used
+        self.leads = [] if leads is None else leads
 
     def strain(self, t1, c, t0):
         self.used.append(self.coordinated.tolist())
@@ -238,7 +239,8 @@ class Leaders:
         return np.ones(2, bool)
 
     def led_by(self, passes, lead):
-        return Leaders(self.used, self.coordinated & passes)
+        self.leads.append(lead)
+        return Leaders(self.used, self.coordinated & passes, self.leads)
 
 
 class Signal:
@@ -265,8 +267,8 @@ class Signal:
         return self.cells[SIGNAL]
 
 
-def led(clock: Schedule, chemistry: Signal) -> list[list[bool]]:
-    act = Leaders()
+def led(clock: Schedule, chemistry: Signal, leads: list[int] | None = None) -> list[list[bool]]:
+    act = Leaders(leads=leads)
     co_simulate(clock, chemistry, Mech(), act, CellWeights(np.ones(2), np.ones(2, bool)),
                 [SimpleNamespace(handle=lambda v: None, finalize=lambda: None)])
     return act.used
@@ -292,3 +294,13 @@ def test_the_leaders_are_chosen_in_the_window_a_counterfactual_polarity_time_end
     # never polarised: no leaders are chosen; no SDF-1 reading: none either
     assert led(Schedule(60.0, 2, 2, 60.0, sdf1_reading="leaders"), Signal([0.8, 0.3])) == [[True, True]] * 4
     assert led(Schedule(60.0, 2, 2, 60.0, polarity_time=0.0), Signal([0.8, 0.3])) == [[True, True]] * 4
+
+
+def test_the_wave_starts_at_the_row_of_highest_signal() -> None:
+    # row 1 reads 0.3, row 2 0.8: the lead row is 2, chosen once per window (two windows)
+    leads: list[int] = []
+    led(Schedule(60.0, 2, 2, 60.0, sdf1_reading="leaders"), Signal([0.3, 0.8], t_p=0.0), leads)
+    assert leads == [2, 2]
+    leads.clear()
+    led(Schedule(60.0, 2, 2, 60.0, sdf1_reading="leaders"), Signal([0.8, 0.3], t_p=0.0), leads)
+    assert leads == [1, 1]
