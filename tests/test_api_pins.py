@@ -48,8 +48,14 @@ def test_case_paths_by_name_folder_and_default(tmp_path, monkeypatch):
     with pytest.raises(llp.CaseError, match=r"^empty: folder holds no case files \(\*\.toml\)$"):
         llp.case_paths(["empty"])
     (tmp_path / "wt.toml").write_text("")
-    with pytest.raises(llp.CaseError, match=r"two cases named wt, whose runs would write one folder <out>/wt"):
+    with pytest.raises(llp.CaseError) as err:
         llp.case_paths(["wt", "./wt.toml"])
+    assert str(err.value) == (f"{CASES_DIR / 'run' / 'wt.toml'} and wt.toml: two cases named wt, whose runs would write "
+                              "one folder <out>/wt: rename one, or run them into two output folders")
+    with pytest.raises(llp.CaseError) as err:
+        llp.case_path("nope", "mech")
+    assert str(err.value).startswith(f"nope: no such case file, and {CASES_DIR / 'mech' / 'nope.toml'}: no such case "
+                                     "file either (known: coordinated, in_phase, leaders_1, ")
     with pytest.raises(llp.CaseError, match=r"^kind = 'sdf': must be one of run, mech, chem$"):
         llp.case_path("wt", "sdf")
 
@@ -85,6 +91,8 @@ def test_the_kind_of_a_case_and_the_run_length_it_takes():
         llp.configure(run, cycles=3)
     with pytest.raises(llp.CaseError, match=r"^cycles = 3: the chemistry case wt runs for a time: give hours$"):
         llp.configure(chem, cycles=3)
+    with pytest.raises(llp.CaseError, match=r"^cycles = 2.5: must be a positive whole number$"):
+        llp.configure(mech, cycles=2.5)
     for name, value, whole in (("hours", 0, False), ("hours", -1.0, False), ("hours", float("inf"), False),
                                ("hours", True, False), ("hours", "3", False), ("cycles", 2.5, True),
                                ("cycles", 0, True)):
@@ -220,11 +228,11 @@ def test_compare_chem_takes_chemistry_results_only(monkeypatch):
 
 
 def run_folder(folder: Path, summary, times=(0.0, 60.0)) -> Path:
-    """A run folder with a two-triangle fields.xdmf at ``times`` and ``summary``."""
+    """A run folder with a two-triangle fields.xdmf at ``times`` and ``summary`` (its points in 3-d, z = 0)."""
     import meshio
 
     folder.mkdir(parents=True, exist_ok=True)
-    points = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+    points = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0]])
     cells = [("triangle", np.array([[0, 1, 2], [1, 3, 2]]))]
     # meshio writes the HDF5 file beside the working folder's name of the XDMF: written from there
     with chdir(folder), meshio.xdmf.TimeSeriesWriter("fields.xdmf") as writer:
@@ -255,6 +263,9 @@ def test_open_fields_by_hand(tmp_path):
     # a chemistry folder made before issue 24: its stamps in hours, its times in region_means.t_h
     old = llp.open_fields(run_folder(tmp_path / "old", {"region_means": {"t_h": [0.0, 0.5, 1.0]}}, times=(0.0, 1.0)))
     assert old.times.tolist() == [0.0, 3600.0]
+    # one snapshot: its names read from it
+    one = llp.open_fields(run_folder(tmp_path / "one", {"t_s": [0.0, 60.0]}, times=(60.0,)))
+    assert one.times.tolist() == [60.0] and one.names == ("displacement_um", "cell_id")
     chem = run_folder(tmp_path / "chem", {"region_means": {"t_h": [0.0, 1.0]}}, times=(0.0, 3600.0))
     assert llp.open_fields(chem).times.tolist() == [0.0, 3600.0]
     with pytest.raises(llp.CaseError, match=r"its times \[0.0, 7.0\] are not times of the run's summary"):
@@ -279,8 +290,15 @@ def test_open_fields_refuses_what_is_not_a_run_folder(tmp_path):
     (folder / "summary.json").write_text(json.dumps({"t_s": [0.0, 60.0]}))
     text = (folder / "fields.xdmf").read_text()
     (folder / "fields.xdmf").write_text(text[: len(text) // 2])
-    with pytest.raises(llp.CaseError, match=r"fields.xdmf: not a readable fields file of a run \("):
+    with pytest.raises(llp.CaseError, match=r"fields.xdmf: not a readable fields file of a run \(ParseError: "):
         llp.open_fields(folder)
+    # a long reason is cut at 300 characters: its HDF5 file gone, under a long folder name
+    deep = run_folder(tmp_path / ("d" * 200), {"t_s": [0.0, 60.0]})
+    (deep / "fields.h5").unlink()
+    with pytest.raises(llp.CaseError) as err:
+        llp.open_fields(deep)
+    head = f"{deep / 'fields.xdmf'}: not a readable fields file of a run ("
+    assert str(err.value).startswith(head + "FileNotFoundError: ") and len(str(err.value)) == len(head) + 300 + 1
     # a chemistry run's fields: the species per triangle, no displacement
     import meshio
 
@@ -322,7 +340,8 @@ def fake_dask(monkeypatch):
     monkeypatch.setattr(sweep, "local_cluster", lambda workers: ("cluster of", workers))
     monkeypatch.setattr(sweep, "scheduler_client", lambda address: SimpleNamespace(
         close=lambda: log.append("scheduler client closed"), address=address))
-    monkeypatch.setattr(sweep, "hurry", lambda cluster: log.append("hurried"))
+    monkeypatch.setattr(sweep, "hurry", lambda cluster: log.append("hurried" if isinstance(cluster, FakeCluster)
+                                                                else ("hurried", cluster)))
     monkeypatch.setattr(llp, "remove_orphans_under", lambda folder: log.append(("orphans removed", folder)))
     return log
 
