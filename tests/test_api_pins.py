@@ -418,6 +418,15 @@ def test_the_studies_get_their_arguments(tmp_path, monkeypatch):
     assert seen["report"] == (Path("r"), 2, 3.0, 1.0, False, Path("d"))
     llp.sdf1_report("r", 3, None, run_missing=True, docs="d")
     assert seen["sdf1"] == (Path("r"), 3, None, True, Path("d"))
+    # the defaults: the report's runs, one at a time, the cases' own day, what is missing made, the
+    # project's docs/
+    from llpmodel.coupling import DOCS
+
+    seen.clear()
+    llp.report()
+    llp.sdf1_report()
+    assert seen == {"report": (Path("runs/report"), 1, None, None, True, Path(DOCS)),
+                    "sdf1": (Path("runs/report"), 1, None, True, Path(DOCS))}
     for call in (lambda: llp.report(jobs=0), lambda: llp.sdf1_report(jobs=1.5)):
         with pytest.raises(llp.CaseError, match=r"^jobs = .*: must be a positive whole number$"):
             call()
@@ -437,6 +446,10 @@ def test_a_calibration_by_name_or_path_and_its_study(tmp_path, monkeypatch):
     from llpmodel.coupling.studies import calibrate, calibration_doc
 
     assert llp.load_calibration("sec32").name == "sec32"
+    # a name or a path that is not there is refused as given, not as a shipped file's name
+    for spec in ("nope", "nope.toml"):
+        with pytest.raises(llp.CaseError, match=rf"^{spec}: no such case file$"):
+            llp.load_calibration(spec)
     path = tmp_path / "small.toml"
     path.write_text(CALIBRATION.format(apc=225.0, checks=0))
     cal = llp.load_calibration(path)
