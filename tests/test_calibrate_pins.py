@@ -258,7 +258,7 @@ def test_the_full_fidelity_check_of_a_point_by_hand(cal, tmp_path):
     wt, dkk1 = cal.experiments
     parent = runs.folder("check")
     for e in cal.experiments:
-        for run in list(cal.sweep("check-screen", e, points).runs) + list(cal.sweep("check-full", e, points, full=True).runs):
+        for run in [*cal.sweep("check-screen", e, points).runs, *cal.sweep("check-full", e, points, full=True).runs]:
             fake_run(run, parent)
     full = list(cal.sweep("check-full", dkk1, points, full=True).runs)[1]
     path = parent / full.name / "summary.json"

@@ -261,7 +261,8 @@ def test_the_checks_by_hand(cal, tmp_path):
     assert lines[0].endswith("(one snapshot):")
     assert any(line.startswith("2 full days failed where") for line in lines)
     # a first experiment without both days does not end its point's rows
-    first = [{**checks[0], "wt": check_row(None, None, made=(False, False)), "dkk1": check_row((2000.0, 400.0), (1800.0, 400.0))}]
+    first = [{**checks[0], "wt": check_row(None, None, made=(False, False)),
+              "dkk1": check_row((2000.0, 400.0), (1800.0, 400.0))}]
     lines = doc._checks(replace(study, checks=first))
     assert "| 1 | wt | not made yet | not made yet | n/a | | | |" in lines
     assert "| 1 | dkk1 | 2000 | 1800 | 0.900 | 400 | 400 | 1.000 |" in lines
@@ -269,8 +270,10 @@ def test_the_checks_by_hand(cal, tmp_path):
 
 def test_the_variant_table_by_hand(cal, tmp_path):
     study = study_of(cal, tmp_path)
-    assert doc._variant(study)[2] == "None: the waves are not all complete yet, so no setting is proposed and nothing is run under one."
-    gone = replace(study, match=replace(study.match, waves=[replace(w, kept=np.zeros(4, dtype=bool)) for w in study.match.waves]))
+    assert doc._variant(study)[2] == ("None: the waves are not all complete yet, so no setting is proposed and nothing "
+                                      "is run under one.")
+    gone = replace(study, match=replace(study.match, waves=[replace(w, kept=np.zeros(4, dtype=bool))
+                                                            for w in study.match.waves]))
     assert doc._variant(gone)[2].startswith("None: no region survives the printed targets")
     # the last of three waves decides: wave 2 left 1 of 4, wave 3 nothing
     w1, w2 = study.match.waves
@@ -356,7 +359,8 @@ def test_the_page_seed_spread_waves_emulators_sobol_and_cost(cal, tmp_path, monk
             in page)
     quiet = replace(study, match=replace(match, noise={}, exhausted=False), runs=FakeRuns(tmp_path / "none"))
     page = doc.markdown(quiet, tmp_path / "out", figs)
-    assert "The seed spread" not in page and "The waves stop" not in page and "0 runs of the waves on disk; none yet." in page
+    assert "The seed spread" not in page and "The waves stop" not in page
+    assert "0 runs of the waves on disk; none yet." in page
     assert "A wave's runs are independent" not in page
 
 
