@@ -521,19 +521,20 @@ def test_the_variant_is_written_once_run_and_judged(cal, tmp_path, monkeypatch):
     monkeypatch.setattr(robustness, "estimates", lambda plan, parent, over: {"read": (plan.name, parent, over)})
     monkeypatch.setattr(robustness, "verdicts", lambda e: {"judged": e})
     em = {"wt.polarity": FakeEm(lambda u: 2.0 + u[:, 0])}
-    # the second of two waves leaves x = 4/12 .. 6/12; the least implausible of them for the printed
+    # the third of three waves leaves x = 4/12 .. 6/12; the least implausible of them for the printed
     # targets (wt_polarity: 2x) is x = 4/12
     kept = np.isin(np.arange(12), [4, 5, 6])
     first = Wave(1, SAMPLE[:4], "", {}, {}, np.ones(12, dtype=bool), np.zeros(12))
-    second = Wave(2, SAMPLE[:4], "", em, {}, kept, np.where(kept, 1.0, 5.0))
-    match = match_of(np.zeros(12), waves=[first, second])
+    middle = replace(first, number=2)
+    second = Wave(3, SAMPLE[:4], "", em, {}, kept, np.where(kept, 1.0, 5.0))
+    match = match_of(np.zeros(12), waves=[first, middle, second])
     runs = Runs(cal, tmp_path / "out", "a client", print)
     variants = tmp_path / "cases" / "variants"                       # neither folder there yet
     got = calibrate.run_variant(cal, match, runs, variants)
     path = variants / "calibrated_pins.toml"
     u = np.array([4 / 12, 0.25, 0.0])
     assert got["path"] == path and got["u"].tolist() == u.tolist()
-    assert path.read_text() == variant_text(cal, u, 2 * 4 / 12, 2) and sorted(os.listdir(variants)) == [path.name]
+    assert path.read_text() == variant_text(cal, u, 2 * 4 / 12, 3) and sorted(os.listdir(variants)) == [path.name]
     assert got["inputs"] == {"alpha_c": pytest.approx(1 + 4 * 4 / 12), "c4_reading": "per_cell", "contrast": 0.2}
     # the twelve experiments under it, in <out>/<calibration>, on the client; then read and judged
     parent = tmp_path / "out" / "pins"
@@ -546,9 +547,9 @@ def test_the_variant_is_written_once_run_and_judged(cal, tmp_path, monkeypatch):
     assert path.stat().st_mtime == 1000.0 and len(made) == 1          # no client: nothing run
     path.write_text("# an older variant\n")
     calibrate.run_variant(cal, match, runs, variants)
-    assert path.read_text() == variant_text(cal, u, 2 * 4 / 12, 2) and sorted(os.listdir(variants)) == [path.name]
+    assert path.read_text() == variant_text(cal, u, 2 * 4 / 12, 3) and sorted(os.listdir(variants)) == [path.name]
     # nothing left: no variant
-    gone = match_of(np.zeros(12), waves=[first, replace(second, kept=np.zeros(12, dtype=bool))])
+    gone = match_of(np.zeros(12), waves=[first, middle, replace(second, kept=np.zeros(12, dtype=bool))])
     assert calibrate.run_variant(cal, gone, runs, tmp_path / "elsewhere") == {}
     assert not (tmp_path / "elsewhere").exists()
 
