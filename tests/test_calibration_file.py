@@ -57,6 +57,9 @@ BAD = [
     ("range = [100, 1e4]", "range = [0, 1e4]", "a log scale needs a lower end > 0"),
     ('levels = ["per_cell", "llp_mean", "front_mean", "none"]', 'levels = ["per_cell", "bogus"]',
      "inputs.c4_reading on experiments.wt"),
+    # a later input's refused low end, named as its own (each input's corners held the others at their
+    # low ends, so every input's points failed and the first input, E_ecm, was blamed)
+    ("range = [0.2, 0.4]", "range = [-0.2, 0.4]", "inputs.contrast on experiments.wt"),
     ('levels = ["uncoordinated", "passive", "anchored"]', 'levels = ["uncoordinated"]',
      "inputs.idle_rows.levels = ['uncoordinated']: must list at least two"),
     ('value = 193\nobservation = "5 %"\n', "value = 193\n", "targets.apc_distance.observation: missing"),

@@ -201,17 +201,17 @@ class Calibration:
         return out
 
     def sweep(self, label: str, experiment: Experiment, design: np.ndarray, seeds: tuple[int, ...] = (0,),
-              full: bool = False) -> Sweep:
+              full: bool = False, runs: list[dict[str, Any]] | None = None) -> Sweep:
         """The runs of ``experiment`` at the design's points, as a sweep named ``<label>-<experiment>``
         (built and validated by the sweep loader, run by the sweep machinery); at the file's fidelity
         over the experiment's hours, or ``full``: at the case's own fidelity over its whole duration
-        (one snapshot)."""
+        (one snapshot).  ``runs``: the runs' overrides as given, instead of the design's points."""
         head = {"description": f"{self.name} {label}: {experiment.name}", "base": experiment.case,
                 "kind": "run", "seeds": list(seeds)}
         if not full:
             head["hours"] = experiment.hours
         doc = {"sweep": head, "set": {"run.snapshots": 1} if full else dict(self.fidelity),
-               "runs": [self.overrides(u) for u in design]}
+               "runs": [self.overrides(u) for u in design] if runs is None else runs}
         return sweep_from(self.source, doc, name=f"{label}-{experiment.name}")
 
 
@@ -459,9 +459,12 @@ def _check_corners(cal: Calibration) -> None:
         try:
             runs = cal.sweep("check", experiment, corners).runs
         except CaseError:
+            # the culprit: an input whose own ends fail with the other inputs at the case's own values
+            # (with them at their low ends, one input's refused low end failed every input's points)
             for i, inp in enumerate(cal.inputs):
                 try:
-                    cal.sweep("check", experiment, _corners(cal, only=i))
+                    cal.sweep("check", experiment, _corners(cal, only=i),
+                              runs=[inp.override(float(u[i])) for u in _corners(cal, only=i)])
                 except CaseError as err:
                     raise CaseError(f"{cal.source}: inputs.{inp.name} on experiments.{experiment.name} "
                                     f"({experiment.case}): {err}") from None
