@@ -82,9 +82,10 @@ class StoppablePool:
         return (future.result() for future in futures)
 
 
-def _stop_children() -> None:
-    """SIGTERM each worker of this process, wait :data:`GRACE_S` for all, then kill the rest."""
-    children = multiprocessing.active_children()
+def _stop_children(others: set[multiprocessing.process.BaseProcess]) -> None:
+    """SIGTERM each child of this process but ``others`` (those it had before the pool: a caller of the
+    API may have its own), wait :data:`GRACE_S` for all, then kill the rest."""
+    children = [child for child in multiprocessing.active_children() if child not in others]
     for child in children:
         child.terminate()
     for child in children:
@@ -99,11 +100,12 @@ def _stop_children() -> None:
 def process_pool(workers: int) -> Iterator[Any]:
     """``workers`` single-threaded processes; on any exception (a stop among them) their tasks end
     with the command, within seconds, before the exception goes on."""
+    others = set(multiprocessing.active_children())
     pool = ProcessPoolExecutor(max_workers=workers, initializer=_start_worker)
     try:
         yield StoppablePool(pool)
     except BaseException:
-        _stop_children()
+        _stop_children(others)
         pool.shutdown(wait=True)       # the workers gone, the pool is broken: its futures fail at once
         raise
     pool.shutdown(wait=True)
