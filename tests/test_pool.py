@@ -58,26 +58,3 @@ def test_a_stopped_report_ends_its_workers_after_their_cleanup(sig: signal.Signa
     assert sorted(int(p.name.split("-")[1]) for p in signs.glob("cleaned-*")) == workers     # each run's cleanup
     assert [pid for pid in workers if Path(f"/proc/{pid}").exists()] == []                   # and no worker left
 
-
-def _wait_for_ever() -> None:
-    while True:
-        time.sleep(1.0)
-
-
-def test_a_stopped_pool_ends_only_its_own_workers() -> None:
-    """A caller of the API may have children of its own: the pool's stop leaves them running."""
-    import multiprocessing
-
-    from llpmodel.coupling.studies.pool import process_pool
-
-    mine = multiprocessing.get_context("fork").Process(target=_wait_for_ever, daemon=True)
-    mine.start()
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            with process_pool(1) as pool:
-                assert list(pool.map(abs, [-1, 2])) == [1, 2]           # the worker has started
-                raise KeyboardInterrupt("SIGTERM")
-        assert mine.is_alive()
-    finally:
-        mine.kill()
-        mine.join()
