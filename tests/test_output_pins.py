@@ -4,6 +4,8 @@ when a run already made is reused.  Each test builds its folders by hand in ``tm
 from __future__ import annotations
 
 import ast
+import errno
+import fcntl
 import hashlib
 import json
 import os
@@ -17,10 +19,10 @@ import numpy as np
 import pytest
 
 from llpmodel.coupling import files
-from llpmodel.coupling.files import owned_prefix, remove_orphans
+from llpmodel.coupling.files import WriteError, owned_prefix, remove_orphans
 from llpmodel.coupling.run import output
-from llpmodel.coupling.run.output import (PACKAGES, RunFailed, close_time_series, code_digest, complete_run,
-                                             failure_line, open_run, open_time_series, raise_if_failed,
+from llpmodel.coupling.run.output import (PACKAGES, NamedWrites, RunFailed, claimed, close_time_series, code_digest,
+                                             complete_run, failure_line, open_run, open_time_series, raise_if_failed,
                                              replaced_together, run_folder, source_version, versions,
                                              without_sources, write_json)
 
@@ -438,3 +440,79 @@ def test_every_module_a_run_imports_is_in_the_physics_hash_or_named_as_not_decid
     undecided = {f for f in imported - physics if not any(fnmatch.fnmatch(f, pat) for pat in NOT_PHYSICS)}
     assert not undecided, f"imported by a run, neither in PHYSICS nor in NOT_PHYSICS: {sorted(undecided)}"
     assert "coupling/run/coupled.py" in imported and "chem/model.py" in imported
+
+
+def test_a_run_folder_that_cannot_be_made_is_one_line_naming_it_and_its_checkpoint_if_kept(tmp_path: Path) -> None:
+    """claimed() turns a failure of the disk (here: the output folder is a file) into one line naming
+    the run folder, and says the checkpoint is kept only when there is one on disk."""
+    (tmp_path / "out").write_text("")
+    target, checkpoint = tmp_path / "out" / "wt", tmp_path / "wt.checkpoint"
+    said = []
+    for kept, on_disk in ((None, False), (checkpoint, False), (checkpoint, True)):
+        if on_disk:
+            checkpoint.write_text("steps")
+        with pytest.raises(WriteError) as failed:
+            with claimed(target, kept):
+                pass
+        assert failed.value.errno == errno.EEXIST
+        said.append(str(failed.value))
+    line = f"{target}: {os.strerror(errno.EEXIST)} (EEXIST at {tmp_path / 'out'}); the run was not written"
+    assert said == [line, line, f"{line}; {checkpoint} keeps its last checkpoint"]
+
+
+def test_a_run_folder_another_run_holds_is_refused_in_the_claims_own_line(tmp_path: Path) -> None:
+    """The claim's refusal is already the one line: claimed() passes it on as it is."""
+    fd = os.open(tmp_path / ".wt.lock", os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        os.write(fd, b"pid 1 on elsewhere\n")
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with pytest.raises(WriteError) as refused:
+            with claimed(tmp_path / "wt", tmp_path / "wt.checkpoint"):
+                pass
+    finally:
+        os.close(fd)
+    assert str(refused.value) == (f"{tmp_path / 'wt'} is being written by another run (pid 1 on elsewhere); "
+                                  "wait for it to end, or write this run elsewhere")
+
+
+def test_a_checkpoint_write_that_fails_names_the_checkpoint(tmp_path: Path) -> None:
+    """A write to an open checkpoint fails with no file named: NamedWrites names it, and says it keeps
+    its last checkpoint when one is on disk; a line already made, or an OSError of no errno (not a
+    failure of the disk), passes as it is."""
+    checkpoint = tmp_path / "wt.checkpoint"
+    checkpoint.write_text("steps")
+    made, plain = WriteError(errno.EIO, "already one line"), OSError("not of the disk")
+
+    def handle(view: OSError) -> None:              # the tracker's write fails as it is told
+        raise view
+
+    writes = NamedWrites(SimpleNamespace(handle=handle), checkpoint)
+    with pytest.raises(WriteError) as failed:
+        writes.handle(OSError(errno.ENOSPC, "ignored"))
+    assert str(failed.value) == (f"{checkpoint}: {os.strerror(errno.ENOSPC)} (ENOSPC); the run was not written; "
+                                 f"{checkpoint} keeps its last checkpoint")
+    for error in (made, plain):
+        with pytest.raises(OSError) as passed:
+            writes.handle(error)
+        assert passed.value is error
+
+
+def test_files_replaced_together_that_fail_on_the_disk_are_one_line_naming_the_first(tmp_path: Path) -> None:
+    """A figure that cannot be written (a full disk) leaves the page and the figure as they were, no
+    temporary, and one line naming the page; a line already made passes as it is."""
+    page, figure = tmp_path / "page.md", tmp_path / "figure.png"
+    page.write_text("old page")
+    figure.write_text("old figure")
+    with pytest.raises(WriteError) as failed:
+        with replaced_together(page, figure) as (tmp_page, tmp_figure):
+            tmp_page.write_text("new page")
+            raise OSError(errno.ENOSPC, "ignored", str(tmp_figure))
+    assert str(failed.value) == (f"{page}: {os.strerror(errno.ENOSPC)} (ENOSPC at {tmp_path / '.figure.partial.png'}); "
+                                 "it was not written, and what it would replace is as it was")
+    made = WriteError(errno.EIO, "already one line")
+    with pytest.raises(WriteError) as passed:
+        with replaced_together(page, figure):
+            raise made
+    assert passed.value is made
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["figure.png", "page.md"]
+    assert (page.read_text(), figure.read_text()) == ("old page", "old figure")
