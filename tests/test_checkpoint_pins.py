@@ -580,3 +580,80 @@ def test_a_state_whose_arrays_do_not_fit_this_run_is_refused_before_any_part_tak
     write(path, {**PAYLOAD, "parts": {"p": {"u": np.zeros(3, np.float32), "history": []}}})
     with pytest.raises(CheckpointError, match=r"p.u is a float32 array of shape \(3,\)"):
         restore(load(path, "k" * 20), {"p": Sized(3)})
+
+
+def why_refused(tmp_path: Path, node, **arrays) -> str:
+    """Why the payload whose part holds ``node`` (and the members ``arrays``) is refused: the reason
+    its refusal gives, for a tree this llp does not write."""
+    line = refusal(tmp_path, by_hand(PAYLOAD, data=npz(spelled(in_part(node)), **arrays)))
+    head = "not a readable checkpoint (its payload is not the arrays and JSON of a checkpoint: "
+    assert head in line and line.endswith("); remove it to start anew"), line
+    return line.split(head, 1)[1].removesuffix("); remove it to start anew")
+
+
+def test_each_object_of_the_tree_is_read_under_its_own_tag_with_its_own_body(tmp_path: Path) -> None:
+    """An object is read as a type only when both its tag and its body's form are that type's: any other
+    (a body of another form under a known tag, a known body under another tag) is refused by name,
+    never read as another type's value nor left to fail deeper in another exception."""
+    arr = {"0": np.zeros(2)}
+    for node, arrays, tag in (({"dict": ["xy"]}, {}, "dict"),                       # a pair that is no list
+                              ({"dict": 5}, {}, "dict"),
+                              ({"frozenset": [["a", 1]]}, {}, "frozenset"),         # a dict's body
+                              ({"array": "0"}, arr, "array"),
+                              ({"set": 0}, arr, "set"),                             # an array's body
+                              ({"float": 5}, {}, "float"), ({"float": "00"}, {}, "float"),
+                              ({"set": "00" * 8}, {}, "set"),                       # a float's body
+                              ({"numpy": ["<f8", 5]}, {}, "numpy"),
+                              ({"set": ["<f8", "00" * 8]}, {}, "set"),              # a numpy scalar's body
+                              ({"csr_matrix": [1, 2, 3]}, {}, "csr_matrix"),
+                              ({"set": [1, 2, 3, 4]}, {}, "set")):                  # a csr matrix's body
+        assert why_refused(tmp_path, node, **arrays) == f"a {tag!r} object this llp does not read", node
+
+
+def test_a_numpy_scalar_is_a_bool_integer_float_or_complex_of_its_dtypes_size(tmp_path: Path) -> None:
+    """The writer keeps only these kinds; a datetime, a string or a void read back would be a state
+    of a type no part holds.  The refusal names the dtype as the tree spells it."""
+    for dtype, raw in (("|O", "00" * 8), ("<M8[s]", "00" * 8), ("<U1", "00" * 4), ("|V8", "00" * 8),
+                       ("<f8", "00"), ("<i4", "00" * 8)):
+        assert why_refused(tmp_path, {"numpy": [dtype, raw]}) == (
+            f"a numpy scalar of dtype {dtype!r} in {len(raw) // 2} bytes"), dtype
+
+
+def test_a_csr_matrix_is_three_1d_arrays_and_a_shape_of_two_whole_numbers(tmp_path: Path) -> None:
+    """Refused by name before SciPy sees them (which fails, or takes a bool or a float as a size);
+    a matrix of no rows or no columns is a matrix, and comes back as written."""
+    import scipy.sparse as sp
+
+    arrays = {"0": np.ones(1), "1": np.array([1], np.int32), "2": np.array([0, 1, 1], np.int32)}
+    bad = "a csr_matrix that is not three 1-d arrays and a shape"
+    matrix = [{"array": 0}, {"array": 1}, {"array": 2}]
+    assert why_refused(tmp_path, {"csr_matrix": [[1.0], {"array": 1}, {"array": 2}, [2, 2]]}, **arrays) == bad
+    flat = arrays | {"0": np.ones((1, 1))}                                      # data of two dimensions
+    assert why_refused(tmp_path, {"csr_matrix": [*matrix, [2, 2]]}, **flat) == bad
+    for shape in ([-1, 2], [True, 2], [2.0, 2], ["2", 2], [2], [2, 2, 1], 4):
+        assert why_refused(tmp_path, {"csr_matrix": [*matrix, shape]}, **arrays) == bad, shape
+    path = tmp_path / "empty.checkpoint"
+    for shape in ((0, 3), (3, 0), (0, 0)):
+        empty = sp.csr_matrix(shape)
+        write(path, {**PAYLOAD, "parts": {"p": {"m": empty}}})
+        assert same(load(path, "k" * 20)["parts"]["p"]["m"], empty), shape
+
+
+def test_a_tree_member_is_one_line_of_bytes(tmp_path: Path) -> None:
+    """The tree is the UTF-8 bytes of its JSON, a 1-d uint8 array: refused by name in any other form,
+    even one whose bytes would spell a good tree."""
+    good = json.dumps(spelled(in_part(1))).encode()
+    for member in (np.frombuffer(good, np.uint8).reshape(1, -1), np.frombuffer(good, np.uint8).astype(np.int16),
+                   np.zeros(3)):
+        line = refusal(tmp_path, by_hand(PAYLOAD, data=npz_members(tree=member)))
+        assert line.endswith("of a checkpoint: its tree member is not bytes); remove it to start anew"), member
+
+
+def test_only_dicts_on_both_sides_are_searched_for_arrays_of_another_form(tmp_path: Path) -> None:
+    """Where the saved state holds a dict and this run's does not, or the other way round, there is no
+    array under a fixed name to compare: the state goes to the part, whose own ``restore`` takes it or
+    refuses it (here it takes it)."""
+    path = tmp_path / "wt.checkpoint"
+    write(path, {**PAYLOAD, "parts": {"p": {"a": {"k": 1}, "b": "x-ray"}}})      # Part's: a list and {"x": ...}
+    p = Part()
+    assert restore(load(path, "k" * 20), {"p": p}) == 4 and (p.a, p.b) == ({"k": 1}, "x-ray")
