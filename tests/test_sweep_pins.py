@@ -252,3 +252,133 @@ def test_a_table_is_written_whole_with_empty_cells_for_none(tmp_path: Path) -> N
     S.write_csv(path, ["a", "b"], [{"a": 1, "b": None, "c": "dropped"}, {"a": 0.5}])
     assert path.read_bytes() == b"a,b\r\n1,\r\n0.5,\r\n"
     assert sorted(p.name for p in path.parent.iterdir()) == ["t.csv"]
+
+
+def test_a_stopped_commands_workers_are_given_two_seconds_to_exit(monkeypatch) -> None:
+    """Their runs are abandoned, so a stop does not wait on them (issue 36: 48 s on the nannies); a
+    cluster without nannies (threads) has nothing to hurry."""
+    import asyncio
+
+    import distributed
+
+    closed = []
+
+    async def close(self, timeout: float = 5, reason: str = "nanny-close"):
+        closed.append(timeout)
+
+    monkeypatch.setattr(distributed.Nanny, "close", close)
+    nanny = S._patient_nanny()
+    hurried, patient = object.__new__(nanny), object.__new__(nanny)
+    S.hurry(SimpleNamespace(workers={"w0": hurried}))
+    S.hurry(SimpleNamespace())
+    asyncio.run(hurried.close())
+    asyncio.run(patient.close())
+    assert closed == [2.0, S.WORKER_EXIT_S] and S.STOPPED_EXIT_S == 2.0
+
+
+@pytest.fixture
+def levels():
+    """The levels of dask's and the event loops' loggers, put back after the test."""
+    import logging
+
+    loggers = [logging.getLogger(name) for name in ("distributed", "tornado", "asyncio")]
+    before = [logger.level for logger in loggers]
+    yield loggers
+    for logger, level in zip(loggers, before):
+        logger.setLevel(level)
+
+
+def heard(name: str) -> bool:
+    """Whether the logger ``name`` passes on a record of the highest level, CRITICAL."""
+    import logging
+
+    return logging.getLogger(name).isEnabledFor(logging.CRITICAL)
+
+
+def test_a_worker_process_ignores_ctrl_c_and_logs_nothing_of_dasks(monkeypatch, levels) -> None:
+    """A Ctrl-C reaches the workers too: the command stops them itself, so they neither end in a
+    traceback nor log a line (each run's outcome is the command's own line)."""
+    import signal
+
+    set_signals = []
+    monkeypatch.setattr(S.signal, "signal", lambda sig, handler: set_signals.append((sig, handler)))
+    S.dask_setup(object())
+    assert set_signals == [(signal.SIGINT, signal.SIG_IGN)]
+    assert not heard("distributed") and not heard("distributed.worker")
+
+
+def test_a_stopped_commands_dask_loggers_are_silenced_while_it_closes_then_restored(levels) -> None:
+    """Silenced even for CRITICAL, in dask and in the event loops under it; then each at its own
+    level again, however the closing ended."""
+    import logging
+
+    for logger, level in zip(levels, (logging.INFO, logging.ERROR, logging.WARNING)):
+        logger.setLevel(level)
+    with S.silenced():
+        assert not any(heard(name) for name in ("distributed", "distributed.nanny", "tornado", "asyncio"))
+    assert [logger.level for logger in levels] == [logging.INFO, logging.ERROR, logging.WARNING]
+    with pytest.raises(KeyboardInterrupt), S.silenced():
+        raise KeyboardInterrupt
+    assert [logger.level for logger in levels] == [logging.INFO, logging.ERROR, logging.WARNING]
+    assert heard("asyncio") and heard("distributed.nanny")
+
+
+@pytest.fixture
+def dask_server():
+    """The address of a dask server (distributed's own ``Server``, which answers dask's handshake and
+    identity call) on an event loop of its own thread in this process; closed after the test."""
+    import asyncio
+    import threading
+
+    from distributed.core import Server
+
+    ready, there = threading.Event(), {}
+
+    async def serve() -> None:
+        try:
+            server = Server({})
+            await server.listen("tcp://127.0.0.1:0")
+            there.update(address=server.address, stop=asyncio.Event(), loop=asyncio.get_running_loop())
+        finally:
+            ready.set()             # a server that failed to start fails the test below, not hangs it
+        await there["stop"].wait()
+        await server.close()
+
+    thread = threading.Thread(target=asyncio.run, args=(serve(),), daemon=True)
+    thread.start()
+    ready.wait()
+    assert "address" in there, "the dask server did not start"
+    yield there["address"]
+    there["loop"].call_soon_threadsafe(there["stop"].set)
+    thread.join()
+
+
+def test_a_scheduler_address_is_asked_what_it_is_as_dask_asks(dask_server: str, monkeypatch) -> None:
+    """A dask server that is no scheduler is named for what it says it is, in one line, before any
+    client is made: its answer is read in dask's handshake and identity call (asked to reply)."""
+    from llpmodel.coupling.cases.case import CaseError
+
+    monkeypatch.setenv("LLP_SCHEDULER_TIMEOUT", "10")
+    assert S._answer(dask_server, 10.0)["type"] == "Server"
+    with pytest.raises(CaseError) as err:
+        S.scheduler_client(dask_server)
+    assert str(err.value) == (f"--scheduler {dask_server}: cannot connect to a dask scheduler there: what answers "
+                              "is a dask Server, not a scheduler")
+
+
+def test_the_scheduler_is_asked_from_a_daemon_thread_of_its_own(monkeypatch) -> None:
+    """The check runs in a daemon thread of its own: one the loop's deadline could not end (a call
+    that ignores its cancellation) is abandoned at the backstop and does not hold the process open
+    after the command's one line."""
+    import threading
+
+    asked = []
+
+    async def identity(address: str, security) -> dict:
+        here = threading.current_thread()
+        asked.append((address, here.name, here.daemon, here is threading.main_thread()))
+        return {"type": "Scheduler"}
+
+    monkeypatch.setattr(S, "_identity", identity)
+    assert S._answer("tcp://127.0.0.1:9", 10.0) == {"type": "Scheduler"}
+    assert asked == [("tcp://127.0.0.1:9", "llp scheduler check", True, False)]
