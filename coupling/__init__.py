@@ -15,12 +15,24 @@ The subpackages, bottom to top; each imports only from those below it (and from
 - :mod:`~llpmodel.coupling.studies`: many runs: the reproduction report, sweeps on Dask, the
   robustness map, the paper's conclusions and the calibration (``llp calibrate``).
 - :mod:`~llpmodel.coupling.api`: the Python API; :mod:`~llpmodel.coupling.cli`: the ``llp`` command
-  on top of it.
+  on top of it; :mod:`~llpmodel.coupling.launch`: its entry point, which catches a stop while the
+  rest loads.
 
 ``tests/test_layers.py`` holds the package to this order.
 """
 
+import os
+import signal
+import threading
 from pathlib import Path
+
+# A worker process of llp's own dask cluster (marked so in its environment by
+# llpmodel.coupling.studies.sweep.local_cluster) ignores SIGINT from here on, its first import of
+# llpmodel, before it loads its libraries: the command stops its workers itself, and a Ctrl-C at the
+# terminal, which reaches the whole process group, ended a worker still loading in a traceback on the
+# command's stderr.  Its mesher children inherit the mark, and ignore it too, as their worker does.
+if os.environ.get("LLP_DASK_WORKER") == "1" and threading.current_thread() is threading.main_thread():
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 #: the folder that holds ``chem/``, ``mech/``, ``coupling/`` and ``cases/``: the repository in a
 #: checkout, ``site-packages/llpmodel`` in an installed wheel

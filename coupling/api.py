@@ -426,12 +426,24 @@ def dask_client(scheduler: str | None = None, workers: int | None = None,
         from distributed import Client
     except ImportError:
         raise CaseError("this needs dask.distributed (pip install 'dask[distributed]')") from None
-    from llpmodel.coupling.studies.sweep import hurry, local_cluster, scheduler_client, silenced
+    from llpmodel.coupling.studies.sweep import held_stops, hurry, local_cluster, scheduler_client, silenced
 
-    client = scheduler_client(scheduler) if scheduler else Client(local_cluster(workers))
+    if scheduler:
+        client, release = scheduler_client(scheduler), None
+    else:
+        # a stop while the cluster starts (a second or more) is kept until it has started, and
+        # delivered below, where the cluster is closed
+        release = held_stops()
+        try:
+            client = Client(local_cluster(workers))
+        except BaseException:
+            release()
+            raise
     cluster = None if scheduler else client.cluster
     stopped = False
     try:
+        if release is not None:
+            release()
         yield client
     except BaseException:
         stopped = True

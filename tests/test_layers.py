@@ -6,7 +6,7 @@ Every import statement counts: at module level, inside functions, under ``TYPE_C
 - the solvers know nothing of the rest: ``chem/`` and ``mech/`` import no ``llpmodel.coupling``,
   and neither imports the other;
 - ``coupling/`` imports only downward, bottom to top
-  ``[files, limits, stats] < llp < cases < figures < run < studies < api < cli`` (the same layer is
+  ``[files, limits, stats] < llp < cases < figures < run < studies < api < cli < launch`` (the same layer is
   allowed; figures import the LLP and the solvers, not the case files, so that runs and studies
   can both draw; see :data:`MAY_IMPORT`);
 - no import cycle between modules, printed as one when there is;
@@ -43,6 +43,7 @@ MAY_IMPORT: dict[str, frozenset[str]] = {
     "studies": frozenset({"base", "chem", "mech", "llp", "cases", "figures", "run"}),
     "api": frozenset({"base", "chem", "mech", "llp", "cases", "figures", "run", "studies"}),
     "cli": frozenset({"base", "chem", "mech", "llp", "cases", "figures", "run", "studies", "api"}),
+    "launch": frozenset({"base", "chem", "mech", "llp", "cases", "figures", "run", "studies", "api", "cli"}),
 }
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -136,6 +137,64 @@ def test_the_local_cluster_has_one_single_threaded_worker_per_core(monkeypatch) 
     monkeypatch.setattr(S.os, "cpu_count", lambda: None)
     S.local_cluster()
     assert made[2][0]["n_workers"] == 1
+
+
+def test_the_workers_are_marked_in_their_environment_and_this_process_is_not(monkeypatch) -> None:
+    """dask's nanny spawns a worker from this process's own os.environ, updated with the workers' env:
+    the mark that makes a worker ignore SIGINT from its first import is taken out of it again."""
+    import dask
+    import distributed
+
+    seen = []
+
+    def cluster(**kwargs):
+        env = dask.config.get("distributed.nanny.pre-spawn-environ")
+        seen.append(env.get(S.WORKER_MARK))
+        os.environ.update({k: str(v) for k, v in env.items() if v is not None})      # as the nanny does
+        return "cluster"
+
+    monkeypatch.setattr(distributed, "LocalCluster", cluster)
+    monkeypatch.delenv(S.WORKER_MARK, raising=False)
+    assert S.WORKER_MARK == "LLP_DASK_WORKER" and S.local_cluster(2) == "cluster"
+    assert seen == ["1"] and S.WORKER_MARK not in os.environ
+    S.local_cluster(2, processes=False)                # threads: no process to mark
+    assert seen[1] is None and S.WORKER_MARK not in os.environ
+
+
+@pytest.mark.parametrize("mark, ignored", [("1", True), ("0", False), (None, False)])
+def test_a_marked_process_ignores_sigint_from_its_first_import_of_llpmodel(mark, ignored: bool) -> None:
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != S.WORKER_MARK} | ({S.WORKER_MARK: mark} if mark else {})
+    probe = "import signal, llpmodel.coupling; print(signal.getsignal(signal.SIGINT) is signal.SIG_IGN)"
+    out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout == f"{ignored}\n"
+
+
+def test_a_stop_while_a_cluster_starts_is_kept_then_delivered_as_it_would_have_been() -> None:
+    import signal
+
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    release = S.held_stops()
+    signal.raise_signal(signal.SIGINT)               # kept: no KeyboardInterrupt here
+    signal.raise_signal(signal.SIGTERM)              # only the first stop is delivered
+    with pytest.raises(KeyboardInterrupt):
+        release()
+    assert {s: signal.getsignal(s) for s in before} == before
+    S.held_stops()()                                  # nothing kept: nothing delivered
+    assert {s: signal.getsignal(s) for s in before} == before
+
+
+def test_a_thread_other_than_the_main_one_holds_nothing() -> None:
+    import signal
+    import threading
+
+    got = []
+    worker = threading.Thread(target=lambda: got.append(S.held_stops()))
+    worker.start()
+    worker.join()
+    assert got[0]() is None and signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
 def test_a_closing_cluster_waits_for_its_worker_processes_to_exit(monkeypatch) -> None:

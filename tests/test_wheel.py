@@ -168,7 +168,7 @@ def test_the_wheel_holds_every_module_and_case_file_and_nothing_else(files: list
     assert not expected - held, f"missing from the wheel (pyproject.toml packages/package-data): {sorted(expected - held)}"
     assert not held - expected, f"in the wheel but not shipped: {sorted(held - expected)}"
     assert top_level == ["llpmodel"]
-    assert "llp = llpmodel.coupling.cli:main" in entry_points
+    assert "llp = llpmodel.coupling.launch:main" in entry_points
 
 
 def test_the_fresh_environment_imports_the_wheel_and_no_old_top_level_name(installed: Installed) -> None:

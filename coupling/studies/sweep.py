@@ -160,6 +160,32 @@ def dask_setup(worker) -> None:
     logging.getLogger("distributed").setLevel(logging.CRITICAL + 1)
 
 
+#: set in the environment of :func:`local_cluster`'s worker processes as they are spawned: each then
+#: ignores SIGINT from its first import of llpmodel (``llpmodel.coupling``'s ``__init__``), before it
+#: loads its libraries and long before :func:`dask_setup` runs
+WORKER_MARK = "LLP_DASK_WORKER"
+
+
+def held_stops() -> Callable[[], None]:
+    """A Ctrl-C or SIGTERM of this process kept, not acted on, until the function returned is called,
+    which then delivers it as it would have been (a KeyboardInterrupt for the command): for the second
+    or more that a cluster takes to start, where a stop left dask half started, with its tracebacks.
+    Only the main thread handles signals; elsewhere it holds nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+    kept: list[int] = []
+    stops = [s for s in (signal.SIGINT, signal.SIGTERM) if signal.getsignal(s) is not None]
+    previous = {s: signal.signal(s, lambda signum, _frame: kept.append(signum)) for s in stops}
+
+    def release() -> None:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        if kept:
+            signal.raise_signal(kept[0])
+
+    return release
+
+
 #: the loggers of dask and of the event loops under it, silenced while a stopped command's cluster closes
 _NOISY = ("distributed", "tornado", "asyncio")
 
@@ -192,15 +218,20 @@ def local_cluster(workers: int | None = None, processes: bool = True):
     # temporary is mapped and page-faulted afresh; and its sampling profiler takes the GIL
     # every 10 ms from a loop of short compiled calls.
     # each worker process readied by :func:`dask_setup` (not threads: it sets a process's signals)
-    preload = {"distributed.worker.preload": [__name__]} if processes else {}
+    preload = {"distributed.worker.preload": [__name__],
+               f"distributed.nanny.pre-spawn-environ.{WORKER_MARK}": "1"} if processes else {}
     with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
                           "distributed.worker.profile.enabled": False, **preload}):
         # no dashboard; the scheduler's HTTP server (its health routes, always started) on a free
         # port of this machine: on dask's 8787, taken by any other cluster here, it warned "Port 8787
         # is already in use ... Hosting the HTTP server on port ... instead"
-        return LocalCluster(n_workers=n, threads_per_worker=1, processes=processes, dashboard_address=None,
-                            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                            **({"worker_class": _patient_nanny()} if processes else {}))
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=processes, dashboard_address=None,
+                               scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                               **({"worker_class": _patient_nanny()} if processes else {}))
+    # dask's nanny, in this process, sets a worker's environment in its own os.environ to spawn it:
+    # the mark is for the workers, not for this process's own later children
+    os.environ.pop(WORKER_MARK, None)
+    return cluster
 
 
 async def _identity(address: str, security) -> dict[str, Any]:

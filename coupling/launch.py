@@ -1,0 +1,38 @@
+"""The ``llp`` command's entry point: :func:`llpmodel.coupling.cli.main`, with a stop while it loads.
+
+Loading the command takes a second or more (numpy, scipy, FiPy, scikit-fem, numba, dask), and a
+Ctrl-C or SIGTERM in that time reached no handler of the command's: it ended in a traceback of
+whichever library was being imported.  This module imports nothing heavy itself, so that the
+stop is caught from the first line of Python on.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+
+#: what a stop before the command has begun says: nothing was started, so nothing is lost
+STOPPED = "llp: stopped by {}; nothing was started\n"
+
+
+def _interrupt(signum: int, _frame: object) -> None:
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the ``llp`` command (``argv``: its arguments, default ``sys.argv[1:]``); exit status 130
+    and one line if it is stopped before it has begun."""
+    # SIGTERM stops the load as Ctrl-C does; the command sets its own handlers as it begins
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        from llpmodel.coupling.cli import main as command
+
+        return command(argv)
+    except KeyboardInterrupt as stop:   # the command catches every stop once begun: this one came before
+        sys.stderr.write(STOPPED.format(str(stop) or "SIGINT"))
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+if __name__ == "__main__":
+    raise SystemExit(main())
