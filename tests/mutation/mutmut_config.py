@@ -84,7 +84,9 @@ TESTS = {
     "coupling/studies/report.py": ["test_report_pins.py"],
     "coupling/run/checkpoint.py": ["test_checkpoint_pins.py"],
     # the base modules of issue 24: the run folders' file helpers, the one reader of the limits
-    "coupling/files.py": ["test_output_pins.py"],
+    "coupling/files.py": ["test_files_pins.py", "test_output_pins.py"],
+    # the stoppable pool of llp report (issue 36), its processes faked
+    "coupling/studies/pool.py": ["test_pool_pins.py"],
     "coupling/limits.py": ["test_limits_pins.py", "test_faults.py::test_the_step_limit_is_a_setting",
                            "test_mesh_faults.py::test_the_limit_is_a_setting_and_case_files_meet_it_too",
                            "test_faults.py::test_a_run_too_long_for_its_series_is_refused_up_front",
