@@ -446,6 +446,30 @@ def test_a_full_disk_under_a_run_is_one_line_and_leaves_nothing(site: str, monke
     assert leftovers(out) == ([] if site == "checkpoint" else [saved.name])
 
 
+#: the command in a process whose files may not pass ``limit`` bytes (RLIMIT_FSIZE): a write past it
+#: fails with EFBIG, as a full disk fails with ENOSPC, and needs no root to set up
+LIMITED = ("import resource, runpy, sys; limit = int(sys.argv[1]); "
+           "resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit)); sys.argv = ['llp', *sys.argv[2:]]; "
+           "runpy.run_module('llpmodel.coupling.launch', run_name='__main__')")
+
+
+@pytest.mark.parametrize("command, limit", [(["chem", "wt", "--hours", "4"], 500_000),
+                                            (["mech", "--cycles", "2"], 4_000_000)], ids=["chem", "mech"])
+def test_fields_that_meet_a_full_disk_are_one_line_and_no_crash(command: list[str], limit: int,
+                                                               tmp_path: Path) -> None:
+    """A real write failure under HDF5 (the run's fields.h5, its largest file, passes the limit): on a
+    3 MB tmpfs, llp chem printed dozens of HDF5 "Exception ignored" tracebacks as it computed on, then
+    its one line, then died of a segfault in libhdf5; llp mech and run ended in an h5py traceback.
+    ``chem`` writes its fields as it goes, ``mech`` (and ``run``, the same writer) at the end."""
+    out = tmp_path / "out"
+    ran = subprocess.run([sys.executable, "-c", LIMITED, str(limit), *command, "--out", str(out), "--no-progress"],
+                         env=dict(os.environ, LLP_CACHE_DIR=str(tmp_path / "cache")), capture_output=True, text=True)
+    name = "wt" if command[0] == "chem" else "coordinated"
+    assert (ran.returncode, ran.stderr) == (2, f"llp: error: {out / name}: File too large (EFBIG); the run was "
+                                               "not written\n")
+    assert leftovers(out) == []
+
+
 def test_a_full_disk_under_a_page_or_the_comparison_is_one_line(monkeypatch, tmp_path: Path, capsys) -> None:
     """A study's page (replaced_together) and llp chem's comparison figure: their temporaries removed."""
     import llpmodel.coupling.figures.chem as figures_chem

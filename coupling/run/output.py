@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import ast
-import contextlib
 import hashlib
+import io
 import json
 import os
 import platform
@@ -107,17 +107,32 @@ def versions() -> dict[str, str | None]:
     return out
 
 
-def open_time_series(path: Path, points: np.ndarray, triangles: np.ndarray
-                     ) -> meshio.xdmf.TimeSeriesWriter:
-    """An entered meshio XDMF time-series writer with the mesh written; close with ``__exit__``.
+class _TimeSeries(meshio.xdmf.TimeSeriesWriter):
+    """meshio's XDMF time-series writer, its .h5 built in memory and written beside the .xdmf by one
+    Python write as it closes.  meshio's own writes the .h5 through HDF5 as it goes: on a disk that
+    filled meanwhile, HDF5's failed writes were only printed (dozens of "Exception ignored" lines,
+    the run computing on), and the file, half-closed, crashed the process with a segfault as it was
+    released, after the command's one full-disk line (issue 36).  Here a full disk fails the one
+    write at the end with its errno, as every other file of the run does."""
 
-    meshio opens the .h5 beside the *working* folder, not beside the .xdmf,
-    so the writer is entered from the .xdmf's folder.
-    """
-    path = Path(path).resolve()
-    writer = meshio.xdmf.TimeSeriesWriter(str(path))
-    with contextlib.chdir(path.parent):
-        writer.__enter__()
+    def __enter__(self) -> _TimeSeries:
+        import h5py
+
+        self.h5_filename = self.filename.stem + ".h5"          # the name the .xdmf refers to
+        self._image = io.BytesIO()
+        self.h5_file = h5py.File(self._image, "w")
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.h5_file.close()
+        (self.filename.parent / self.h5_filename).write_bytes(self._image.getvalue())
+        super().__exit__()          # the .xdmf (its .h5 is closed already: closing it again does nothing)
+
+
+def open_time_series(path: Path, points: np.ndarray, triangles: np.ndarray) -> meshio.xdmf.TimeSeriesWriter:
+    """An entered XDMF time-series writer (:class:`_TimeSeries`) with the mesh written; close with
+    :func:`close_time_series`."""
+    writer = _TimeSeries(str(Path(path).resolve())).__enter__()
     writer.write_points_cells(np.column_stack([points, np.zeros(len(points))]),
                               [("triangle", triangles)])
     return writer
