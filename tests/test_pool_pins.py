@@ -157,3 +157,13 @@ def test_a_pool_shuts_down_and_on_any_exception_stops_its_workers_first(monkeypa
         children.append(worker)                    # the pool's worker, started once it has work
         raise KeyboardInterrupt
     assert worker.calls[0] == "terminate" and theirs.calls == [] and made[1].shutdowns == [True]
+
+
+def test_a_worker_stopped_before_its_first_task_ends_at_once_without_a_traceback() -> None:
+    """A new worker is idle: a stop then ends it with exit status 130 and nothing on stderr."""
+    import subprocess
+    import sys
+
+    probe = "import signal; from llpmodel.coupling.studies import pool; pool._stop_worker(signal.SIGTERM, None)"
+    ran = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
+    assert (ran.returncode, ran.stderr) == (130, "")

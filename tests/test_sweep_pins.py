@@ -441,3 +441,45 @@ def test_the_scheduler_is_asked_from_a_daemon_thread_of_its_own(monkeypatch) -> 
     monkeypatch.setattr(S, "_identity", identity)
     assert S._answer("tcp://127.0.0.1:9", 10.0) == {"type": "Scheduler"}
     assert asked == [("tcp://127.0.0.1:9", "llp scheduler check", True, False)]
+
+
+def test_a_check_the_deadline_cannot_end_is_abandoned_a_second_after_it(monkeypatch) -> None:
+    """The backstop: the thread is waited for one second past the deadline, then given up."""
+    waited = []
+
+    class Thread:
+        def __init__(self, target, name: str, daemon: bool) -> None:
+            pass
+
+        def start(self) -> None:
+            pass                     # a check that never ends: nothing is ever replied
+
+        def join(self, timeout: float) -> None:
+            waited.append(timeout)
+
+    monkeypatch.setattr(S.threading, "Thread", Thread)
+    assert S._answer("tcp://127.0.0.1:9", 3.0) is None and waited == [4.0]
+
+
+def test_what_a_refused_scheduler_check_says_is_cut_at_200_characters(monkeypatch) -> None:
+    """An error of the check, or of the client after it, is named in the line with at most 200
+    characters of its text, its whitespace runs made single spaces."""
+    import distributed
+
+    from llpmodel.coupling.cases.case import CaseError
+
+    monkeypatch.setenv("LLP_SCHEDULER_TIMEOUT", "10")
+    where = "--scheduler tcp://127.0.0.1:9: cannot connect to a dask scheduler there"
+    monkeypatch.setattr(S, "_answer", lambda address, seconds: OSError("a  \n" + "x" * 300))
+    with pytest.raises(CaseError) as err:
+        S.scheduler_client("tcp://127.0.0.1:9")
+    assert str(err.value) == f"{where} ({('OSError: a ' + 'x' * 300)[:200]})"
+
+    def client(address: str, timeout: float):
+        raise OSError("b  \n" + "y" * 300)
+
+    monkeypatch.setattr(S, "_answer", lambda address, seconds: {"type": "Scheduler"})
+    monkeypatch.setattr(distributed, "Client", client)
+    with pytest.raises(CaseError) as err:
+        S.scheduler_client("tcp://127.0.0.1:9")
+    assert str(err.value) == f"{where} ({('b ' + 'y' * 300)[:200]})"
