@@ -346,6 +346,31 @@ def fake_dask(monkeypatch):
     return log
 
 
+def test_a_stop_while_the_cluster_starts_is_held_until_the_client_is_made(tmp_path, monkeypatch):
+    """The stops are held from before the cluster is made to after its client is (a stop kept meanwhile
+    is then delivered inside the block that closes them), or released if the start fails; a running
+    scheduler holds nothing (its check has a deadline of its own)."""
+    from llpmodel.coupling.studies import sweep
+
+    log = fake_dask(monkeypatch)
+    monkeypatch.setattr(sweep, "held_stops", lambda: log.append("held") or (lambda: log.append("released")))
+    with llp.dask_client(workers=3, folder=tmp_path):
+        assert log == ["held", ("client on", ("cluster of", 3)), "released"]
+    log.clear()
+    with llp.dask_client("tcp://host:8786"):
+        assert log == []
+    log.clear()
+
+    def failed(workers):
+        raise OSError("no ports")
+
+    monkeypatch.setattr(sweep, "local_cluster", failed)
+    with pytest.raises(OSError, match="no ports"):
+        with llp.dask_client(workers=3):
+            pass
+    assert log == ["held", "released"]
+
+
 def test_the_dask_client_its_cluster_and_a_stop(tmp_path, monkeypatch):
     log = fake_dask(monkeypatch)
     with llp.dask_client(workers=3, folder=tmp_path) as client:
