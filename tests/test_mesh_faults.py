@@ -140,6 +140,41 @@ def test_a_sigterm_after_meshing_in_this_process_is_still_a_stop(tmp_path: Path)
     assert [p.name for p in out.iterdir()] == [saved.name]      # no run folder, no .partial; the checkpoint
 
 
+#: gmsh started and ended in this process (in its main thread, or in another: a dask worker's task),
+#: then a write to a pipe whose reader has gone: an error, as Python makes it, or the process's death
+AFTER_GMSH = """
+import os, signal, sys, threading
+import gmsh
+from llpmodel.coupling.llp.mesh import _start_gmsh
+
+def mesh():
+    _start_gmsh(gmsh)
+    gmsh.finalize()
+
+if sys.argv[1] == "main":
+    mesh()
+else:
+    worker = threading.Thread(target=mesh)
+    worker.start()
+    worker.join()
+read, write = os.pipe()
+os.close(read)
+try:
+    os.write(write, b"x")
+except BrokenPipeError:
+    print("an error")
+"""
+
+
+@pytest.mark.parametrize("thread", ["main", "other"])
+def test_a_write_to_a_closed_pipe_after_meshing_is_an_error_not_a_death(thread: str) -> None:
+    """gmsh.initialize set SIGPIPE to its default action in C: after a mesh made in the process, a write
+    to a pipe or socket whose reader had gone killed it silently (it crashed a worker of this suite, whose
+    FIFO test then wrote to a closed FIFO; ``llp run | head`` and a dask worker's socket alike)."""
+    ran = subprocess.run([sys.executable, "-c", AFTER_GMSH, thread], capture_output=True, text=True)
+    assert (ran.returncode, ran.stdout, ran.stderr) == (0, "an error\n", "")
+
+
 def _mentioning(text: str) -> list[int]:
     """The processes whose command line holds ``text`` (the mesher's names its temporary file)."""
     found = []

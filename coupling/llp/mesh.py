@@ -18,6 +18,7 @@ the child instead, so Ctrl-C and SIGTERM stop meshing at once.
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import json
 import math
@@ -356,18 +357,26 @@ def _upper_half(outline: LLPLayout | _Outline, mesh_size: float,
 
 
 def _start_gmsh(gmsh) -> None:
-    """gmsh initialised, quiet and single-threaded, with this process's SIGTERM handler kept.
+    """gmsh initialised, quiet and single-threaded, with this process's signal handling kept.
 
-    ``gmsh.initialize`` resets SIGTERM to the default action in C, where Python cannot see it:
-    ``llp``'s handler (a stop like Ctrl-C's, the run folder removed) was gone for the rest of the
-    process, and a SIGTERM after the first meshing killed it, leaving its ``.partial`` folder.
-    ``interruptible=False`` leaves SIGINT to Python.
+    ``gmsh.initialize`` resets signals to their default action in C, where Python cannot see it:
+    SIGTERM (``llp``'s handler, a stop like Ctrl-C's that removes the run folder, was gone for the rest
+    of the process, and a SIGTERM after the first meshing killed it, leaving its ``.partial`` folder)
+    and SIGPIPE, which Python ignores so that a write to a closed pipe or socket is an error: after a
+    mesh made in the process, such a write killed it outright and silently (``llp run | head``, a
+    worker's socket to a scheduler gone, a test worker of the suite writing to a FIFO).  So every
+    handler Python has set is set again; outside the main thread, where Python sets none, SIGPIPE
+    is ignored again through the C library.  ``interruptible=False`` leaves SIGINT to Python.
     """
     in_main = threading.current_thread() is threading.main_thread()
-    term = signal.getsignal(signal.SIGTERM) if in_main else None
+    kept = {s: signal.getsignal(s) for s in signal.valid_signals() - {signal.SIGKILL, signal.SIGSTOP}} if in_main else {}
+    pipe = signal.getsignal(signal.SIGPIPE)
     gmsh.initialize(interruptible=False)
-    if term is not None:
-        signal.signal(signal.SIGTERM, term)
+    for s, handler in kept.items():
+        if handler is not None:
+            signal.signal(s, handler)
+    if not in_main and pipe is signal.SIG_IGN:
+        ctypes.CDLL(None).signal(signal.SIGPIPE, ctypes.c_void_p(1))          # SIG_IGN
     gmsh.option.setNumber("General.Terminal", 0)
     gmsh.option.setNumber("General.NumThreads", 1)
 
