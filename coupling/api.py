@@ -93,7 +93,8 @@ def case_paths(names: Sequence[str | Path], kind: str = "run") -> list[Path]:
     for name in names or [DEFAULT_CASES[kind]]:
         path = case_path(name, kind)          # a shipped case before a folder of its name
         if path.is_dir():
-            found = sorted(path.glob("*.toml"))
+            # not a hidden file: an editor's lock (emacs's .#wt.toml) or a temporary a killed write left
+            found = sorted(p for p in path.glob("*.toml") if not p.name.startswith("."))
             if not found:
                 raise CaseError(f"{path}: folder holds no case files (*.toml)")
             paths.extend(found)

@@ -44,7 +44,12 @@ def test_case_paths_by_name_folder_and_default(tmp_path, monkeypatch):
     for name in ("b", "a"):
         (tmp_path / "two" / f"{name}.toml").write_text("")
     assert llp.case_paths(["two", "apc"]) == [Path("two/a.toml"), Path("two/b.toml"), CASES_DIR / "run" / "apc.toml"]
+    # hidden files are no cases: an editor's lock, a temporary a killed write left
+    for hidden in (".#a.toml", ".calibrated_x.partial.toml"):
+        (tmp_path / "two" / hidden).write_text("")
+    assert llp.case_paths(["two"]) == [Path("two/a.toml"), Path("two/b.toml")]
     (tmp_path / "empty").mkdir()
+    (tmp_path / "empty" / ".#a.toml").write_text("")
     with pytest.raises(llp.CaseError, match=r"^empty: folder holds no case files \(\*\.toml\)$"):
         llp.case_paths(["empty"])
     (tmp_path / "wt.toml").write_text("")

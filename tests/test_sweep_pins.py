@@ -483,3 +483,24 @@ def test_what_a_refused_scheduler_check_says_is_cut_at_200_characters(monkeypatc
     with pytest.raises(CaseError) as err:
         S.scheduler_client("tcp://127.0.0.1:9")
     assert str(err.value) == f"{where} ({('b ' + 'y' * 300)[:200]})"
+
+
+def test_a_table_that_meets_a_full_disk_is_one_line_and_the_old_one_stays(tmp_path: Path, monkeypatch) -> None:
+    """A full disk while writing sweep.csv was a raw OSError, its half-written temporary left."""
+    import errno
+
+    from llpmodel.coupling.files import WriteError
+
+    table = tmp_path / "sweep.csv"
+    S.write_csv(table, ["a"], [{"a": 1}])
+    before = table.read_bytes()
+
+    def full(self, row):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(S.csv.DictWriter, "writerow", full)
+    with pytest.raises(WriteError) as err:
+        S.write_csv(table, ["a"], [{"a": 2}])
+    assert str(err.value) == (f"{table}: No space left on device (ENOSPC); it was not written, and what it "
+                              "would replace is as it was")
+    assert table.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["sweep.csv"]

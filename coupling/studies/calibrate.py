@@ -31,7 +31,7 @@ import numpy as np
 from llpmodel.coupling.cases.calibration import Calibration, Experiment, Target
 from llpmodel.coupling.cases.case import CaseError
 from llpmodel.coupling.cases.sweepspec import SweepRun
-from llpmodel.coupling.run.output import same_numbers
+from llpmodel.coupling.run.output import replaced_together, same_numbers
 from llpmodel.coupling.stats.design import Space, maximin
 from llpmodel.coupling.stats.history import POOL, Match, Observation, history_match, implausibility, worst
 from llpmodel.coupling.stats.sensitivity import Indices, sobol_indices
@@ -259,10 +259,8 @@ def run_variant(cal: Calibration, match: Match, runs: Runs, variants: Path) -> d
     path = variants / f"calibrated_{cal.name}.toml"
     text = variant_text(cal, u, most, final.number)
     if not path.exists() or path.read_text() != text:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.partial")
-        tmp.write_text(text)
-        tmp.replace(path)
+        with replaced_together(path) as (tmp,):
+            tmp.write_text(text)
     sweep = load_sweep(path)
     parent = runs.out / cal.name
     if runs.client is not None:

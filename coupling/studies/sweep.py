@@ -40,7 +40,7 @@ from typing import Any
 from llpmodel.coupling.cases.case import CaseError
 from llpmodel.coupling.figures import sweep as figures_sweep
 from llpmodel.coupling.limits import LimitError, limit
-from llpmodel.coupling.run.output import RunFailed, complete_run
+from llpmodel.coupling.run.output import RunFailed, complete_run, replaced_together
 from llpmodel.coupling.studies.report import distinct_chemistries
 from llpmodel.coupling.run.threads import single_threaded
 from llpmodel.coupling.cases.sweepspec import Sweep, SweepRun
@@ -357,12 +357,10 @@ def run_all(kind: str, runs: tuple[SweepRun, ...] | list[SweepRun], parent: Path
 
 
 def write_csv(path: Path, fields: list[str], rows: list[dict[str, Any]]) -> None:
-    """A CSV table, atomically (written under a temporary name, then renamed)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".csv.partial")
-    with tmp.open("w", newline="") as f:
+    """A CSV table, written whole or not at all (:func:`~llpmodel.coupling.run.output.replaced_together`:
+    a full disk is one line, and the table it would replace is left as it was)."""
+    with replaced_together(path) as (tmp,), tmp.open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=fields)
         writer.writeheader()
         for r in rows:
             writer.writerow({k: "" if r.get(k) is None else r.get(k) for k in fields})
-    tmp.replace(path)
