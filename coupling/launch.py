@@ -22,8 +22,10 @@ def _interrupt(signum: int, _frame: object) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Run the ``llp`` command (``argv``: its arguments, default ``sys.argv[1:]``); exit status 130
     and one line if it is stopped before it has begun."""
-    # SIGTERM stops the load as Ctrl-C does; the command sets its own handlers as it begins
+    # SIGTERM stops the load as Ctrl-C does; a shell starts background jobs with SIGINT ignored, and
+    # Python then keeps it ignored: it is a stop here too.  The command sets its own as it begins.
     previous = signal.signal(signal.SIGTERM, _interrupt)
+    previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         from llpmodel.coupling.cli import main as command
 
@@ -33,6 +35,7 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     finally:
         signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGINT, previous_int)
 
 if __name__ == "__main__":
     raise SystemExit(main())

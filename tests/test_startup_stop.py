@@ -57,9 +57,11 @@ cycles = 100000
 """
 
 
-def stopped(tmp_path: Path, hold_in: str, module: str, signum: int, command: list[str]) -> tuple[int, str]:
+def stopped(tmp_path: Path, hold_in: str, module: str, signum: int, command: list[str],
+            background: bool = False) -> tuple[int, str]:
     """``llp`` (its entry point) started with ``command``, held in ``hold_in`` at the import of
-    ``module``, sent ``signum`` to its whole process group there; its exit status and stderr."""
+    ``module``, sent ``signum`` to its whole process group there; its exit status and stderr.
+    ``background``: started with SIGINT ignored, as a shell starts a background job."""
     hook = tmp_path / "hook"
     hook.mkdir()
     (hook / "sitecustomize.py").write_text(HOOK)
@@ -67,8 +69,12 @@ def stopped(tmp_path: Path, hold_in: str, module: str, signum: int, command: lis
     path = os.pathsep.join([str(hook), *filter(None, [os.environ.get("PYTHONPATH")])])
     env = dict(os.environ, PYTHONPATH=path, HOLD_IN=hold_in, HOLD_MODULE=module, HOLD_SIGN=str(sign),
                LLP_CACHE_DIR=str(tmp_path / "cache"))
-    proc = subprocess.Popen([sys.executable, "-m", "llpmodel.coupling.launch", *command], env=env, cwd=tmp_path,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN if background else signal.getsignal(signal.SIGINT))
+    try:                # the child inherits an ignored signal across exec, and Python keeps it ignored
+        proc = subprocess.Popen([sys.executable, "-m", "llpmodel.coupling.launch", *command], env=env, cwd=tmp_path,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    finally:
+        signal.signal(signal.SIGINT, before)
     try:
         deadline = time.monotonic() + 600
         while not sign.exists() and proc.poll() is None and time.monotonic() < deadline:
@@ -83,11 +89,13 @@ def stopped(tmp_path: Path, hold_in: str, module: str, signum: int, command: lis
     return proc.returncode, err
 
 
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_a_stop_while_the_command_loads_is_one_line(signum: int, tmp_path: Path) -> None:
-    """Held at the import of the API, which the command loads first of its own; nothing is written."""
+@pytest.mark.parametrize("signum, background", [(signal.SIGINT, False), (signal.SIGTERM, False), (signal.SIGINT, True)],
+                         ids=["SIGINT", "SIGTERM", "SIGINT-background"])
+def test_a_stop_while_the_command_loads_is_one_line(signum: int, background: bool, tmp_path: Path) -> None:
+    """Held at the import of the API, which the command loads first of its own; nothing is written.
+    A background job's SIGINT (``kill -INT`` of ``llp ... &``, the suite run under nohup) stops it too."""
     code, err = stopped(tmp_path, "command", "llpmodel.coupling.api", signum,
-                        ["run", "--hours", "1", "--out", str(tmp_path / "out")])
+                        ["chem", "wt", "--hours", "1", "--out", str(tmp_path / "out")], background)
     assert (code, err) == (130, f"llp: stopped by {signal.Signals(signum).name}; nothing was started\n")
     assert not (tmp_path / "out").exists()
 
