@@ -167,12 +167,25 @@ def test_a_marked_process_ignores_sigint_from_its_first_import_of_llpmodel(mark,
     import sys
 
     env = {k: v for k, v in os.environ.items() if k != S.WORKER_MARK} | ({S.WORKER_MARK: mark} if mark else {})
-    probe = "import signal, llpmodel.coupling; print(signal.getsignal(signal.SIGINT) is signal.SIG_IGN)"
+    # Python's own handler first, whatever the suite inherited (a background job starts with SIGINT ignored)
+    probe = ("import signal; signal.signal(signal.SIGINT, signal.default_int_handler); import llpmodel.coupling; "
+             "print(signal.getsignal(signal.SIGINT) is signal.SIG_IGN)")
     out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, check=True)
     assert out.stdout == f"{ignored}\n"
 
 
-def test_a_stop_while_a_cluster_starts_is_kept_then_delivered_as_it_would_have_been() -> None:
+@pytest.fixture
+def python_sigint():
+    """Python's own SIGINT handler for the test, whatever the suite inherited (a background job starts
+    with SIGINT ignored), then the one before."""
+    import signal
+
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)
+
+
+def test_a_stop_while_a_cluster_starts_is_kept_then_delivered_as_it_would_have_been(python_sigint) -> None:
     import signal
 
     before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -190,11 +203,11 @@ def test_a_thread_other_than_the_main_one_holds_nothing() -> None:
     import signal
     import threading
 
-    got = []
+    got, before = [], signal.getsignal(signal.SIGINT)
     worker = threading.Thread(target=lambda: got.append(S.held_stops()))
     worker.start()
     worker.join()
-    assert got[0]() is None and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert got[0]() is None and signal.getsignal(signal.SIGINT) is before
 
 
 def test_a_closing_cluster_waits_for_its_worker_processes_to_exit(monkeypatch) -> None:
