@@ -70,32 +70,30 @@ def test_a_claim_makes_the_folders_its_target_lies_in(tmp_path: Path) -> None:
     assert [p.name for p in target.parent.iterdir()] == []
 
 
-def test_a_lock_held_before_its_holder_wrote_its_line_is_refused_as_starting(tmp_path: Path) -> None:
+def refused_by_a_lock_holding(tmp_path: Path, line: bytes) -> WriteError:
+    """The refusal of a claim of ``wt`` while another holds its lock file, which holds ``line``."""
     fd = os.open(tmp_path / ".wt.lock", os.O_RDWR | os.O_CREAT, 0o666)
     try:
+        os.write(fd, line)
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         with pytest.raises(WriteError) as refused:
             with claim(tmp_path / "wt"):
                 pass
     finally:
         os.close(fd)
-    assert str(refused.value) == refusal(tmp_path / "wt", "starting")
+    return refused.value
+
+
+def test_a_lock_held_before_its_holder_wrote_its_line_is_refused_as_starting(tmp_path: Path) -> None:
+    assert str(refused_by_a_lock_holding(tmp_path, b"")) == refusal(tmp_path / "wt", "starting")
 
 
 def test_a_refusal_shows_at_most_200_bytes_of_what_the_lock_file_holds(tmp_path: Path) -> None:
     """The holder enters the refusal as the lock file holds it, cut at 200 bytes: a host name longer
     than Linux allows (another system's, over a shared folder) or a file that is no llp lock keeps
     the refusal a short line."""
-    fd = os.open(tmp_path / ".wt.lock", os.O_RDWR | os.O_CREAT, 0o666)
-    try:
-        os.write(fd, b"pid 7 on " + b"h" * 300 + b"\n")
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        with pytest.raises(WriteError) as refused:
-            with claim(tmp_path / "wt"):
-                pass
-    finally:
-        os.close(fd)
-    assert str(refused.value) == refusal(tmp_path / "wt", "pid 7 on " + "h" * 191)
+    refused = refused_by_a_lock_holding(tmp_path, b"pid 7 on " + b"h" * 300 + b"\n")
+    assert str(refused) == refusal(tmp_path / "wt", "pid 7 on " + "h" * 191)
 
 
 def test_the_line_a_killed_run_left_is_emptied_before_this_run_writes_its_own(tmp_path: Path, monkeypatch) -> None:

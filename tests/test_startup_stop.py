@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from llpmodel.coupling import ROOT
+from .test_study_faults import LONG_SWEEP
 
 #: imported at interpreter start from the command's path: holds the import of $HOLD_MODULE in the
 #: command (HOLD_IN = command) or in a worker process (HOLD_IN = worker: one that multiprocessing
@@ -46,16 +46,6 @@ class _Hold(MetaPathFinder):
 
 sys.meta_path.insert(0, _Hold())
 """
-
-#: a study that runs far longer than the test (a mechanics run of 100,000 cycles)
-SWEEP = f"""[sweep]
-base = "{ROOT / "cases" / "mech" / "coordinated.toml"}"
-kind = "mech"
-cycles = 100000
-[grid]
-"geometry.mesh_size" = ["3 um"]
-"""
-
 
 def stopped(tmp_path: Path, hold_in: str, module: str, signum: int, command: list[str],
             background: bool = False) -> tuple[int, str]:
@@ -105,7 +95,7 @@ def test_a_ctrl_c_while_the_cluster_starts_is_one_line(tmp_path: Path) -> None:
     it loads the libraries and long before its preload), while the command waits for the cluster to
     start; a Ctrl-C at the terminal: the whole group."""
     spec = tmp_path / "study.toml"
-    spec.write_text(SWEEP)
+    spec.write_text(LONG_SWEEP)
     out = tmp_path / "out"
     code, err = stopped(tmp_path, "worker", "distributed", signal.SIGINT,
                         ["sweep", str(spec), "--out", str(out), "--workers", "1"])

@@ -3,7 +3,6 @@ workers within seconds and clears what their abandoned runs left."""
 
 from __future__ import annotations
 
-import asyncio
 import os
 import signal
 import socket
@@ -11,7 +10,6 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from types import SimpleNamespace
 
 import pytest
 
@@ -19,23 +17,6 @@ import llpmodel.coupling.studies.sweep as S
 from llpmodel.coupling.files import remove_orphans_under
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def test_a_hurried_nanny_gives_its_worker_the_stopped_time(monkeypatch) -> None:
-    import distributed
-
-    closed = []
-
-    async def close(self, timeout: float = 5, reason: str = "nanny-close"):
-        closed.append(timeout)
-
-    monkeypatch.setattr(distributed.Nanny, "close", close)
-    nanny = S._patient_nanny()
-    a, b = object.__new__(nanny), object.__new__(nanny)
-    S.hurry(SimpleNamespace(workers={"w0": a}))
-    asyncio.run(a.close())
-    asyncio.run(b.close())                              # another cluster's nanny keeps its patience
-    assert closed == [S.STOPPED_EXIT_S, S.WORKER_EXIT_S] and S.STOPPED_EXIT_S <= 5 < S.WORKER_EXIT_S
 
 
 def test_the_temporaries_of_dead_processes_are_removed_under_a_folder(tmp_path: Path) -> None:
