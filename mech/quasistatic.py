@@ -80,14 +80,18 @@ class QuasiStatic:
     of the BDF formula for the ECM's strain rate (:meth:`ecm_rate`).  ``cycle_predictor``
     (with a period): Newton may start from the last cycle's state instead (:meth:`cycle_prediction`).
     ``audit_every``: every so many steps the accepted state is evaluated once more, its stresses
-    kept and its own residual reported (:attr:`StepInfo.audited`).
+    kept and its own residual reported (:attr:`StepInfo.audited`).  ``residual_tol``: a correction
+    below ``du_tol`` made with a reused tangent ends Newton only where the relative residual it
+    corrected (:meth:`relative_residual`) is below this too; else the tangent is refactorised and
+    Newton goes on (None: the correction alone decides, as before).
     """
 
     def __init__(self, points: np.ndarray, triangles: np.ndarray, cell_id: np.ndarray,
                  cap: np.ndarray, params: MechParams, du_tol: float = 1e-6,
                  max_iterations: int = 25, refresh_ratio: float = 0.6, solver: str = "auto",
                  period: float | None = None, single_factor: bool = False, threads: int = 1,
-                 ecm_order: int = 2, cycle_predictor: bool = False, audit_every: int | None = None) -> None:
+                 ecm_order: int = 2, cycle_predictor: bool = False, audit_every: int | None = None,
+                 residual_tol: float | None = None) -> None:
         if ecm_order not in range(1, 7):
             raise ValueError(f"ecm_order must be 1 to 6 (BDF formulas beyond 6 are unstable), got {ecm_order!r}")
         self.body = P1Body(points, triangles)
@@ -104,6 +108,7 @@ class QuasiStatic:
         self.period = period
         self.ecm_order = ecm_order
         self.audit_every = audit_every
+        self.residual_tol = residual_tol
         self.cycle_predictor = cycle_predictor and period is not None
         #: the states after the last steps of equal length ``_cycle_dt``, oldest first (one cycle and one)
         self._cycle: list[np.ndarray] = []
@@ -145,6 +150,8 @@ class QuasiStatic:
         self._grip = _GripMap(self.body, self.cell_id, self.cap)
         self._node_area = self.body.lumped_area(np.ones(ne))[::2] / self.body.area.sum()
         self._blas = ThreadpoolController().select(internal_api="openblas")
+        #: the force of the residual's unit: the cells' modulus over the body's size
+        self._force_scale = params.solid.E * np.sqrt(self.body.area.sum())
 
     @property
     def sigma(self) -> np.ndarray:
@@ -283,7 +290,7 @@ class QuasiStatic:
                 raise StepFailed(f"{error} at the accepted state") from None
             r = self.body.internal_force(P)
             r[self.pinned] = 0.0
-            audited = float(np.abs(r).max()) / (self.params.solid.E * np.sqrt(self.body.area.sum()))
+            audited = self.relative_residual(r)
         translation, rotation, u = self._rigid_step(u, bounds, front, rear, dt)
         self._F, self._P, self._rotation = F, P, rotation
         self.u_prev2, self.u_prev, self.u = self.u_prev, self.u, u
@@ -295,6 +302,11 @@ class QuasiStatic:
             self._remember(u, dt)
         self.steps += 1
         return StepInfo(iteration, translation, rotation, audited)
+
+    def relative_residual(self, r: np.ndarray) -> float:
+        """The largest nodal force of ``r`` over the cells' modulus times the body's size: the
+        measure of :attr:`StepInfo.audited` and of ``residual_tol``."""
+        return float(np.abs(r).max()) / self._force_scale
 
     def predictor(self, dt: float) -> np.ndarray:
         """Newton's start: u_n+1 = a (u_n - u_n-1) + u_n-2 from the last three states.
@@ -365,19 +377,26 @@ class QuasiStatic:
                 continue
             r = self.body.internal_force(P)
             r[self.pinned] = 0.0
-            if fresh or not self._factorised:
+            exact = fresh or not self._factorised          # the tangent of this iterate
+            if exact:
                 self._factorise(self.stresses(u, ea_element, dt, F=F)[1])
             du = self.linear.solve(r)
             size = float(np.abs(du).max())
             if (size > self.refresh_ratio * previous and size >= self.du_tol
                     and iteration < self.max_iterations and not fresh):
                 self._factorise(self.stresses(u, ea_element, dt, F=F)[1])
+                exact = True
                 du = self.linear.solve(r)
                 size = float(np.abs(du).max())
             u -= du
             previous = size
             if size < self.du_tol:
-                return u, F, P, Cv_new, E, iteration
+                if exact or self.residual_tol is None or self.relative_residual(r) < self.residual_tol:
+                    return u, F, P, Cv_new, E, iteration
+                # a small correction of a large residual: the reused tangent is far stiffer than the
+                # body's now (a soft ECM folding, a step that jumped); a fresh one at the next iterate
+                self._factorised = False
+                previous = np.inf
         raise _NotConverged(f"Newton did not converge in {self.max_iterations} iterations "
                             f"(last correction {size:.3g} µm)")
 

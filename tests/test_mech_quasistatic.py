@@ -281,3 +281,20 @@ def test_the_cycle_predictor_reaches_the_wave_predictors_equilibrium(cell: LLPMe
         runs[cycle_predictor] = qs
     assert runs[True]._prefer_cycle
     assert np.abs(runs[True].u - runs[False].u).max() < 1e-5
+
+
+@pytest.mark.parametrize("tol", [None, 1e-3])
+def test_a_small_correction_of_a_large_residual_on_a_reused_tangent_is_no_equilibrium(cell: LLPMesh, tol) -> None:
+    """A reused tangent far stiffer than the body's now (as a soft ECM's is once it folds) makes every
+    correction small: below du_tol at once, Newton ended with the residual it corrected still large.
+    With ``residual_tol`` that residual is checked, the tangent refactorised and Newton goes on."""
+    qs = QuasiStatic(cell.points, cell.triangles, cell.cell_id, cell.cap, PARAMS, du_tol=0.01,
+                     audit_every=1, residual_tol=tol)
+    qs.step(1.0, np.array([0.01]), np.array([0.01]))
+    qs.linear.factorise(qs._K * 1000.0)                 # the tangent the next step reuses, 1000 times stiff
+    before = qs.factorisations
+    info = qs.step(1.0, np.array([0.1]), np.array([0.09]))
+    if tol is None:
+        assert info.iterations == 1 and info.audited > 1e-2 and qs.factorisations == before
+    else:
+        assert info.audited < tol and qs.factorisations == before + 1

@@ -30,6 +30,9 @@ FACTORS = ("double", "single")
 ECM_RATES = {f"bdf{k}": k for k in range(2, 7)}
 #: the 2D reading (ledger M2): plane strain, or plane stress through the equivalent constants
 PLANES = ("strain", "stress")
+#: the relative residual below which a correction made with a reused tangent ends Newton
+#: (docs/mechanics.md, "Accepted states"); 0: the correction alone decides
+RESIDUAL_TOL = 0.01
 
 _SECTIONS = {
     "case": {"description", "seed"},
@@ -39,7 +42,7 @@ _SECTIONS = {
     "activation": {"mode", "alpha_c", "alpha_uc_max", "period", "period_uc", "phase_lag",
                    "rows_per_period", "coordinated_rows", "reversed", "idle_rows", "c4"},
     "run": {"cycles", "steps_per_cycle", "snapshots", "checkpoint_every"},
-    "solver": {"du_tol", "predictor", "refresh_ratio", "factor", "threads", "ecm_rate"},
+    "solver": {"du_tol", "predictor", "refresh_ratio", "factor", "threads", "ecm_rate", "residual_tol"},
 }
 
 
@@ -76,6 +79,9 @@ class MechCase:
     threads: int = 1
     #: the ECM strain rate's BDF formula (:data:`ECM_RATES`)
     ecm_rate: str = "bdf2"
+    #: Newton ends on a reused tangent only below this relative residual too (0: on the correction
+    #: alone); llpmodel.mech.quasistatic.QuasiStatic's ``residual_tol``
+    residual_tol: float = RESIDUAL_TOL
 
     def with_overrides(self, cycles: int | None = None, mesh_size: float | None = None) -> MechCase:
         case = self
@@ -100,7 +106,7 @@ class MechCase:
                 "period": self.activation.period if self.predictor in ("wave", "cycle") else None,
                 "cycle_predictor": self.predictor == "cycle",
                 "single_factor": self.factor == "single", "threads": self.threads,
-                "ecm_order": ECM_RATES[self.ecm_rate],
+                "ecm_order": ECM_RATES[self.ecm_rate], "residual_tol": self.residual_tol or None,
                 # the accepted state's own residual once a cycle: the run's health (coupling/run/steptrackers.py)
                 "audit_every": self.run.steps_per_cycle}
 
@@ -204,6 +210,7 @@ def load_mech_case(path: str | Path, data: dict[str, Any] | None = None, where: 
         factor=r.name("solver", "factor", FACTORS, default="double"),
         threads=read_integer(r, "solver", "threads", default=1),
         ecm_rate=r.name("solver", "ecm_rate", ECM_RATES, default="bdf2"),
+        residual_tol=r.number("solver", "residual_tol", default=RESIDUAL_TOL, high=1.0),
     )
     if why := case.too_long():
         raise r.fail("run.cycles", r.get("run", "cycles"), why)
