@@ -81,9 +81,9 @@ class QuasiStatic:
     (with a period): Newton may start from the last cycle's state instead (:meth:`cycle_prediction`).
     ``audit_every``: every so many steps the accepted state is evaluated once more, its stresses
     kept and its own residual reported (:attr:`StepInfo.audited`).  ``residual_tol``: a correction
-    below ``du_tol`` made with a reused tangent ends Newton only where the relative residual it
-    corrected (:meth:`relative_residual`) is below this too; else the tangent is refactorised and
-    Newton goes on (None: the correction alone decides, as before).
+    below ``du_tol`` ends Newton only where the relative residual it corrected
+    (:meth:`relative_residual`) is below this too; else Newton goes on, on a fresh tangent if it
+    was reusing one (None: the correction alone decides, as before).
     """
 
     def __init__(self, points: np.ndarray, triangles: np.ndarray, cell_id: np.ndarray,
@@ -391,11 +391,13 @@ class QuasiStatic:
             u -= du
             previous = size
             if size < self.du_tol:
-                if exact or self.residual_tol is None or self.relative_residual(r) < self.residual_tol:
+                if self.residual_tol is None or self.relative_residual(r) < self.residual_tol:
                     return u, F, P, Cv_new, E, iteration
-                # a small correction of a large residual: the reused tangent is far stiffer than the
-                # body's now (a soft ECM folding, a step that jumped); a fresh one at the next iterate
-                self._factorised = False
+                # a small correction of a large residual: the tangent is far stiffer than the body is
+                # (a reused one after a step that jumped; one of a nearly folded ECM element); on from
+                # the corrected state, with its own tangent if this one was reused
+                if not exact:
+                    self._factorised = False
                 previous = np.inf
         raise _NotConverged(f"Newton did not converge in {self.max_iterations} iterations "
                             f"(last correction {size:.3g} µm)")
