@@ -224,7 +224,8 @@ def test_a_sweep_survives_a_failing_run_and_a_killed_worker_and_skips_complete_r
     spec = sweep_file(tmp_path, f'seeds = 2\n[grid]\n"geometry.mesh_size" = ["3 um"]\n'
                                 f'"solver.du_tol" = ["1e-2 um", "{FAILING}", "5e-3 um"]\n'
                                 '[set]\n"run.steps_per_cycle" = 16\n"solver.predictor" = "wave"\n'
-                                '"solver.ecm_rate" = "bdf2"\n')      # the configuration FAILING was found with
+                                '"solver.ecm_rate" = "bdf2"\n"solver.residual_tol" = 0\n')
+    # the configuration FAILING was found with: the loose tolerance's states accepted on their corrections
     sweep = load_sweep(spec)
     out = tmp_path / "out"
     killed: list[str] = []
