@@ -127,7 +127,8 @@ def test_a_step_the_mechanics_cannot_take_fails_in_one_line_and_keeps_what_was_c
     double-precision factor, whose iterates this path was found with)."""
     case = tmp_path / "loose.toml"
     case.write_text(as_found((CASES / "mech" / "coordinated.toml").read_text())
-                    .replace('du_tol = "1e-2 um"', 'du_tol = "1.5 um"\nresidual_tol = 0').replace("seed = 0", "seed = 1", 1)
+                    .replace('du_tol = "1e-2 um"', 'du_tol = "1.5 um"').replace("seed = 0", "seed = 1", 1)
+                    .replace("residual_tol = 0.01", "residual_tol = 0")          # the rule it was found under
                     .replace('factor = "single"', 'factor = "double"'))
     assert main(["mech", str(case), "--cycles", "1", "--mesh-size", "3", "--no-progress",
                  "--out", str(tmp_path / "out")]) == 1
@@ -165,9 +166,10 @@ def test_a_step_newton_cannot_take_whole_is_taken_in_halves(tmp_path: Path) -> N
     # a Newton tolerance of 1 µm that happens to get through (seed 0): its steps stop on small
     # corrections far from equilibrium (the double-precision factor, whose iterates it was found with;
     # residual_tol 0, the rule before issue 37, under which a small correction alone ended Newton)
-    ([('du_tol = "1e-2 um"', 'du_tol = "1 um"\nresidual_tol = 0'), ('factor = "single"', 'factor = "double"')], 3),
+    ([('du_tol = "1e-2 um"', 'du_tol = "1 um"'), ("residual_tol = 0.01", "residual_tol = 0"),
+      ('factor = "single"', 'factor = "double"')], 3),
     # a solid of no stiffness (the loader takes any positive modulus): the residual is relative to E_se
-    ([('E_se = "1e4 Pa"', 'E_se = "1e-6 Pa"'), ('du_tol = "1e-2 um"', 'du_tol = "1e-2 um"\nresidual_tol = 0')], 1)])
+    ([('E_se = "1e4 Pa"', 'E_se = "1e-6 Pa"'), ("residual_tol = 0.01", "residual_tol = 0")], 1)])
 def test_a_run_that_leaves_equilibrium_fails_there(change, cycles: int, tmp_path: Path, capsys) -> None:
     """An accepted state whose audited residual (once a cycle) passes the suspect bound is not a
     result: the run ends failed at that step (exit 1, ``status: failed``), the series before it kept."""

@@ -71,10 +71,8 @@ BAD = {
     "no solver threads": ("threads = 2 ", "threads = 0 ", "solver.threads = 0"),
     "solver threads not a whole number": ("threads = 2 ", "threads = 1.5 ", "solver.threads = 1.5"),
     "refresh ratio over 1": ("refresh_ratio = 0.6", "refresh_ratio = 1.5", "solver.refresh_ratio = 1.5"),
-    "negative residual tolerance": ("refresh_ratio = 0.6", "refresh_ratio = 0.6\nresidual_tol = -0.01",
-                                    "solver.residual_tol = -0.01"),
-    "residual tolerance not a number": ("refresh_ratio = 0.6", 'refresh_ratio = 0.6\nresidual_tol = "small"',
-                                        "solver.residual_tol = 'small'"),
+    "negative residual tolerance": ("residual_tol = 0.01", "residual_tol = -0.01", "solver.residual_tol = -0.01"),
+    "residual tolerance not a number": ("residual_tol = 0.01", 'residual_tol = "small"', "solver.residual_tol = 'small'"),
     "unknown plane": ('plane = "strain"', 'plane = "shell"', "mechanics.plane = 'shell'"),
     "unknown idle rows": ('idle_rows = "uncoordinated"', 'idle_rows = "asleep"', "activation.idle_rows = 'asleep'"),
 }
