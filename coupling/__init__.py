@@ -5,7 +5,8 @@ The subpackages, bottom to top; each imports only from those below it (and from
 
 - :mod:`~llpmodel.coupling.files`, :mod:`~llpmodel.coupling.limits`: whole-or-absent files and the
   largest run accepted; :mod:`~llpmodel.coupling.stats`: designs, emulators, Sobol' indices and
-  history matching on the unit cube.  They import nothing of the package.
+  history matching on the unit cube; :mod:`~llpmodel.coupling.stops`: how the command takes a stop,
+  and the mark of its dask workers.  They import nothing of the package.
 - :mod:`~llpmodel.coupling.llp`: the primordium itself: layout, meshes, polarity, activation,
   c4 readings, fields between meshes, units.
 - :mod:`~llpmodel.coupling.cases`: case and sweep files, validated on load.
@@ -26,12 +27,14 @@ import signal
 import threading
 from pathlib import Path
 
+from llpmodel.coupling.stops import WORKER_MARK
+
 # A worker process of llp's own dask cluster (marked so in its environment by
 # llpmodel.coupling.studies.sweep.local_cluster) ignores SIGINT from here on, its first import of
 # llpmodel, before it loads its libraries: the command stops its workers itself, and a Ctrl-C at the
 # terminal, which reaches the whole process group, ended a worker still loading in a traceback on the
 # command's stderr.  Its mesher children inherit the mark, and ignore it too, as their worker does.
-if os.environ.get("LLP_DASK_WORKER") == "1" and threading.current_thread() is threading.main_thread():
+if os.environ.get(WORKER_MARK) == "1" and threading.current_thread() is threading.main_thread():
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 #: the folder that holds ``chem/``, ``mech/``, ``coupling/`` and ``cases/``: the repository in a

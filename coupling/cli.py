@@ -35,9 +35,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
-import threading
 from pathlib import Path
 
 import llpmodel.coupling.api as llp
@@ -46,6 +44,7 @@ from llpmodel.coupling.cases.case import CaseError
 from llpmodel.coupling.files import WriteError
 from llpmodel.coupling.llp.mesh import unusable_cache
 from llpmodel.coupling.run.output import RunFailed
+from llpmodel.coupling.stops import taken_as_interrupts
 from llpmodel.coupling.studies.pool import interruption
 
 
@@ -287,10 +286,6 @@ COMMANDS = {"chem": _chem, "mech": _mech, "run": _run, "report": _report, "sweep
             "robustness": _robustness, "calibrate": _calibrate}
 
 
-def _interrupt(signum: int, _frame: object) -> None:
-    raise KeyboardInterrupt(signal.Signals(signum).name)
-
-
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     out = getattr(args, "out", None) or getattr(args, "runs", None)
@@ -302,29 +297,21 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     # SIGTERM (a scheduler's or a worker's stop) ends a run as Ctrl-C does: its temporary folder removed,
     # its checkpoint kept for --resume
-    main_thread = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, _interrupt) if main_thread else None
-    # a shell starts background jobs with SIGINT ignored, and Python then keeps it ignored: restore it
-    previous_int = signal.signal(signal.SIGINT, signal.default_int_handler) if main_thread else None
-    try:
-        return COMMANDS[args.command](args)
-    except RunFailed as failed:
-        sys.stderr.write(f"llp: error: {failed}\n")
-        return 1
-    except WriteError as err:       # a run folder another run holds, a full disk: its one line
-        sys.stderr.write(f"llp: error: {err}\n")
-        return 2
-    except (KeyboardInterrupt, SystemError) as error:
-        if (stop := interruption(error)) is None:
-            raise
-        hint = "; a run that checkpointed continues with --resume" if hasattr(args, "resume") else ""
-        sys.stderr.write(f"llp: stopped by {str(stop) or 'SIGINT'}; the run in progress was not written{hint}\n")
-        return 130
-    finally:
-        if main_thread:
-            signal.signal(signal.SIGTERM, previous)
-            signal.signal(signal.SIGINT, previous_int)
-
+    with taken_as_interrupts():
+        try:
+            return COMMANDS[args.command](args)
+        except RunFailed as failed:
+            sys.stderr.write(f"llp: error: {failed}\n")
+            return 1
+        except WriteError as err:       # a run folder another run holds, a full disk: its one line
+            sys.stderr.write(f"llp: error: {err}\n")
+            return 2
+        except (KeyboardInterrupt, SystemError) as error:
+            if (stop := interruption(error)) is None:
+                raise
+            hint = "; a run that checkpointed continues with --resume" if hasattr(args, "resume") else ""
+            sys.stderr.write(f"llp: stopped by {str(stop) or 'SIGINT'}; the run in progress was not written{hint}\n")
+            return 130
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -8,34 +8,26 @@ stop is caught from the first line of Python on.
 
 from __future__ import annotations
 
-import signal
 import sys
+
+from llpmodel.coupling.stops import taken_as_interrupts
 
 #: what a stop before the command has begun says: nothing was started, so nothing is lost
 STOPPED = "llp: stopped by {}; nothing was started\n"
 
 
-def _interrupt(signum: int, _frame: object) -> None:
-    raise KeyboardInterrupt(signal.Signals(signum).name)
-
-
 def main(argv: list[str] | None = None) -> int:
     """Run the ``llp`` command (``argv``: its arguments, default ``sys.argv[1:]``); exit status 130
     and one line if it is stopped before it has begun."""
-    # SIGTERM stops the load as Ctrl-C does; a shell starts background jobs with SIGINT ignored, and
-    # Python then keeps it ignored: it is a stop here too.  The command sets its own as it begins.
-    previous = signal.signal(signal.SIGTERM, _interrupt)
-    previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
-        from llpmodel.coupling.cli import main as command
+        with taken_as_interrupts():            # the command takes them so again as it begins
+            from llpmodel.coupling.cli import main as command
 
-        return command(argv)
+            return command(argv)
     except KeyboardInterrupt as stop:   # the command catches every stop once begun: this one came before
         sys.stderr.write(STOPPED.format(str(stop) or "SIGINT"))
         return 130
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-        signal.signal(signal.SIGINT, previous_int)
+
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -6,7 +6,7 @@ Every import statement counts: at module level, inside functions, under ``TYPE_C
 - the solvers know nothing of the rest: ``chem/`` and ``mech/`` import no ``llpmodel.coupling``,
   and neither imports the other;
 - ``coupling/`` imports only downward, bottom to top
-  ``[files, limits, stats] < llp < cases < figures < run < studies < api < cli < launch`` (the same layer is
+  ``[files, limits, stats, stops] < llp < cases < figures < run < studies < api < cli < launch`` (the same layer is
   allowed; figures import the LLP and the solvers, not the case files, so that runs and studies
   can both draw; see :data:`MAY_IMPORT`);
 - no import cycle between modules, printed as one when there is;
@@ -30,7 +30,7 @@ PACKAGE = "llpmodel"
 FOLDERS = ("chem", "mech", "coupling")
 #: the modules at the base of coupling/: the package's own ``__init__`` (ROOT) and these (``stats``:
 #: the subpackage of designs, emulators and history matching, which knows nothing of the model)
-BASE = ("files", "limits", "stats")
+BASE = ("files", "limits", "stats", "stops")
 #: what each layer may import (besides itself); the solvers are the layers ``chem`` and ``mech``
 MAY_IMPORT: dict[str, frozenset[str]] = {
     "chem": frozenset(),

@@ -462,9 +462,9 @@ def _check_corners(cal: Calibration) -> None:
             # the culprit: an input whose own ends fail with the other inputs at the case's own values
             # (with them at their low ends, one input's refused low end failed every input's points)
             for i, inp in enumerate(cal.inputs):
+                alone = _corners(cal, only=i)
                 try:
-                    cal.sweep("check", experiment, _corners(cal, only=i),
-                              runs=[inp.override(float(u[i])) for u in _corners(cal, only=i)])
+                    cal.sweep("check", experiment, alone, runs=[inp.override(float(u[i])) for u in alone])
                 except CaseError as err:
                     raise CaseError(f"{cal.source}: inputs.{inp.name} on experiments.{experiment.name} "
                                     f"({experiment.case}): {err}") from None

@@ -369,7 +369,8 @@ def _start_gmsh(gmsh) -> None:
     is ignored again through the C library.  ``interruptible=False`` leaves SIGINT to Python.
     """
     in_main = threading.current_thread() is threading.main_thread()
-    kept = {s: signal.getsignal(s) for s in signal.valid_signals() - {signal.SIGKILL, signal.SIGSTOP}} if in_main else {}
+    settable = signal.valid_signals() - {signal.SIGKILL, signal.SIGSTOP}
+    kept = {s: signal.getsignal(s) for s in settable} if in_main else {}
     pipe = signal.getsignal(signal.SIGPIPE)
     gmsh.initialize(interruptible=False)
     for s, handler in kept.items():

@@ -43,6 +43,9 @@ from llpmodel.coupling.limits import LimitError, limit
 from llpmodel.coupling.run.output import RunFailed, complete_run, replaced_together
 from llpmodel.coupling.studies.report import distinct_chemistries
 from llpmodel.coupling.run.threads import single_threaded
+# the mark of local_cluster's workers: each ignores SIGINT from its first import of llpmodel
+# (llpmodel.coupling's __init__), before it loads its libraries and long before dask_setup runs
+from llpmodel.coupling.stops import WORKER_MARK
 from llpmodel.coupling.cases.sweepspec import Sweep, SweepRun
 
 STRESS = ("von_mises_llp", "von_mises_cells", "von_mises_ecm", "pressure_llp")
@@ -158,12 +161,6 @@ def dask_setup(worker) -> None:
     line, and a worker lost is logged by its nanny, in the command)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     logging.getLogger("distributed").setLevel(logging.CRITICAL + 1)
-
-
-#: set in the environment of :func:`local_cluster`'s worker processes as they are spawned: each then
-#: ignores SIGINT from its first import of llpmodel (``llpmodel.coupling``'s ``__init__``), before it
-#: loads its libraries and long before :func:`dask_setup` runs
-WORKER_MARK = "LLP_DASK_WORKER"
 
 
 def held_stops() -> Callable[[], None]:
