@@ -418,6 +418,7 @@ def test_an_old_run_that_cannot_be_removed_does_not_fail_the_new_one(tmp_path: P
 #: files go and what it records of itself, and the checkpoint (a resumed run is bit-identical:
 #: tests/test_checkpoint.py)
 NOT_PHYSICS = ("coupling/__init__.py", "coupling/figures/*.py", "coupling/files.py", "coupling/limits.py",
+               "coupling/stops.py",       # how the command takes Ctrl-C and SIGTERM: no number of a run
                "coupling/run/checkpoint.py", "coupling/run/output.py", "*/__init__.py")
 
 
